@@ -1,0 +1,125 @@
+"""The Python entry point: ``expansion.run(method, n=..., scene=...) -> Record``.
+
+This is the one code path behind the CLI too: validate everything before any
+work (unknown method or parameter, n too small, bad dt), run the method in a
+hidden staging folder, add extrema and provenance to the Record, and only
+then move the finished files into ``out`` in one rename.
+"""
+from __future__ import annotations
+
+import dataclasses
+import os
+import platform
+import shutil
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from . import __version__
+from . import diagnostics as dg
+from .methods import get as get_method
+from .problem import Problem
+from .record import Record
+from .scene import Scene
+
+
+def default_out(method: str, n: int, scene: Scene, root: str | os.PathLike = "results") -> Path:
+    """results/<problem or scene>/<method>-n<N>/"""
+    return Path(root) / scene.results_name / f"{method}-n{n}"
+
+
+def make_params(method: str, **params):
+    """The method's frozen Params; unknown keys are an error naming the valid ones."""
+    m = get_method(method)
+    names = {f.name for f in dataclasses.fields(m.Params)}
+    unknown = sorted(set(params) - names)
+    if unknown:
+        raise ValueError(f"method {method!r} has no parameter {', '.join(unknown)}; "
+                         f"it takes {', '.join(sorted(names))}")
+    return m.Params(**params)
+
+
+def versions() -> dict:
+    import numba
+    import numpy
+    out = dict(expansion=__version__, python=platform.python_version(), numpy=numpy.__version__,
+               numba=numba.__version__, platform=platform.platform())
+    try:
+        from .methods.lammps_run import lammps_version
+        out["lammps"] = lammps_version()
+    except Exception:
+        out["lammps"] = None
+    return out
+
+
+def check_writable(out: Path) -> None:
+    """Fail before the run if ``out``'s parent cannot hold the results."""
+    parent = out.parent
+    probe = parent
+    while not probe.exists():
+        probe = probe.parent
+    if not os.access(probe, os.W_OK | os.X_OK) or (parent.exists() and not parent.is_dir()) \
+            or (out.exists() and not out.is_dir()):
+        raise PermissionError(f"cannot write results to {out}")
+
+
+def run(method: str, n: int, scene: Scene | None = None, out: str | os.PathLike | None = None,
+        save: bool = True, progress=None, **params) -> Record:
+    """Run ``method`` on the ``scene``'s problem at size ``n``; return the Record.
+
+    Parameters
+    ----------
+    method : a name in :data:`expansion.methods.METHODS`.
+    n : particles (or zones) per side, >= 4.
+    scene : what to record and when to stop (default :meth:`Scene.table1`).
+    out : results folder (default ``results/<scene>/<method>-n<n>``).
+    save : write ``summary.json`` and ``history.csv`` to ``out``.
+    progress : optional callable ``(t, t_end)`` called after each sample.
+    **params : the method's settings (see its ``Params``).
+    """
+    scene = scene or Scene.table1()
+    m = get_method(method)
+    p = make_params(method, **params)
+    problem = Problem(n, name=scene.problem)
+    out = Path(out) if out is not None else default_out(method, n, scene)
+    if save:
+        check_writable(out)
+    try:
+        if save:
+            out.parent.mkdir(parents=True, exist_ok=True)
+        stage = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent if save else None))
+    except OSError as exc:
+        raise PermissionError(f"cannot write results to {out}: {exc.strerror or exc}") from None
+    start = time.perf_counter()
+    try:
+        record = m.run(problem, scene, p, stage, progress=progress)
+        wall = time.perf_counter() - start
+        L = problem.box(m.layout)
+        ext = dg.first_extrema(record["t"], record["K"], scene.rise)
+        E = record.columns.get("E")
+        record.meta = dict(
+            method=method, n=n, N=problem.N, L=L, scene=scene.name, problem=problem.name,
+            **{k: ext[k] for k in ("t_max", "K_max", "t_min", "K_min")},
+            max_confirmed=ext["max_confirmed"], min_confirmed=ext["min_confirmed"],
+            E0=float(E[0]) if E is not None and len(E) else None,
+            E0_per_N=float(E[0]) / problem.N if E is not None and len(E) else None,
+            energy_drift=dg.relative_drift(E) if E is not None else None,
+            wall_s=wall, **record.meta,
+            params=dataclasses.asdict(p), scene_settings=dataclasses.asdict(scene),
+            versions=versions(), command=" ".join(sys.argv), out=str(out) if save else None,
+        )
+        if scene.stop == "first-min" and record.meta["status"] == "ok" and not ext["min_confirmed"]:
+            record.meta["status"] = "no-minimum"
+            record.meta["message"] = f"first minimum not confirmed by t = {record['t'][-1]:.6g}"
+        if save:
+            record.save(stage / "record")
+            keep = [f for f in ("log.lammps", "traj.lammpstrj") if (stage / f).exists()]
+            for f in keep:
+                shutil.move(str(stage / f), stage / "record" / f)
+            if out.exists():
+                shutil.rmtree(out)
+            os.replace(stage / "record", out)
+        return record
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)

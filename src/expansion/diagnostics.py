@@ -1,0 +1,124 @@
+"""Diagnostics: pure array functions shared by every method and the analysis scripts.
+
+The one definition of the hydrodynamic kinetic energy in the code base lives
+here (SPEC.md section 4).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import kernels
+
+
+def hydrodynamic_ke_particles(x: np.ndarray, v: np.ndarray, L: float, h: float = 6.0,
+                              m: float = 1.0, ng: int | None = None) -> float:
+    """Hydrodynamic kinetic energy of particles, fluctuations excluded (SPEC.md 4).
+
+    K = sum_cells dA |p(r)|^2 / (2 rho(r)) on an ng x ng grid of cells of area
+    dA = (L/ng)^2 at the cell centres ((i + 1/2) L/ng - L/2, ...), with
+    rho(r) = sum_j m w(|r - r_j|) and p(r) = sum_j m v_j w(|r - r_j|).
+
+    Parameters
+    ----------
+    x, v : (N, 2) positions and velocities (extra columns ignored).
+    L : box side; h : Lucy range; m : particle mass.
+    ng : cells per side, default round(L) (unit-area cells).
+    """
+    ng = int(round(L)) if ng is None else int(ng)
+    rho, px, py = kernels.grid_fields(x, v, L, ng, h, m)
+    dA = (L / ng) ** 2
+    occupied = rho > 0.0  # an empty cell carries no momentum either
+    return float(0.5 * dA * np.sum((px[occupied] ** 2 + py[occupied] ** 2) / rho[occupied]))
+
+
+def particle_ke(v: np.ndarray, m: float = 1.0) -> float:
+    """sum_i m v_i^2 / 2: includes thermal fluctuations; reported beside K, never for it."""
+    v = np.asarray(v)[:, :2]
+    return float(0.5 * m * np.sum(v * v))
+
+
+def grid_ke(rho: np.ndarray, vx: np.ndarray, vy: np.ndarray, dA: float = 1.0) -> float:
+    """K = sum (1/2) rho |v|^2 dA over the points that carry the velocity."""
+    return float(0.5 * dA * np.sum(rho * (vx * vx + vy * vy)))
+
+
+def _parabola_peak(t: np.ndarray, K: np.ndarray, i: int) -> tuple[float, float]:
+    """Vertex of the parabola through samples i-1, i, i+1 (any spacing).
+
+    Falls back to the sample itself at an end of the series or when the three
+    points are collinear; the vertex is kept inside [t[i-1], t[i+1]].
+    """
+    if i <= 0 or i >= len(t) - 1:
+        return float(t[i]), float(K[i])
+    t0, t1, t2 = t[i - 1], t[i], t[i + 1]
+    k0, k1, k2 = K[i - 1], K[i], K[i + 1]
+    # Newton divided differences: K ~ k0 + d1 (t - t0) + d2 (t - t0)(t - t1)
+    d01 = (k1 - k0) / (t1 - t0)
+    d12 = (k2 - k1) / (t2 - t1)
+    d2 = (d12 - d01) / (t2 - t0)
+    if d2 == 0.0:
+        return float(t1), float(k1)
+    ts = 0.5 * (t0 + t1) - d01 / (2.0 * d2)
+    ts = min(max(ts, t0), t2)
+    return float(ts), float(k0 + d01 * (ts - t0) + d2 * (ts - t0) * (ts - t1))
+
+
+def first_extrema(t: np.ndarray, K: np.ndarray, rise: float = 0.05) -> dict:
+    """The first maximum of K(t) and the first minimum after it, refined.
+
+    A maximum at sample i is *confirmed* once K falls below (1 - rise) K_i
+    with no higher sample in between; the minimum after it is confirmed once K
+    climbs above K_j + rise * max(K_j, 0.01 K_max). The floor 0.01 K_max keeps
+    round-off wiggles of a nearly vanishing K from confirming a minimum. Each
+    extremum is then refined by the parabola through the samples around it
+    (SPEC.md 4).
+
+    Returns a dict with t_max, K_max, t_min, K_min (None where not found) and
+    the flags max_confirmed, min_confirmed.
+    """
+    t = np.asarray(t, dtype=float)
+    K = np.asarray(K, dtype=float)
+    out = dict(t_max=None, K_max=None, t_min=None, K_min=None, max_confirmed=False, min_confirmed=False)
+    if len(K) == 0:
+        return out
+    imax = 0
+    confirmed_at = None
+    for k in range(len(K)):
+        if K[k] > K[imax]:
+            imax = k
+        elif K[k] < (1.0 - rise) * K[imax]:
+            confirmed_at = k
+            break
+    out["t_max"], out["K_max"] = _parabola_peak(t, K, imax)
+    if confirmed_at is None:
+        return out
+    out["max_confirmed"] = True
+    floor = 0.01 * K[imax]
+    imin = confirmed_at
+    for k in range(confirmed_at, len(K)):
+        if K[k] < K[imin]:
+            imin = k
+        elif K[k] > K[imin] + rise * max(K[imin], floor):
+            out["min_confirmed"] = True
+            break
+    out["t_min"], out["K_min"] = _parabola_peak(t, K, imin)
+    return out
+
+
+def relative_drift(E: np.ndarray) -> float:
+    """max_t |E(t) - E(0)| / |E(0)| of a conserved quantity's history."""
+    E = np.asarray(E, dtype=float)
+    if len(E) == 0 or E[0] == 0:
+        return float("nan")
+    return float(np.max(np.abs(E - E[0])) / abs(E[0]))
+
+
+def lucy_self_energy(N: int, h: float = 6.0, m: float = 1.0) -> float:
+    """N m w(0) / 2: the self terms of sum_i rho_i / 2, absent from a pair potential.
+
+    With pair potential w, LAMMPS's pe = sum_{i<j} m w(r_ij), so the internal
+    energy sum_i rho_i/2 = pe + N m w(0)/2 (SPEC.md 3).
+    """
+    return N * m * 5.0 / (math.pi * h * h) / 2.0

@@ -1,0 +1,156 @@
+"""One LAMMPS session: load the library, write the lattice, drive the decks.
+
+The PyPI ``lammps`` wheel links ``liblammps.so`` against ``libmpi.so.12``,
+which the ``mpich`` wheel installs in the environment's ``lib/`` folder, off
+the loader's search path. :func:`lammps_module` preloads it with
+``RTLD_GLOBAL`` (once, here and nowhere else) and then imports ``lammps``.
+
+The Python driver runs the very deck that ``lmp -in lammps_inputs/in.spam``
+runs, with ``t_end = 0`` so the deck only sets up (``run 0``); it then
+advances in chunks of ``run K pre no post no``, which continue the same
+trajectory step for step, and reads positions and velocities in between.
+"""
+from __future__ import annotations
+
+import ctypes
+import glob
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+
+DECKS = Path(__file__).resolve().parents[3] / "lammps_inputs"
+_LAMMPS = None
+
+
+class LammpsUnavailable(RuntimeError):
+    """LAMMPS's Python module or shared library cannot be loaded."""
+
+
+def _libmpi_candidates() -> list[str]:
+    found = []
+    for prefix in {sys.prefix, sys.base_prefix}:
+        found += glob.glob(os.path.join(prefix, "lib", "libmpi.so.12"))
+    try:  # wherever pip put the mpich wheel's files
+        from importlib import metadata
+        for f in metadata.files("mpich") or ():
+            if f.name == "libmpi.so.12":
+                found.append(str(f.locate()))
+    except Exception:
+        pass
+    return found
+
+
+def lammps_module():
+    """The ``lammps`` Python module, with libmpi preloaded; raises LammpsUnavailable."""
+    global _LAMMPS
+    if _LAMMPS is not None:
+        return _LAMMPS
+    errors = []
+    for lib in _libmpi_candidates():
+        try:
+            ctypes.CDLL(lib, mode=ctypes.RTLD_GLOBAL)
+            break
+        except OSError as exc:
+            errors.append(str(exc))
+    try:
+        import lammps
+        probe = lammps.lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"])
+        probe.close()
+    except Exception as exc:  # ImportError, OSError from the loader
+        hint = "; ".join(errors) or "no libmpi.so.12 found in this environment"
+        raise LammpsUnavailable(f"cannot load LAMMPS ({exc}); {hint}. "
+                                "Install it with `make setup` (pip install 'lammps[mpi]').") from exc
+    _LAMMPS = lammps
+    return lammps
+
+
+def lammps_version() -> str:
+    lmp = lammps_module().lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"])
+    try:
+        return str(lmp.version())
+    finally:
+        lmp.close()
+
+
+def write_data(path: str | os.PathLike, x: np.ndarray, L: float, title: str) -> None:
+    """LAMMPS data file (atom_style atomic) of unit-mass particles at rest in a
+    periodic 2-D box [-L/2, L/2)^2; positions written to round-off (%.17g)."""
+    N = len(x)
+    lines = [f"LAMMPS data file: {title}", "", f"{N} atoms", "1 atom types", "",
+             f"{-L / 2:.17g} {L / 2:.17g} xlo xhi", f"{-L / 2:.17g} {L / 2:.17g} ylo yhi",
+             "-0.5 0.5 zlo zhi", "", "Masses", "", "1 1.0", "", "Atoms # atomic", ""]
+    body = "\n".join(f"{i + 1} 1 {x[i, 0]:.17g} {x[i, 1]:.17g} 0.0" for i in range(N))
+    tmp = f"{path}.tmp"
+    with open(tmp, "w") as f:
+        f.write("\n".join(lines) + "\n" + body + "\n")
+    os.replace(tmp, path)
+
+
+class LammpsSession:
+    """A LAMMPS instance running ``deck`` with ``variables`` as ``-var`` values.
+
+    Parameters
+    ----------
+    deck : file name in ``lammps_inputs/`` (``in.spam``).
+    variables : name -> value, passed as ``-var``; ``decks`` is added.
+    workdir : where LAMMPS writes its log and any table or dump file.
+    """
+
+    def __init__(self, deck: str, variables: dict, workdir: str | os.PathLike):
+        lammps = lammps_module()
+        self.workdir = Path(workdir)
+        variables = dict(variables, decks=str(DECKS))
+        args = ["-log", str(self.workdir / "log.lammps"), "-screen", "none", "-nocite"]
+        for k, v in variables.items():
+            args += ["-var", str(k), str(v)]
+        cwd = os.getcwd()
+        os.chdir(self.workdir)  # relative file names in the deck land in workdir
+        try:
+            self.lmp = lammps.lammps(cmdargs=args)
+            self.lmp.file(str(DECKS / deck))
+        except Exception:
+            self.close()
+            raise
+        finally:
+            os.chdir(cwd)
+        self.step = 0
+
+    def run(self, steps: int) -> None:
+        """Advance ``steps`` steps, continuing the trajectory exactly."""
+        cwd = os.getcwd()
+        os.chdir(self.workdir)
+        try:
+            self.lmp.command(f"run {int(steps)} pre no post no")
+        finally:
+            os.chdir(cwd)
+        self.step += int(steps)
+
+    def natoms(self) -> int:
+        return int(self.lmp.get_natoms())
+
+    def positions(self) -> np.ndarray:
+        """(nlocal, 2) copy of the positions (all atoms on one rank)."""
+        n = self.lmp.extract_setting("nlocal")
+        return np.array(self.lmp.numpy.extract_atom("x", nelem=n, dim=3)[:, :2])
+
+    def velocities(self) -> np.ndarray:
+        n = self.lmp.extract_setting("nlocal")
+        return np.array(self.lmp.numpy.extract_atom("v", nelem=n, dim=3)[:, :2])
+
+    def variable(self, name: str) -> float:
+        """An equal-style variable of the deck (e.g. ``U``, the internal energy)."""
+        return float(self.lmp.extract_variable(name))
+
+    def close(self) -> None:
+        lmp = getattr(self, "lmp", None)
+        if lmp is not None:
+            lmp.close()
+            self.lmp = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()

@@ -1,0 +1,70 @@
+"""The sampling loop shared by the LAMMPS particle methods.
+
+LAMMPS owns the time loop; this hands it the scene's cadence: advance to the
+next sample, read x and v, evaluate only the quantities the scene lists, test
+the stop rule and the stability guard. A run that goes unstable (non-finite
+state, energy drift above ``params.max_drift``, a LAMMPS error) stops, keeps
+its history and says when and why in ``meta['status'] / ['message']``.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .. import diagnostics as dg
+from ..record import Record
+
+
+def run_lammps_method(session, problem, scene, params, L, progress=None):
+    """Sample the running ``session`` until ``scene`` is satisfied; return a Record.
+    """
+    dt = params.dt
+    h = problem.h
+    every = max(1, int(round(scene.sample_interval(L) / dt)))
+    t_stop = scene.end_time(L)
+    nmax = int(math.ceil(t_stop / dt - 1e-9))
+    q = set(scene.quantities)
+    cols = {k: [] for k in ["t", "K", "K_particles", "U", "E", "px", "py"]}
+    status, message = "ok", ""
+
+    def sample():
+        x, v = session.positions(), session.velocities()
+        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(v))):
+            return "non-finite positions or velocities"
+        cols["t"].append(session.step * dt)
+        cols["K"].append(dg.hydrodynamic_ke_particles(x, v, L, h) if "K" in q else math.nan)
+        cols["K_particles"].append(dg.particle_ke(v))
+        U = session.variable("U")
+        cols["U"].append(U)
+        cols["E"].append(cols["K_particles"][-1] + U)
+        p = v.sum(axis=0)
+        cols["px"].append(p[0])
+        cols["py"].append(p[1])
+        drift = abs(cols["E"][-1] - cols["E"][0]) / abs(cols["E"][0])
+        if not math.isfinite(drift) or drift > params.max_drift:
+            return f"energy drift {drift:.3g} exceeds {params.max_drift:g}"
+        return None
+
+    try:
+        with session:
+            problem_msg = sample()
+            while problem_msg is None and session.step < nmax:
+                session.run(min(every, nmax - session.step))
+                problem_msg = sample()
+                if progress is not None:
+                    progress(session.step * dt, t_stop)
+                if scene.stop == "first-min" and dg.first_extrema(cols["t"], cols["K"], scene.rise)["min_confirmed"]:
+                    break
+            if problem_msg is not None:
+                status, message = "unstable", f"stopped at t = {session.step * dt:.6g}: {problem_msg}"
+    except Exception as exc:  # LAMMPS raises plain Exception with its ERROR line
+        status = "unstable"
+        text = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        message = f"LAMMPS stopped at t = {session.step * dt:.6g}: {text}"
+    # an unstable sample is kept out of the history only if it is not finite
+    n = min(len(c) for c in cols.values())
+    columns = {k: np.asarray(c[:n], dtype=float) for k, c in cols.items()}
+    meta = dict(status=status, message=message, steps=session.step, dt=dt,
+                sample_every_steps=every)
+    return Record(columns, meta)

@@ -1,0 +1,152 @@
+"""Problem: the physics and the initial state (SPEC.md sections 1, 2 and 6).
+
+A :class:`Problem` is frozen: it says *what* is simulated, never *how*. The
+same Problem feeds every method; particle methods ask for :meth:`Problem.lattice`
+and grid methods for :meth:`Problem.grid_points` / :meth:`Problem.mapped_mesh`.
+
+Conventions (SPEC.md section 1): two dimensions, periodic square cell of side
+L centred on the origin, coordinates in [-L/2, L/2); ideal gas with gamma = 2,
+P = rho e, initial e = rho/2; particle mass m = 1; Lucy range h = 6.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+H = 6.0  # Lucy smoothing range (SPEC.md section 1)
+PROBLEMS = ("sinusoid", "free-expansion")
+
+
+@dataclass(frozen=True)
+class Problem:
+    """Physics and initial condition.
+
+    Parameters
+    ----------
+    n : int
+        Particles per side (N = n^2) or grid zones per side.
+    name : {"sinusoid", "free-expansion"}
+        ``sinusoid``: rho = f(x) f(y), f = [1 + a cos(kx)] / (1 + a)
+        (SPEC.md section 2). ``free-expansion``: uniform rho0 = 1 in the central
+        square of side L/2, vacuum elsewhere (SPEC.md section 6).
+    amplitude : float
+        The ``a`` of f; 0.9 in the paper (361-fold density contrast).
+    h : float
+        Lucy smoothing range, 6 in the paper.
+    """
+
+    n: int
+    name: str = "sinusoid"
+    amplitude: float = 0.9
+    h: float = H
+
+    def __post_init__(self):
+        if self.name not in PROBLEMS:
+            raise ValueError(f"unknown problem {self.name!r}; choose from {', '.join(PROBLEMS)}")
+        if not isinstance(self.n, int) or self.n < 4:
+            raise ValueError(f"n must be an integer >= 4, got {self.n!r}")
+        if not 0.0 <= self.amplitude < 1.0:
+            raise ValueError(f"amplitude must lie in [0, 1), got {self.amplitude!r}")
+        if not self.h > 0:
+            raise ValueError(f"h must be positive, got {self.h!r}")
+
+    # -- sizes -------------------------------------------------------------
+    @property
+    def N(self) -> int:
+        """Number of particles (or zones), n^2."""
+        return self.n * self.n
+
+    def box(self, layout: str) -> float:
+        """Cell side L for ``layout`` = "particles" or "grid".
+
+        sinusoid: particles of unit mass at mean density 1/(1+a)^2 give
+        L = (1+a) n (= 1.9 n); grids have unit spacing, L = n (SPEC.md 2).
+        free-expansion: a unit lattice filling the central half, L = 2 n.
+        """
+        if layout not in ("particles", "grid"):
+            raise ValueError(f"layout must be 'particles' or 'grid', got {layout!r}")
+        if self.name == "free-expansion":
+            return 2.0 * self.n
+        return (1.0 + self.amplitude) * self.n if layout == "particles" else float(self.n)
+
+    # -- continuum fields ----------------------------------------------------
+    def f(self, x: np.ndarray, L: float) -> np.ndarray:
+        """f(x) = [1 + a cos(2 pi x / L)] / (1 + a), so f(0) = 1."""
+        return (1.0 + self.amplitude * np.cos(2.0 * math.pi * x / L)) / (1.0 + self.amplitude)
+
+    def density(self, x: np.ndarray, y: np.ndarray, L: float) -> np.ndarray:
+        """Initial density rho(x, y), shapes broadcast."""
+        if self.name == "free-expansion":
+            inside = (np.abs(x) < L / 4) & (np.abs(y) < L / 4)
+            return inside.astype(float)
+        return self.f(x, L) * self.f(y, L)
+
+    def E0_per_mass(self) -> float:
+        """Continuum initial internal energy per unit mass, E0 / M.
+
+        E0 = integral rho^2/2 dA with e = rho/2. For the sinusoid,
+        integral f^2 dx = L (1 + a^2/2) / (1+a)^2 and M = L^2 / (1+a)^2, so
+        E0/M = (1 + a^2/2)^2 / (2 (1+a)^2) = 0.27341 for a = 0.9 (SPEC.md 2).
+        Free expansion: rho = 1, E0/M = 1/2.
+        """
+        if self.name == "free-expansion":
+            return 0.5
+        a = self.amplitude
+        return (1.0 + a * a / 2.0) ** 2 / (2.0 * (1.0 + a) ** 2)
+
+    # -- discretisations -----------------------------------------------------
+    def mapped_coordinates(self, m: int, L: float, offset: float = 0.5) -> np.ndarray:
+        """The equal-mass 1-D map: x_a solves F(x_a) = (a + offset) L/m - L/2.
+
+        F(x) = x + a sin(kx)/k is (1+a) times the cumulative of f, so equal
+        steps in F hold equal mass (SPEC.md 2, the paper's Fig. 3). F' >= 1-a
+        > 0, so Newton's iteration from x = s converges monotonically; it is
+        run to round-off. Shape (m,).
+        """
+        a = self.amplitude
+        k = 2.0 * math.pi / L
+        s = (np.arange(m) + offset) * L / m - L / 2.0
+        x = s.copy()
+        for _ in range(100):
+            F = x + a * np.sin(k * x) / k - s
+            x_new = x - F / (1.0 + a * np.cos(k * x))
+            if np.max(np.abs(x_new - x)) < 1e-14 * L:
+                x = x_new
+                break
+            x = x_new
+        return x
+
+    def lattice(self) -> tuple[np.ndarray, float]:
+        """Particle positions, shape (N, 2), and the box side L.
+
+        sinusoid: the mapped n x n lattice (every particle mass 1).
+        free-expansion: a unit square lattice of n x n in the central square.
+        Positions lie in [-L/2, L/2).
+        """
+        L = self.box("particles")
+        if self.name == "free-expansion":
+            q = (np.arange(self.n) + 0.5) - self.n / 2.0
+        else:
+            q = self.mapped_coordinates(self.n, L)
+        X, Y = np.meshgrid(q, q, indexing="ij")
+        return np.column_stack([X.ravel(), Y.ravel()]), L
+
+    def grid_points(self, staggered: bool = False) -> tuple[np.ndarray, float]:
+        """1-D coordinates of a uniform unit grid, shape (n,), and L = n.
+
+        ``staggered=False``: the grid points -L/2 + i; ``True``: the zone
+        centres -L/2 + i + 1/2.
+        """
+        L = self.box("grid")
+        return np.arange(self.n) - L / 2.0 + (0.5 if staggered else 0.0), L
+
+    def mapped_mesh(self) -> tuple[np.ndarray, float]:
+        """Lagrangian node coordinates (1-D, shape (n,)) with equal-mass zones.
+
+        Node a sits at F(x_a) = a L/n - L/2, so each zone between nodes a and
+        a+1 holds mass (L/n)^2 / (1+a)^2 = 1/3.61 for a unit grid.
+        """
+        L = self.box("grid")
+        return self.mapped_coordinates(self.n, L, offset=0.0), L

@@ -1,0 +1,95 @@
+"""Record: what a run produced, time series plus metadata; atomic save and load.
+
+On disk a Record is a folder with ``history.csv`` (one column per time
+series, ``t`` first) and ``summary.json`` (parameters, versions, wall time,
+extrema, status). Snapshots, when a scene asks for them, go to
+``snapshots.npz``. Every file is written to a temporary name and renamed, so
+a folder never holds a half-written result.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+
+@dataclass
+class Record:
+    """Time series ``columns`` (equal-length 1-D arrays, ``t`` among them),
+    ``meta`` (a JSON-able dict) and optional ``snapshots`` (name -> array)."""
+
+    columns: dict[str, np.ndarray]
+    meta: dict
+    snapshots: dict[str, np.ndarray] = field(default_factory=dict)
+
+    @property
+    def t(self) -> np.ndarray:
+        return self.columns["t"]
+
+    def __getitem__(self, key: str) -> np.ndarray:
+        return self.columns[key]
+
+    # -- disk ---------------------------------------------------------------
+    def save(self, folder: str | os.PathLike) -> Path:
+        folder = Path(folder)
+        folder.mkdir(parents=True, exist_ok=True)
+        names = list(self.columns)
+        data = np.column_stack([np.asarray(self.columns[k], dtype=float) for k in names]) \
+            if names else np.empty((0, 0))
+        _atomic(folder / "history.csv",
+                lambda f: np.savetxt(f, data, delimiter=",", header=",".join(names), comments="", fmt="%.17g"))
+        if self.snapshots:
+            _atomic(folder / "snapshots.npz", lambda f: np.savez_compressed(f, **self.snapshots), binary=True)
+        _atomic(folder / "summary.json", lambda f: f.write(to_json(self.meta, indent=2) + "\n"))
+        return folder
+
+    @classmethod
+    def load(cls, folder: str | os.PathLike) -> "Record":
+        folder = Path(folder)
+        meta = json.loads((folder / "summary.json").read_text())
+        with open(folder / "history.csv") as f:
+            names = f.readline().strip().split(",")
+        data = np.loadtxt(folder / "history.csv", delimiter=",", skiprows=1, ndmin=2)
+        columns = {k: data[:, i] for i, k in enumerate(names)}
+        snaps = {}
+        if (folder / "snapshots.npz").exists():
+            with np.load(folder / "snapshots.npz") as z:
+                snaps = {k: z[k] for k in z.files}
+        return cls(columns, meta, snaps)
+
+
+def _clean(obj):
+    """JSON-able copy: numpy scalars to Python, NaN/inf to None."""
+    if isinstance(obj, dict):
+        return {str(k): _clean(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_clean(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _clean(obj.tolist())
+    if isinstance(obj, np.generic):
+        obj = obj.item()
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
+def to_json(meta: dict, indent: int | None = None) -> str:
+    return json.dumps(_clean(meta), indent=indent)
+
+
+def _atomic(path: Path, write, binary: bool = False) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix="." + path.name, suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb" if binary else "w") as f:
+            write(f)
+        os.chmod(tmp, 0o644)  # mkstemp makes 0600; results are for sharing
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
