@@ -1,0 +1,94 @@
+"""SPAM in LAMMPS: physics asserted, not numbers copied."""
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import expansion
+from expansion.methods.lammps_run import DECKS, write_data
+from expansion.problem import Problem
+from expansion.reference import paper_row
+from expansion.scene import Scene
+
+pytestmark = pytest.mark.lammps
+REPO = Path(__file__).resolve().parents[2]
+
+
+def test_import_and_load_lammps_with_a_clean_environment():
+    env = {k: v for k, v in os.environ.items() if k not in ("LD_LIBRARY_PATH", "LD_PRELOAD")}
+    code = "import expansion.methods.lammps_run as m; print(m.lammps_version())"
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip().isdigit()
+
+
+def test_short_run_conserves_energy_and_momentum():
+    L = Problem(16).box("particles")
+    rec = expansion.run("spam", 16, scene=Scene.table1().with_(t_end=0.5 * L), save=False)
+    assert rec.meta["status"] == "ok"
+    # velocity Verlet at dt = 0.05: drift ~1e-6 measured; 1e-5 leaves room, still catches a wrong U
+    assert rec.meta["energy_drift"] < 1e-5
+    # pair forces are equal and opposite: the total momentum stays at round-off
+    assert np.max(np.abs(rec["px"])) < 1e-10 and np.max(np.abs(rec["py"])) < 1e-10
+    # the internal energy is the SPH sum_i rho_i/2 of the lattice
+    from expansion import kernels
+    x, _ = Problem(16).lattice()
+    assert rec["U"][0] == pytest.approx(kernels.summation_density(x, L).sum() / 2, rel=1e-9)
+    # hydrodynamic K excludes fluctuations: never above the particle KE
+    assert np.all(rec["K"] <= rec["K_particles"] * (1 + 1e-6))
+
+
+def test_n32_reproduces_table1_row(tmp_path):
+    # issue 2's expected agreement with the paper: times and K_max within 2%, K_min within 20%
+    rec = expansion.run("spam", 32, out=tmp_path / "r")
+    m, ref = rec.meta, paper_row("spam", 32)
+    assert m["status"] == "ok" and m["min_confirmed"]
+    assert m["t_max"] == pytest.approx(ref["t_max"], rel=0.02)
+    assert m["K_max"] == pytest.approx(ref["K_max"], rel=0.02)
+    assert m["t_min"] == pytest.approx(ref["t_min"], rel=0.02)
+    assert m["K_min"] == pytest.approx(ref["K_min"], rel=0.20)
+    assert sorted(os.listdir(tmp_path / "r")) == ["history.csv", "log.lammps", "summary.json"]
+    assert m["E0_per_N"] == pytest.approx(0.27341, rel=5e-3)
+
+
+@pytest.mark.slow
+def test_n64_reproduces_table1_row():
+    rec = expansion.run("spam", 64, save=False)
+    m, ref = rec.meta, paper_row("spam", 64)
+    for k in ("t_max", "K_max", "t_min"):
+        assert m[k] == pytest.approx(ref[k], rel=0.02)
+    assert m["K_min"] == pytest.approx(ref["K_min"], rel=0.20)
+
+
+def test_unstable_time_step_stops_and_keeps_history(tmp_path):
+    rec = expansion.run("spam", 16, out=tmp_path / "r", dt=10.0)  # dt = 3 is still stable
+    assert rec.meta["status"] == "unstable"
+    assert "t = " in rec.meta["message"]
+    assert len(rec.t) >= 2 and (tmp_path / "r" / "history.csv").exists()
+
+
+def test_lmp_executable_runs_the_same_trajectory(tmp_path):
+    """`lmp -in lammps_inputs/in.spam` and the Python driver write identical dumps."""
+    n, dt, t_end, every = 16, 0.05, 6.0, 20
+    lmp = shutil.which("lmp", path=os.path.dirname(sys.executable))
+    assert lmp, "the lammps wheel ships an lmp executable in the venv"
+    x, L = Problem(n).lattice()
+    write_data(tmp_path / "spam-n16.data", x, L, "test")
+    subprocess.run([lmp, "-in", str(REPO / "lammps_inputs" / "in.spam"), "-var", "n", str(n),
+                    "-var", "t_end", str(t_end), "-var", "dump_every", str(every), "-screen", "none",
+                    "-var", "pair", "table", "-var", "threads", "2", "-var", "decks", str(DECKS)],
+                   cwd=tmp_path, check=True)
+    rec = expansion.run("spam", n, out=tmp_path / "py", dt=dt,
+                        scene=Scene.table1().with_(t_end=t_end, dump_every=every * dt, sample_every_tau=every * dt / L))
+    a = (tmp_path / "spam-n16.lammpstrj").read_text()
+    b = (tmp_path / "py" / "traj.lammpstrj").read_text()
+    assert a == b
+    # and the MDAnalysis path gives the in-situ K(t), to single precision
+    from expansion.dumps import KineticEnergyHistory, open_dump
+    res = KineticEnergyHistory(open_dump(tmp_path / "spam-n16.lammpstrj", dt)).run().results
+    np.testing.assert_allclose(res.t, rec.t, rtol=1e-12)
+    np.testing.assert_allclose(res.K, rec["K"], rtol=2e-5, atol=1e-9 * rec["K"].max())

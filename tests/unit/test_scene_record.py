@@ -1,0 +1,40 @@
+import os
+
+import numpy as np
+import pytest
+
+from expansion.record import Record
+from expansion.scene import Scene
+
+
+def test_named_scenes():
+    assert Scene.named("table1").stop == "first-min"
+    assert Scene.named("figures").snapshots_tau == (0.125, 0.25, 0.5, 1.0, 2.0)
+    assert Scene.named("free-expansion").problem == "free-expansion"
+    with pytest.raises(ValueError):
+        Scene.named("nope")
+
+
+def test_t_end_switches_stop_rule():
+    s = Scene.table1().with_(t_end=12.0)
+    assert s.stop == "t-end" and s.end_time(100.0) == 12.0
+    assert Scene.table1().end_time(60.8) == pytest.approx(3 * 60.8)
+
+
+@pytest.mark.parametrize("kw", [dict(stop="never"), dict(quantities=("K", "colour")), dict(t_end=-1.0),
+                                dict(sample_every_tau=0.0)])
+def test_bad_scene(kw):
+    with pytest.raises(ValueError):
+        Scene(name="x", **kw)
+
+
+def test_record_round_trip(tmp_path):
+    rec = Record({"t": np.array([0.0, 0.5]), "K": np.array([0.0, 1.0 / 3])},
+                 {"method": "spam", "n": 4, "bad": float("nan"), "arr": np.arange(2)},
+                 {"x": np.ones((3, 2))})
+    rec.save(tmp_path)
+    back = Record.load(tmp_path)
+    assert back["K"][1] == 1.0 / 3  # %.17g round-trips doubles exactly
+    assert back.meta["bad"] is None and back.meta["arr"] == [0, 1]
+    np.testing.assert_array_equal(back.snapshots["x"], np.ones((3, 2)))
+    assert sorted(os.listdir(tmp_path)) == ["history.csv", "snapshots.npz", "summary.json"]
