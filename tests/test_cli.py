@@ -68,3 +68,13 @@ def test_unstable_run_exit_3_keeps_history(tmp_path, capsys):
 def test_console_script_help():
     out = subprocess.run([sys.executable, "-m", "expansion.cli", "run", "--help"], capture_output=True, text=True)
     assert out.returncode == 0 and "--pair-style" in out.stdout and "spam" in out.stdout
+
+
+@pytest.mark.lammps
+def test_default_relative_results_folder(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # LAMMPS works in another folder; relative paths must survive it
+    code, out, err = _run(["run", "spam", "--n", "16", "--t-end", "3"], capsys)
+    assert code == 0, err
+    assert sorted(os.listdir(tmp_path / "results" / "sinusoid" / "spam-n16")) == \
+        ["history.csv", "log.lammps", "summary.json"]
+    assert os.listdir(tmp_path / "results" / "sinusoid") == ["spam-n16"]  # no staging folder left

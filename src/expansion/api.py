@@ -88,7 +88,7 @@ def run(method: str, n: int, scene: Scene | None = None, out: str | os.PathLike 
     try:
         if save:
             out.parent.mkdir(parents=True, exist_ok=True)
-        stage = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent if save else None))
+        stage = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent if save else None)).resolve()
     except OSError as exc:
         raise PermissionError(f"cannot write results to {out}: {exc.strerror or exc}") from None
     start = time.perf_counter()

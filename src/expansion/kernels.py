@@ -205,3 +205,157 @@ def grid_fields(x: np.ndarray, v: np.ndarray, L: float, ng: int, h: float = 6.0,
     x = (x + 0.5 * L) % L - 0.5 * L
     v = np.ascontiguousarray(v[:, :2], dtype=float)
     return _grid_fields(x, v, float(L), int(ng), float(h), float(m))
+
+
+# -- Verlet pair lists and the SPAM_M pair loops ----------------------------------------------
+
+@nb.njit(cache=True, parallel=True)
+def _pair_geometry(x, L, I, J):
+    P = I.shape[0]
+    DX = np.empty(P)
+    DY = np.empty(P)
+    R = np.empty(P)
+    for p in nb.prange(P):
+        dx = x[I[p], 0] - x[J[p], 0]
+        dy = x[I[p], 1] - x[J[p], 1]
+        dx -= L * np.rint(dx / L)
+        dy -= L * np.rint(dy / L)
+        DX[p] = dx
+        DY[p] = dy
+        R[p] = math.sqrt(dx * dx + dy * dy)
+    return DX, DY, R
+
+
+def pair_geometry(x: np.ndarray, L: float, i: np.ndarray, j: np.ndarray):
+    """dx, dy, r of the listed pairs at positions x (minimum image). Shapes (P,)."""
+    return _pair_geometry(np.ascontiguousarray(x, dtype=float), float(L), i, j)
+
+
+class VerletList:
+    """Pairs within h + skin, rebuilt once some particle has moved skin/2.
+
+    Between rebuilds only the pair geometry is recomputed; pairs beyond h
+    contribute nothing (w = dw = 0 there), so the sums equal those over an
+    exact list within h.
+    """
+
+    def __init__(self, L: float, h: float, skin: float = 1.0):
+        _check_box(L, h + skin)
+        self.L, self.h, self.skin = float(L), float(h), float(skin)
+        self.x0 = None
+        self.builds = 0
+
+    def pairs(self, x: np.ndarray):
+        """(i, j, dx, dy, r) for positions x, shape (N, 2)."""
+        if self.x0 is None or self._moved(x) > 0.5 * self.skin:
+            xw = (x + 0.5 * self.L) % self.L - 0.5 * self.L
+            self.i, self.j, *_ = _pair_list(np.ascontiguousarray(xw), self.L, self.h + self.skin)
+            self.x0 = x.copy()
+            self.builds += 1
+        return (self.i, self.j) + pair_geometry(x, self.L, self.i, self.j)
+
+    def _moved(self, x):
+        d = x - self.x0
+        d -= self.L * np.rint(d / self.L)
+        return float(np.sqrt(np.max(np.einsum("ij,ij->i", d, d))))
+
+
+@nb.njit(cache=True)
+def _xsph(N, I, J, R, v, rho, h, m, eps):
+    """XSPH correction dv_i = eps m sum_j (v_j - v_i) w_ij / rho_ij, rho_ij = (rho_i + rho_j)/2."""
+    dv = np.zeros((N, 2))
+    for p in range(I.shape[0]):
+        w = _w(R[p], h)
+        if w == 0.0:
+            continue
+        i, j = I[p], J[p]
+        c = eps * m * w / (0.5 * (rho[i] + rho[j]))
+        for k in range(2):
+            d = c * (v[j, k] - v[i, k])
+            dv[i, k] += d
+            dv[j, k] -= d
+    return dv
+
+
+@nb.njit(cache=True)
+def _smoothed(N, I, J, R, v, h):
+    """<v>_i - v_i with <v>_i = sum_j v_j w_ij / sum_j w_ij (self term included)."""
+    w0 = _w(0.0, h)
+    num = np.empty((N, 2))
+    den = np.full(N, w0)
+    for i in range(N):
+        num[i, 0] = w0 * v[i, 0]
+        num[i, 1] = w0 * v[i, 1]
+    for p in range(I.shape[0]):
+        w = _w(R[p], h)
+        if w == 0.0:
+            continue
+        i, j = I[p], J[p]
+        den[i] += w
+        den[j] += w
+        for k in range(2):
+            num[i, k] += w * v[j, k]
+            num[j, k] += w * v[i, k]
+    out = np.empty((N, 2))
+    for i in range(N):
+        out[i, 0] = num[i, 0] / den[i] - v[i, 0]
+        out[i, 1] = num[i, 1] / den[i] - v[i, 1]
+    return out
+
+
+@nb.njit(cache=True)
+def _monaghan_rates(N, I, J, DX, DY, R, v, rho, e, h, m, alpha, beta):
+    """SPAM_M accelerations and internal-energy rates (SPEC.md 3).
+
+    dv_i/dt = -m sum_j (P_i/rho_i^2 + P_j/rho_j^2 + Pi_ij) grad_i w_ij
+    de_i/dt = (m/2) sum_j (P_i/rho_i^2 + P_j/rho_j^2 + Pi_ij) v_ij . grad_i w_ij
+    P/rho^2 = e/rho; Pi_ij = (-alpha cbar mu + beta mu^2)/rhobar for v_ij.r_ij < 0,
+    mu = h v_ij.r_ij / (r^2 + 0.01 h^2), c = sqrt(2 e). Returns a (N, 2), edot (N,).
+    """
+    a = np.zeros((N, 2))
+    edot = np.zeros(N)
+    eta2 = 0.01 * h * h
+    for p in range(I.shape[0]):
+        r = R[p]
+        if r >= h or r == 0.0:
+            continue
+        i, j = I[p], J[p]
+        dwr = _dwdr(r, h) / r                  # grad_i w = dwr * r_ij
+        vx = v[i, 0] - v[j, 0]
+        vy = v[i, 1] - v[j, 1]
+        vr = vx * DX[p] + vy * DY[p]
+        coef = e[i] / rho[i] + e[j] / rho[j]
+        if vr < 0.0 and (alpha != 0.0 or beta != 0.0):
+            mu = h * vr / (r * r + eta2)
+            cbar = 0.5 * (math.sqrt(2.0 * e[i]) + math.sqrt(2.0 * e[j]))
+            coef += (-alpha * cbar * mu + beta * mu * mu) / (0.5 * (rho[i] + rho[j]))
+        gx = coef * dwr * DX[p]
+        gy = coef * dwr * DY[p]
+        a[i, 0] -= m * gx
+        a[i, 1] -= m * gy
+        a[j, 0] += m * gx
+        a[j, 1] += m * gy
+        de = 0.5 * m * (vx * gx + vy * gy)     # v_ij . grad_i w_ij = v_ji . grad_j w_ji
+        edot[i] += de
+        edot[j] += de
+    return a, edot
+
+
+def monaghan_rates(pairs, v, rho, e, h=6.0, m=1.0, alpha=1.0, beta=2.0):
+    """Public wrapper of the SPAM_M rates; ``pairs`` from :func:`pair_list` or :class:`VerletList`."""
+    i, j, dx, dy, r = pairs
+    return _monaghan_rates(len(rho), i, j, dx, dy, r, np.ascontiguousarray(v, dtype=float), rho,
+                           np.ascontiguousarray(e, dtype=float), float(h), float(m), float(alpha), float(beta))
+
+
+def motion_correction(pairs, v, rho, mode: str, h=6.0, m=1.0, eps=1.0):
+    """dr/dt - v for the motion ``mode``: 'xsph', 'smoothed' or 'none'. Shape (N, 2)."""
+    i, j, _, _, r = pairs
+    v = np.ascontiguousarray(v, dtype=float)
+    if mode == "xsph":
+        return _xsph(len(rho), i, j, r, v, rho, float(h), float(m), float(eps))
+    if mode == "smoothed":
+        return _smoothed(len(rho), i, j, r, v, float(h))
+    if mode == "none":
+        return np.zeros_like(v)
+    raise ValueError(f"unknown motion {mode!r}; choose xsph, smoothed or none")

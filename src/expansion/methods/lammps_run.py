@@ -6,9 +6,10 @@ the loader's search path. :func:`lammps_module` preloads it with
 ``RTLD_GLOBAL`` (once, here and nowhere else) and then imports ``lammps``.
 
 The Python driver runs the very deck that ``lmp -in lammps_inputs/in.spam``
-runs, with ``t_end = 0`` so the deck only sets up (``run 0``); it then
-advances in chunks of ``run K pre no post no``, which continue the same
-trajectory step for step, and reads positions and velocities in between.
+runs, with ``t_end = 0`` so the deck only sets up; the driver then attaches
+any Python fix, runs ``run 0`` (forces at t = 0) and advances in chunks of
+``run K pre no post no``, which continue the same trajectory step for step,
+reading positions and velocities in between.
 """
 from __future__ import annotations
 
@@ -96,11 +97,13 @@ class LammpsSession:
     deck : file name in ``lammps_inputs/`` (``in.spam``).
     variables : name -> value, passed as ``-var``; ``decks`` is added.
     workdir : where LAMMPS writes its log and any table or dump file.
+    before_setup : optional ``f(lmp)`` called after the deck, before ``run 0``
+        (to register a ``fix external`` callback).
     """
 
-    def __init__(self, deck: str, variables: dict, workdir: str | os.PathLike):
+    def __init__(self, deck: str, variables: dict, workdir: str | os.PathLike, before_setup=None):
         lammps = lammps_module()
-        self.workdir = Path(workdir)
+        self.workdir = Path(workdir).resolve()
         variables = dict(variables, decks=str(DECKS))
         args = ["-log", str(self.workdir / "log.lammps"), "-screen", "none", "-nocite"]
         for k, v in variables.items():
@@ -110,6 +113,9 @@ class LammpsSession:
         try:
             self.lmp = lammps.lammps(cmdargs=args)
             self.lmp.file(str(DECKS / deck))
+            if before_setup is not None:
+                before_setup(self.lmp)
+            self.lmp.command("run 0 post no")
         except Exception:
             self.close()
             raise
