@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable
 
-from . import spam
+from . import spam, spam_m
 
 
 @dataclass(frozen=True)
@@ -29,6 +29,8 @@ class Method:
 METHODS = {
     "spam": Method("spam", "particles", spam.Params, spam.run,
                    "conventional smooth particles: Lucy-potential pair MD in LAMMPS"),
+    "spam_m": Method("spam_m", "particles", spam_m.Params, spam_m.run,
+                     "Monaghan's smooth particles: XSPH + artificial viscosity, a Python fix on LAMMPS"),
 }
 
 

@@ -50,11 +50,15 @@ def check_particle_params(p) -> None:
         raise ValueError(f"max_drift must be positive, got {p.max_drift}")
 
 
-def deck_variables(problem, scene, params, data: str) -> dict:
-    """The ``-var`` values of ``in.spam`` for this run (t_end = 0: set up only)."""
+def deck_variables(problem, scene, params, data: str, pair=None, threads=None) -> dict:
+    """The ``-var`` values of ``in.spam`` for this run (t_end = 0: no run in the deck).
+
+    ``pair`` and ``threads`` default to the SPAM params' (SPAM_M passes its own).
+    """
     dump_every = 0 if scene.dump_every is None else max(1, round(scene.dump_every / params.dt))
-    return dict(n=problem.n, data=data, dt=repr(params.dt), h=repr(problem.h), pair=params.pair_style,
-                table_n=params.table_n, threads=params.threads, t_end=0,
+    return dict(n=problem.n, data=data, dt=repr(params.dt), h=repr(problem.h),
+                pair=pair or params.pair_style, table_n=getattr(params, "table_n", 2000),
+                threads=params.threads if threads is None else threads, t_end=0,
                 dump_every=dump_every, dump_file=DUMP_FILE)
 
 
