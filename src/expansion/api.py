@@ -78,7 +78,10 @@ def run(method: str, n: int, scene: Scene | None = None, out: str | os.PathLike 
     progress : optional callable ``(t, t_end)`` called after each sample.
     **params : the method's settings (see its ``Params``).
     """
+    from .methods.lammps_run import mpi_rank
     scene = scene or Scene.table1()
+    if mpi_rank() != 0:  # under mpirun every rank runs this; rank 0 alone writes
+        save, progress = False, None
     m = get_method(method)
     p = make_params(method, **params)
     problem = Problem(n, name=scene.problem)

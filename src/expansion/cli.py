@@ -139,12 +139,16 @@ def cmd_run(args, rest) -> int:
         scene = scene.with_(t_end=args.t_end)
     if args.dump_every is not None:
         scene = scene.with_(dump_every=args.dump_every)
-    update, close = _progress_bar(not args.quiet and sys.stderr.isatty())
+    from .methods.lammps_run import mpi_rank
+    update, close = _progress_bar(not args.quiet and sys.stderr.isatty() and mpi_rank() == 0)
     try:
         record = api.run(method.name, args.n, scene=scene, out=args.out, progress=update, **params)
     finally:
         close()
     meta = record.meta
+    from .methods.lammps_run import mpi_rank
+    if mpi_rank() != 0:
+        return EXIT_UNSTABLE if meta["status"] == "unstable" else 0
     if args.json:
         print(to_json(meta))
     else:

@@ -124,6 +124,55 @@ def _pair_list(x, L, rc):
     return I, J, DX, DY, R
 
 
+@nb.njit(cache=True)
+def _pair_list_open(x, rc):
+    """Pairs i < j with r < rc among points in the plane, no periodicity (ghost atoms
+    stand in for images). Cells of side >= rc over the points' bounding box."""
+    N = x.shape[0]
+    lo0, lo1 = x[:, 0].min(), x[:, 1].min()
+    n0 = max(1, int((x[:, 0].max() - lo0) // rc))
+    n1 = max(1, int((x[:, 1].max() - lo1) // rc))
+    c0 = (x[:, 0].max() - lo0) / n0 * (1 + 1e-12) + 1e-300
+    c1 = (x[:, 1].max() - lo1) / n1 * (1 + 1e-12) + 1e-300
+    head = -np.ones(n0 * n1, np.int64)
+    nxt = -np.ones(N, np.int64)
+    cx = np.empty(N, np.int64)
+    cy = np.empty(N, np.int64)
+    for i in range(N):
+        a = min(int((x[i, 0] - lo0) / c0), n0 - 1)
+        b = min(int((x[i, 1] - lo1) / c1), n1 - 1)
+        cx[i] = a
+        cy[i] = b
+        nxt[i] = head[a * n1 + b]
+        head[a * n1 + b] = i
+    rc2 = rc * rc
+    counts = np.zeros(N, np.int64)
+    I = np.empty(0, np.int64)
+    J = np.empty(0, np.int64)
+    k = 0
+    for sweep in range(2):
+        if sweep == 1:
+            I = np.empty(counts.sum(), np.int64)
+            J = np.empty(counts.sum(), np.int64)
+        for i in range(N):
+            for a in range(max(cx[i] - 1, 0), min(cx[i] + 2, n0)):
+                for b in range(max(cy[i] - 1, 0), min(cy[i] + 2, n1)):
+                    j = head[a * n1 + b]
+                    while j >= 0:
+                        if j > i:
+                            dx = x[i, 0] - x[j, 0]
+                            dy = x[i, 1] - x[j, 1]
+                            if dx * dx + dy * dy < rc2:
+                                if sweep == 0:
+                                    counts[i] += 1
+                                else:
+                                    I[k] = i
+                                    J[k] = j
+                                    k += 1
+                        j = nxt[j]
+    return I, J
+
+
 def pair_list(x: np.ndarray, L: float, h: float = 6.0):
     """Neighbour pairs within h in a periodic square box.
 
@@ -211,6 +260,7 @@ def grid_fields(x: np.ndarray, v: np.ndarray, L: float, ng: int, h: float = 6.0,
 
 @nb.njit(cache=True, parallel=True)
 def _pair_geometry(x, L, I, J):
+    """dx, dy, r of listed pairs; minimum image when L > 0, plain differences when L == 0."""
     P = I.shape[0]
     DX = np.empty(P)
     DY = np.empty(P)
@@ -218,8 +268,9 @@ def _pair_geometry(x, L, I, J):
     for p in nb.prange(P):
         dx = x[I[p], 0] - x[J[p], 0]
         dy = x[I[p], 1] - x[J[p], 1]
-        dx -= L * np.rint(dx / L)
-        dy -= L * np.rint(dy / L)
+        if L > 0.0:
+            dx -= L * np.rint(dx / L)
+            dy -= L * np.rint(dy / L)
         DX[p] = dx
         DY[p] = dy
         R[p] = math.sqrt(dx * dx + dy * dy)
@@ -227,37 +278,44 @@ def _pair_geometry(x, L, I, J):
 
 
 def pair_geometry(x: np.ndarray, L: float, i: np.ndarray, j: np.ndarray):
-    """dx, dy, r of the listed pairs at positions x (minimum image). Shapes (P,)."""
+    """dx, dy, r of the listed pairs at positions x (minimum image if L > 0). Shapes (P,)."""
     return _pair_geometry(np.ascontiguousarray(x, dtype=float), float(L), i, j)
 
 
 class VerletList:
-    """Pairs within h + skin, rebuilt once some particle has moved skin/2.
+    """Pairs within h + skin among local and ghost atoms (no periodicity: the
+    ghosts are the images), rebuilt when the atom set changes (LAMMPS
+    reneighboured: ``ids`` differ) or some atom has moved skin/2.
 
     Between rebuilds only the pair geometry is recomputed; pairs beyond h
     contribute nothing (w = dw = 0 there), so the sums equal those over an
     exact list within h.
     """
 
-    def __init__(self, L: float, h: float, skin: float = 1.0):
-        _check_box(L, h + skin)
-        self.L, self.h, self.skin = float(L), float(h), float(skin)
-        self.x0 = None
+    def __init__(self, h: float, skin: float = 1.0):
+        self.h, self.skin = float(h), float(skin)
+        self.x0 = self.ids = None
         self.builds = 0
 
-    def pairs(self, x: np.ndarray):
-        """(i, j, dx, dy, r) for positions x, shape (N, 2)."""
-        if self.x0 is None or self._moved(x) > 0.5 * self.skin:
-            xw = (x + 0.5 * self.L) % self.L - 0.5 * self.L
-            self.i, self.j, *_ = _pair_list(np.ascontiguousarray(xw), self.L, self.h + self.skin)
-            self.x0 = x.copy()
+    def pairs(self, x: np.ndarray, ids: np.ndarray):
+        """(i, j, dx, dy, r) for positions x (N, 2) of atoms ``ids`` (N,)."""
+        x = np.ascontiguousarray(x, dtype=float)
+        if self.ids is None or len(ids) != len(self.ids) or not np.array_equal(ids, self.ids) \
+                or _max_move(x, self.x0) > 0.5 * self.skin:
+            self.i, self.j = _pair_list_open(x, self.h + self.skin)
+            self.x0, self.ids = x.copy(), np.array(ids)
             self.builds += 1
-        return (self.i, self.j) + pair_geometry(x, self.L, self.i, self.j)
+        return (self.i, self.j) + pair_geometry(x, 0.0, self.i, self.j)
 
-    def _moved(self, x):
-        d = x - self.x0
-        d -= self.L * np.rint(d / self.L)
-        return float(np.sqrt(np.max(np.einsum("ij,ij->i", d, d))))
+
+@nb.njit(cache=True)
+def _max_move(x, x0):
+    m = 0.0
+    for i in range(x.shape[0]):
+        d = (x[i, 0] - x0[i, 0]) ** 2 + (x[i, 1] - x0[i, 1]) ** 2
+        if d > m:
+            m = d
+    return math.sqrt(m)
 
 
 @nb.njit(cache=True)

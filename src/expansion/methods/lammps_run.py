@@ -75,14 +75,31 @@ def lammps_version() -> str:
         lmp.close()
 
 
-def write_data(path: str | os.PathLike, x: np.ndarray, L: float, title: str) -> None:
-    """LAMMPS data file (atom_style atomic) of unit-mass particles at rest in a
-    periodic 2-D box [-L/2, L/2)^2; positions written to round-off (%.17g)."""
+def mpi_rank() -> int:
+    """This process's MPI rank under mpirun (mpich's PMI_RANK), 0 otherwise."""
+    for var in ("PMI_RANK", "OMPI_COMM_WORLD_RANK"):
+        if var in os.environ:
+            return int(os.environ[var])
+    return 0
+
+
+def write_data(path: str | os.PathLike, x: np.ndarray, L: float, title: str, e: np.ndarray | None = None) -> None:
+    """LAMMPS data file of unit-mass particles at rest in a periodic 2-D box
+    [-L/2, L/2)^2, positions to round-off (%.17g).
+
+    ``e`` None: ``atom_style atomic``. Otherwise ``atom_style sph`` with
+    esph = e (the internal energy per unit mass) and rho = 0 (SPAM_M keeps
+    de/dt there).
+    """
     N = len(x)
+    style = "atomic" if e is None else "sph"
     lines = [f"LAMMPS data file: {title}", "", f"{N} atoms", "1 atom types", "",
              f"{-L / 2:.17g} {L / 2:.17g} xlo xhi", f"{-L / 2:.17g} {L / 2:.17g} ylo yhi",
-             "-0.5 0.5 zlo zhi", "", "Masses", "", "1 1.0", "", "Atoms # atomic", ""]
-    body = "\n".join(f"{i + 1} 1 {x[i, 0]:.17g} {x[i, 1]:.17g} 0.0" for i in range(N))
+             "-0.5 0.5 zlo zhi", "", "Masses", "", "1 1.0", "", f"Atoms # {style}", ""]
+    if e is None:
+        body = "\n".join(f"{i + 1} 1 {x[i, 0]:.17g} {x[i, 1]:.17g} 0.0" for i in range(N))
+    else:  # atom-ID type rho esph cv x y z
+        body = "\n".join(f"{i + 1} 1 0.0 {e[i]:.17g} 1.0 {x[i, 0]:.17g} {x[i, 1]:.17g} 0.0" for i in range(N))
     tmp = f"{path}.tmp"
     with open(tmp, "w") as f:
         f.write("\n".join(lines) + "\n" + body + "\n")
@@ -136,14 +153,17 @@ class LammpsSession:
     def natoms(self) -> int:
         return int(self.lmp.get_natoms())
 
+    def _gather(self, name: str) -> np.ndarray:
+        """(N, 2) copy of a per-atom vector of every atom, ordered by atom ID, on every rank."""
+        N = self.natoms()
+        data = self.lmp.gather_atoms(name, 1, 3)
+        return np.ctypeslib.as_array(data).reshape(N, 3)[:, :2].copy()
+
     def positions(self) -> np.ndarray:
-        """(nlocal, 2) copy of the positions (all atoms on one rank)."""
-        n = self.lmp.extract_setting("nlocal")
-        return np.array(self.lmp.numpy.extract_atom("x", nelem=n, dim=3)[:, :2])
+        return self._gather("x")
 
     def velocities(self) -> np.ndarray:
-        n = self.lmp.extract_setting("nlocal")
-        return np.array(self.lmp.numpy.extract_atom("v", nelem=n, dim=3)[:, :2])
+        return self._gather("v")
 
     def variable(self, name: str) -> float:
         """An equal-style variable of the deck (e.g. ``U``, the internal energy)."""

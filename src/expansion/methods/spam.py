@@ -50,7 +50,7 @@ def check_particle_params(p) -> None:
         raise ValueError(f"max_drift must be positive, got {p.max_drift}")
 
 
-def deck_variables(problem, scene, params, data: str, pair=None, threads=None) -> dict:
+def deck_variables(problem, scene, params, data: str, pair=None, threads=None, atom_style="atomic") -> dict:
     """The ``-var`` values of ``in.spam`` for this run (t_end = 0: no run in the deck).
 
     ``pair`` and ``threads`` default to the SPAM params' (SPAM_M passes its own).
@@ -59,6 +59,7 @@ def deck_variables(problem, scene, params, data: str, pair=None, threads=None) -
     return dict(n=problem.n, data=data, dt=repr(params.dt), h=repr(problem.h),
                 pair=pair or params.pair_style, table_n=getattr(params, "table_n", 2000),
                 threads=params.threads if threads is None else threads, t_end=0,
+                atom_style=atom_style, skin=repr(getattr(params, "skin", 1.0)),
                 dump_every=dump_every, dump_file=DUMP_FILE)
 
 
