@@ -140,3 +140,29 @@ def _fmt(v):
     if isinstance(v, float):
         return f"{v:.3g}" if math.isfinite(v) else "nan"
     return str(v)
+
+
+def particle_cost(sizes=(64, 128), t_end_tau: float = 0.25) -> list[dict]:
+    """Wall time per step of SPAM and SPAM_M in the same run, and where SPAM_M's goes.
+
+    Both run the Table I scene to ``t_end_tau`` (sampling included); SPAM_M's
+    ``callback_s`` is the time inside the Python fix (pair loops, list builds,
+    array moves), the rest is LAMMPS (integration, communication, neighbour
+    lists of the zero pair style) and the samples.
+    """
+    from .api import run
+    rows = []
+    run("spam_m", 16, scene=Scene.table1().with_(t_end=1.0), save=False)  # compile the kernels first
+    for n in sizes:
+        L = Problem(n).box("particles")
+        out = {}
+        for method in ("spam", "spam_m"):
+            rec = run(method, n, scene=Scene.table1().with_(t_end=t_end_tau * L), save=False)
+            out[method] = rec.meta
+        sp, sm = out["spam"], out["spam_m"]
+        per = lambda m: m["loop_s"] / m["steps"]  # the stepping loop with its samples; no start-up
+        rows.append(dict(n=n, N=n * n, spam_ms=1e3 * per(sp), spam_m_ms=1e3 * per(sm), ratio=per(sm) / per(sp),
+                         callback_ms=1e3 * sm["callback_s"] / sm["steps"],
+                         rest_ms=1e3 * (sm["loop_s"] - sm["callback_s"]) / sm["steps"],
+                         builds=sm["verlet_builds"], steps=sm["steps"]))
+    return rows

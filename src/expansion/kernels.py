@@ -124,55 +124,6 @@ def _pair_list(x, L, rc):
     return I, J, DX, DY, R
 
 
-@nb.njit(cache=True)
-def _pair_list_open(x, rc):
-    """Pairs i < j with r < rc among points in the plane, no periodicity (ghost atoms
-    stand in for images). Cells of side >= rc over the points' bounding box."""
-    N = x.shape[0]
-    lo0, lo1 = x[:, 0].min(), x[:, 1].min()
-    n0 = max(1, int((x[:, 0].max() - lo0) // rc))
-    n1 = max(1, int((x[:, 1].max() - lo1) // rc))
-    c0 = (x[:, 0].max() - lo0) / n0 * (1 + 1e-12) + 1e-300
-    c1 = (x[:, 1].max() - lo1) / n1 * (1 + 1e-12) + 1e-300
-    head = -np.ones(n0 * n1, np.int64)
-    nxt = -np.ones(N, np.int64)
-    cx = np.empty(N, np.int64)
-    cy = np.empty(N, np.int64)
-    for i in range(N):
-        a = min(int((x[i, 0] - lo0) / c0), n0 - 1)
-        b = min(int((x[i, 1] - lo1) / c1), n1 - 1)
-        cx[i] = a
-        cy[i] = b
-        nxt[i] = head[a * n1 + b]
-        head[a * n1 + b] = i
-    rc2 = rc * rc
-    counts = np.zeros(N, np.int64)
-    I = np.empty(0, np.int64)
-    J = np.empty(0, np.int64)
-    k = 0
-    for sweep in range(2):
-        if sweep == 1:
-            I = np.empty(counts.sum(), np.int64)
-            J = np.empty(counts.sum(), np.int64)
-        for i in range(N):
-            for a in range(max(cx[i] - 1, 0), min(cx[i] + 2, n0)):
-                for b in range(max(cy[i] - 1, 0), min(cy[i] + 2, n1)):
-                    j = head[a * n1 + b]
-                    while j >= 0:
-                        if j > i:
-                            dx = x[i, 0] - x[j, 0]
-                            dy = x[i, 1] - x[j, 1]
-                            if dx * dx + dy * dy < rc2:
-                                if sweep == 0:
-                                    counts[i] += 1
-                                else:
-                                    I[k] = i
-                                    J[k] = j
-                                    k += 1
-                        j = nxt[j]
-    return I, J
-
-
 def pair_list(x: np.ndarray, L: float, h: float = 6.0):
     """Neighbour pairs within h in a periodic square box.
 
@@ -256,56 +207,61 @@ def grid_fields(x: np.ndarray, v: np.ndarray, L: float, ng: int, h: float = 6.0,
     return _grid_fields(x, v, float(L), int(ng), float(h), float(m))
 
 
-# -- Verlet pair lists and the SPAM_M pair loops ----------------------------------------------
-
-@nb.njit(cache=True, parallel=True)
-def _pair_geometry(x, L, I, J):
-    """dx, dy, r of listed pairs; minimum image when L > 0, plain differences when L == 0."""
-    P = I.shape[0]
-    DX = np.empty(P)
-    DY = np.empty(P)
-    R = np.empty(P)
-    for p in nb.prange(P):
-        dx = x[I[p], 0] - x[J[p], 0]
-        dy = x[I[p], 1] - x[J[p], 1]
-        if L > 0.0:
-            dx -= L * np.rint(dx / L)
-            dy -= L * np.rint(dy / L)
-        DX[p] = dx
-        DY[p] = dy
-        R[p] = math.sqrt(dx * dx + dy * dy)
-    return DX, DY, R
+# -- Verlet lists and the SPAM_M pair loops ----------------------------------------------------
+#
+# SPAM_M runs on local + ghost atoms (the ghosts are the periodic images), so these loops use
+# plain differences, no minimum image. The list is a half list in CSR form, int32 neighbours:
+# j in nbr[start[i]:start[i+1]] means j > i and r_ij < h + skin at the last build. Geometry is
+# recomputed from x in every pass: positions stay in cache, while per-pair arrays would stream
+# from memory (the slower resource on these machines).
 
 
-def pair_geometry(x: np.ndarray, L: float, i: np.ndarray, j: np.ndarray):
-    """dx, dy, r of the listed pairs at positions x (minimum image if L > 0). Shapes (P,)."""
-    return _pair_geometry(np.ascontiguousarray(x, dtype=float), float(L), i, j)
-
-
-class VerletList:
-    """Pairs within h + skin among local and ghost atoms (no periodicity: the
-    ghosts are the images), rebuilt when the atom set changes (LAMMPS
-    reneighboured: ``ids`` differ) or some atom has moved skin/2.
-
-    Between rebuilds only the pair geometry is recomputed; pairs beyond h
-    contribute nothing (w = dw = 0 there), so the sums equal those over an
-    exact list within h.
-    """
-
-    def __init__(self, h: float, skin: float = 1.0):
-        self.h, self.skin = float(h), float(skin)
-        self.x0 = self.ids = None
-        self.builds = 0
-
-    def pairs(self, x: np.ndarray, ids: np.ndarray):
-        """(i, j, dx, dy, r) for positions x (N, 2) of atoms ``ids`` (N,)."""
-        x = np.ascontiguousarray(x, dtype=float)
-        if self.ids is None or len(ids) != len(self.ids) or not np.array_equal(ids, self.ids) \
-                or _max_move(x, self.x0) > 0.5 * self.skin:
-            self.i, self.j = _pair_list_open(x, self.h + self.skin)
-            self.x0, self.ids = x.copy(), np.array(ids)
-            self.builds += 1
-        return (self.i, self.j) + pair_geometry(x, 0.0, self.i, self.j)
+@nb.njit(cache=True)
+def _csr_open(x, rc):
+    """Half neighbour list (start, nbr) of points in the plane within rc; cells of side >= rc."""
+    N = x.shape[0]
+    lo0, lo1 = x[:, 0].min(), x[:, 1].min()
+    ext0, ext1 = x[:, 0].max() - lo0, x[:, 1].max() - lo1
+    n0 = max(1, int(ext0 // rc))
+    n1 = max(1, int(ext1 // rc))
+    c0 = ext0 / n0 * (1 + 1e-12) + 1e-300
+    c1 = ext1 / n1 * (1 + 1e-12) + 1e-300
+    head = -np.ones(n0 * n1, np.int64)
+    nxt = -np.ones(N, np.int64)
+    cx = np.empty(N, np.int64)
+    cy = np.empty(N, np.int64)
+    for i in range(N - 1, -1, -1):  # reversed, so each cell's chain runs in increasing index
+        a = min(int((x[i, 0] - lo0) / c0), n0 - 1)
+        b = min(int((x[i, 1] - lo1) / c1), n1 - 1)
+        cx[i] = a
+        cy[i] = b
+        nxt[i] = head[a * n1 + b]
+        head[a * n1 + b] = i
+    rc2 = rc * rc
+    start = np.zeros(N + 1, np.int64)
+    nbr = np.empty(0, np.int32)
+    for sweep in range(2):
+        if sweep == 1:
+            for i in range(N):
+                start[i + 1] += start[i]
+            nbr = np.empty(start[N], np.int32)
+        for i in range(N):
+            k = start[i]
+            for a in range(max(cx[i] - 1, 0), min(cx[i] + 2, n0)):
+                for b in range(max(cy[i] - 1, 0), min(cy[i] + 2, n1)):
+                    j = head[a * n1 + b]
+                    while j >= 0:
+                        if j > i:
+                            dx = x[i, 0] - x[j, 0]
+                            dy = x[i, 1] - x[j, 1]
+                            if dx * dx + dy * dy < rc2:
+                                if sweep == 0:
+                                    start[i + 1] += 1
+                                else:
+                                    nbr[k] = j
+                                    k += 1
+                        j = nxt[j]
+    return start, nbr
 
 
 @nb.njit(cache=True)
@@ -319,101 +275,202 @@ def _max_move(x, x0):
 
 
 @nb.njit(cache=True)
-def _xsph(N, I, J, R, v, rho, h, m, eps):
-    """XSPH correction dv_i = eps m sum_j (v_j - v_i) w_ij / rho_ij, rho_ij = (rho_i + rho_j)/2."""
-    dv = np.zeros((N, 2))
-    for p in range(I.shape[0]):
-        w = _w(R[p], h)
-        if w == 0.0:
-            continue
-        i, j = I[p], J[p]
-        c = eps * m * w / (0.5 * (rho[i] + rho[j]))
-        for k in range(2):
-            d = c * (v[j, k] - v[i, k])
-            dv[i, k] += d
-            dv[j, k] -= d
-    return dv
+def _chunks(start, nt):
+    """Atom ranges [lo_t, lo_{t+1}) holding about equal numbers of pairs, for nt threads."""
+    N = start.shape[0] - 1
+    lo = np.empty(nt + 1, np.int64)
+    lo[0], lo[nt] = 0, N
+    P = start[N]
+    i = 0
+    for t in range(1, nt):
+        while i < N and start[i] < t * P // nt:
+            i += 1
+        lo[t] = i
+    return lo
 
 
-@nb.njit(cache=True)
-def _smoothed(N, I, J, R, v, h):
-    """<v>_i - v_i with <v>_i = sum_j v_j w_ij / sum_j w_ij (self term included)."""
-    w0 = _w(0.0, h)
-    num = np.empty((N, 2))
-    den = np.full(N, w0)
-    for i in range(N):
-        num[i, 0] = w0 * v[i, 0]
-        num[i, 1] = w0 * v[i, 1]
-    for p in range(I.shape[0]):
-        w = _w(R[p], h)
-        if w == 0.0:
-            continue
-        i, j = I[p], J[p]
-        den[i] += w
-        den[j] += w
-        for k in range(2):
-            num[i, k] += w * v[j, k]
-            num[j, k] += w * v[i, k]
-    out = np.empty((N, 2))
-    for i in range(N):
-        out[i, 0] = num[i, 0] / den[i] - v[i, 0]
-        out[i, 1] = num[i, 1] / den[i] - v[i, 1]
-    return out
+# Each pair loop below runs on nt threads; thread t takes atoms lo[t]..lo[t+1] and adds into its
+# own rows of the accumulators, which are summed at the end (no two threads write one cell).
+
+@nb.njit(cache=True, fastmath=True, parallel=True)
+def _density_csr(x, start, nbr, h, m, rho, acc):
+    """rho_i = m sum_j w(r_ij), self term included, into ``rho``; acc: (nt, N) scratch."""
+    nt, N = acc.shape
+    c = m * 5.0 / (math.pi * h * h)
+    ih, h2 = 1.0 / h, h * h
+    lo = _chunks(start, nt)
+    for t in nb.prange(nt):
+        acc[t, :] = 0.0
+        for i in range(lo[t], lo[t + 1]):
+            xi, yi = x[i, 0], x[i, 1]
+            s = 0.0
+            for k in range(start[i], start[i + 1]):
+                j = nbr[k]
+                dx = xi - x[j, 0]
+                dy = yi - x[j, 1]
+                r2 = dx * dx + dy * dy
+                if r2 < h2:
+                    q = math.sqrt(r2) * ih
+                    u = 1.0 - q
+                    w = c * (1.0 + 3.0 * q) * u * u * u
+                    s += w
+                    acc[t, j] += w
+            acc[t, i] += s
+    for i in nb.prange(N):
+        r = c
+        for t in range(nt):
+            r += acc[t, i]
+        rho[i] = r
 
 
-@nb.njit(cache=True)
-def _monaghan_rates(N, I, J, DX, DY, R, v, rho, e, h, m, alpha, beta):
-    """SPAM_M accelerations and internal-energy rates (SPEC.md 3).
+@nb.njit(cache=True, fastmath=True, parallel=True)
+def _rates_csr(x, v, rho, e, start, nbr, h, m, alpha, beta, eps, mode, a, edot, dv, acc):
+    """SPAM_M accelerations, internal-energy rates and motion correction (SPEC.md 3), one pass.
 
     dv_i/dt = -m sum_j (P_i/rho_i^2 + P_j/rho_j^2 + Pi_ij) grad_i w_ij
     de_i/dt = (m/2) sum_j (P_i/rho_i^2 + P_j/rho_j^2 + Pi_ij) v_ij . grad_i w_ij
-    P/rho^2 = e/rho; Pi_ij = (-alpha cbar mu + beta mu^2)/rhobar for v_ij.r_ij < 0,
-    mu = h v_ij.r_ij / (r^2 + 0.01 h^2), c = sqrt(2 e). Returns a (N, 2), edot (N,).
+    P/rho^2 = e/rho; Pi_ij = (-alpha cbar mu + beta mu^2)/rhobar when v_ij.r_ij < 0,
+    mu = h v_ij.r_ij / (r^2 + 0.01 h^2), c = sqrt(2 e); grad_i w = (dw/dr) r_ij / r.
+
+    dr_i/dt - v_i into ``dv``: mode 0, XSPH: eps m sum_j (v_j - v_i) w_ij / rho_ij with
+    rho_ij = (rho_i + rho_j)/2 (antisymmetric: sum_i dv_i = 0); mode 1, smoothed:
+    sum_j v_j w_ij / sum_j w_ij - v_i, self term included; mode 2: none (zero).
+    acc: (nt, N, 6) scratch.
     """
-    a = np.zeros((N, 2))
-    edot = np.zeros(N)
+    nt, N = acc.shape[0], acc.shape[1]
+    ih, h2 = 1.0 / h, h * h
+    cw = 5.0 / (math.pi * h * h)
+    cd = -60.0 / (math.pi * h * h * h)  # dw/dr = cd q (1 - q)^2
     eta2 = 0.01 * h * h
-    for p in range(I.shape[0]):
-        r = R[p]
-        if r >= h or r == 0.0:
-            continue
-        i, j = I[p], J[p]
-        dwr = _dwdr(r, h) / r                  # grad_i w = dwr * r_ij
-        vx = v[i, 0] - v[j, 0]
-        vy = v[i, 1] - v[j, 1]
-        vr = vx * DX[p] + vy * DY[p]
-        coef = e[i] / rho[i] + e[j] / rho[j]
-        if vr < 0.0 and (alpha != 0.0 or beta != 0.0):
-            mu = h * vr / (r * r + eta2)
-            cbar = 0.5 * (math.sqrt(2.0 * e[i]) + math.sqrt(2.0 * e[j]))
-            coef += (-alpha * cbar * mu + beta * mu * mu) / (0.5 * (rho[i] + rho[j]))
-        gx = coef * dwr * DX[p]
-        gy = coef * dwr * DY[p]
-        a[i, 0] -= m * gx
-        a[i, 1] -= m * gy
-        a[j, 0] += m * gx
-        a[j, 1] += m * gy
-        de = 0.5 * m * (vx * gx + vy * gy)     # v_ij . grad_i w_ij = v_ji . grad_j w_ji
-        edot[i] += de
-        edot[j] += de
-    return a, edot
+    viscous = alpha != 0.0 or beta != 0.0
+    lo = _chunks(start, nt)
+    e_rho = np.empty(N)  # per-atom P/rho^2 = e/rho and c = sqrt(2 e), once, not per pair
+    c = np.empty(N)
+    for i in nb.prange(N):
+        e_rho[i] = e[i] / rho[i]
+        c[i] = math.sqrt(2.0 * e[i])
+    for t in nb.prange(nt):
+        acc[t, :, :] = 0.0
+        for i in range(lo[t], lo[t + 1]):
+            xi, yi = x[i, 0], x[i, 1]
+            ei_rho = e_rho[i]
+            ci = c[i]
+            for k in range(start[i], start[i + 1]):
+                j = nbr[k]
+                dx = xi - x[j, 0]
+                dy = yi - x[j, 1]
+                r2 = dx * dx + dy * dy
+                if r2 >= h2 or r2 == 0.0:
+                    continue
+                r = math.sqrt(r2)
+                q = r * ih
+                u = 1.0 - q
+                dwr = cd * ih * u * u              # (dw/dr) / r
+                vx = v[i, 0] - v[j, 0]
+                vy = v[i, 1] - v[j, 1]
+                vr = vx * dx + vy * dy
+                coef = ei_rho + e_rho[j]
+                if viscous and vr < 0.0:
+                    mu = h * vr / (r2 + eta2)
+                    coef += (-alpha * 0.5 * (ci + c[j]) * mu + beta * mu * mu) / (0.5 * (rho[i] + rho[j]))
+                gx = coef * dwr * dx
+                gy = coef * dwr * dy
+                de = 0.5 * m * (vx * gx + vy * gy)  # v_ij . grad_i w_ij = v_ji . grad_j w_ji
+                acc[t, i, 0] -= m * gx
+                acc[t, i, 1] -= m * gy
+                acc[t, i, 2] += de
+                acc[t, j, 0] += m * gx
+                acc[t, j, 1] += m * gy
+                acc[t, j, 2] += de
+                if mode == 2:
+                    continue
+                w = cw * (1.0 + 3.0 * q) * u * u * u
+                if mode == 0:
+                    g = eps * m * w / (0.5 * (rho[i] + rho[j]))
+                    acc[t, i, 3] -= g * vx
+                    acc[t, i, 4] -= g * vy
+                    acc[t, j, 3] += g * vx
+                    acc[t, j, 4] += g * vy
+                else:
+                    acc[t, i, 3] += w * v[j, 0]
+                    acc[t, i, 4] += w * v[j, 1]
+                    acc[t, i, 5] += w
+                    acc[t, j, 3] += w * v[i, 0]
+                    acc[t, j, 4] += w * v[i, 1]
+                    acc[t, j, 5] += w
+    for i in nb.prange(N):
+        s0 = s1 = s2 = s3 = s4 = s5 = 0.0
+        for t in range(nt):
+            s0 += acc[t, i, 0]
+            s1 += acc[t, i, 1]
+            s2 += acc[t, i, 2]
+            s3 += acc[t, i, 3]
+            s4 += acc[t, i, 4]
+            s5 += acc[t, i, 5]
+        a[i, 0] = s0
+        a[i, 1] = s1
+        edot[i] = s2
+        if mode == 0:
+            dv[i, 0] = s3
+            dv[i, 1] = s4
+        elif mode == 1:
+            dv[i, 0] = (cw * v[i, 0] + s3) / (cw + s5) - v[i, 0]
+            dv[i, 1] = (cw * v[i, 1] + s4) / (cw + s5) - v[i, 1]
+        else:
+            dv[i, 0] = 0.0
+            dv[i, 1] = 0.0
 
 
-def monaghan_rates(pairs, v, rho, e, h=6.0, m=1.0, alpha=1.0, beta=2.0):
-    """Public wrapper of the SPAM_M rates; ``pairs`` from :func:`pair_list` or :class:`VerletList`."""
-    i, j, dx, dy, r = pairs
-    return _monaghan_rates(len(rho), i, j, dx, dy, r, np.ascontiguousarray(v, dtype=float), rho,
-                           np.ascontiguousarray(e, dtype=float), float(h), float(m), float(alpha), float(beta))
+MOTIONS = {"xsph": 0, "smoothed": 1, "none": 2}
 
 
-def motion_correction(pairs, v, rho, mode: str, h=6.0, m=1.0, eps=1.0):
-    """dr/dt - v for the motion ``mode``: 'xsph', 'smoothed' or 'none'. Shape (N, 2)."""
-    i, j, _, _, r = pairs
-    v = np.ascontiguousarray(v, dtype=float)
-    if mode == "xsph":
-        return _xsph(len(rho), i, j, r, v, rho, float(h), float(m), float(eps))
-    if mode == "smoothed":
-        return _smoothed(len(rho), i, j, r, v, float(h))
-    if mode == "none":
-        return np.zeros_like(v)
-    raise ValueError(f"unknown motion {mode!r}; choose xsph, smoothed or none")
+class VerletList:
+    """A half Verlet list (range h + skin) over points in the plane, with the SPAM_M sums.
+
+    Rebuilt when the atom set changes (``ids`` differ: LAMMPS reneighboured or
+    migrated atoms) or some point has moved skin/2 since the build; pairs beyond
+    h contribute nothing (w = dw = 0), so sums equal those over an exact list.
+    Output arrays are reused between calls (fresh multi-MB arrays cost page
+    faults): a result is valid until the next call of the same method; copy it
+    to keep it.
+    """
+
+    def __init__(self, h: float, skin: float = 1.0, m: float = 1.0):
+        self.h, self.skin, self.m = float(h), float(skin), float(m)
+        self.x0 = self.ids = None
+        self.builds = 0
+        self._buf = {}
+
+    def update(self, x: np.ndarray, ids: np.ndarray) -> None:
+        """Make the list valid for positions x (N, 2) of atoms ``ids`` (N,)."""
+        if self.ids is None or len(ids) != len(self.ids) or not np.array_equal(ids, self.ids) \
+                or _max_move(x, self.x0) > 0.5 * self.skin:
+            self.start, self.nbr = _csr_open(np.ascontiguousarray(x, dtype=float), self.h + self.skin)
+            self.x0, self.ids = np.array(x, dtype=float), np.array(ids)
+            self.builds += 1
+
+    @property
+    def npairs(self) -> int:
+        return len(self.nbr)
+
+    def _out(self, name, shape):
+        b = self._buf.get(name)
+        if b is None or b.shape != shape:
+            b = self._buf[name] = np.empty(shape)
+        return b
+
+    def density(self, x: np.ndarray, name: str = "rho") -> np.ndarray:
+        """Summation density (N,), self term included."""
+        rho = self._out(name, (len(x),))
+        _density_csr(x, self.start, self.nbr, self.h, self.m, rho, self._out("acc1", (nb.get_num_threads(), len(x))))
+        return rho
+
+    def rates(self, x, v, rho, e, alpha: float, beta: float, motion: str = "none", eps: float = 1.0):
+        """SPAM_M accelerations (N, 2), internal-energy rates (N,) and dr/dt - v (N, 2)."""
+        N = len(x)
+        a, edot, dv = self._out("a", (N, 2)), self._out("edot", (N,)), self._out("dv", (N, 2))
+        _rates_csr(x, v, rho, e, self.start, self.nbr, self.h, self.m, float(alpha), float(beta), float(eps),
+                   MOTIONS[motion], a, edot, dv, self._out("acc6", (nb.get_num_threads(), N, 6)))
+        return a, edot, dv
+
+

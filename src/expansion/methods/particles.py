@@ -9,6 +9,7 @@ its history and says when and why in ``meta['status'] / ['message']``.
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 
@@ -46,6 +47,7 @@ def run_lammps_method(session, problem, scene, params, L, progress=None):
             return f"energy drift {drift:.3g} exceeds {params.max_drift:g}"
         return None
 
+    loop_start = time.perf_counter()
     try:
         with session:
             problem_msg = sample()
@@ -66,5 +68,5 @@ def run_lammps_method(session, problem, scene, params, L, progress=None):
     n = min(len(c) for c in cols.values())
     columns = {k: np.asarray(c[:n], dtype=float) for k, c in cols.items()}
     meta = dict(status=status, message=message, steps=session.step, dt=dt,
-                sample_every_steps=every)
+                sample_every_steps=every, loop_s=time.perf_counter() - loop_start)
     return Record(columns, meta)

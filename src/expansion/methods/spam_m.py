@@ -4,34 +4,38 @@ Python fix on the same LAMMPS run as SPAM (SPEC.md 3, SPAM_M).
 LAMMPS integrates dv/dt with velocity Verlet (``fix nve``); its pair style is
 ``zero`` and every force comes from ``fix external`` (``pair_external.lmp``),
 whose callback this module supplies. The callback runs at ``post_force`` of
-step n+1, when LAMMPS holds x^{n+1} = x^n + dt v^{n+1/2} and v^{n+1/2}. It
+step n+1, when LAMMPS holds x* = x^n + dt v^{n+1/2} and v^{n+1/2}. It
 
-1. corrects the position update for the motion equation (XSPH or the
-   smoothed velocity): x^{n+1} += dt dv(x^{n+1/2}, v^{n+1/2}), at the
-   midpoint x^{n+1/2} = x^{n+1} - (dt/2) v^{n+1/2}. Midpoint evaluation keeps
-   the update second order; XSPH's rho_ij = (rho_i + rho_j)/2 makes
-   sum_i dv_i = 0, so momentum is untouched;
+1. completes the motion equation dr/dt = v + dv (XSPH, or the smoothed
+   velocity): x^{n+1} = x* + dt (3 dv^n - dv^{n-1}) / 2. The second-order
+   Adams-Bashforth extrapolation of dv to n + 1/2 keeps the position update
+   second order, and lets dv be summed in the same pair pass as the forces.
+   XSPH's rho_ij = (rho_i + rho_j)/2 makes sum_i dv_i = 0: momentum is untouched;
 2. predicts e^{n+1} = e^n + dt edot^n and v^{n+1} = v^{n+1/2} + (dt/2) a^n;
-3. evaluates rho (summation, self term included), then the accelerations
-   a^{n+1} and rates edot^{n+1} (:func:`expansion.kernels.monaghan_rates`) with
+3. sums rho^{n+1} (self term included), then, in one pass, a^{n+1},
+   edot^{n+1} and dv^{n+1} (:meth:`expansion.kernels.VerletList.rates`) with
    P = rho e and Monaghan's Pi_ij;
 4. corrects e^{n+1} = e^n + (dt/2)(edot^n + edot^{n+1}) (Heun: second order)
    and hands a^{n+1} to LAMMPS as the force (m = 1).
 
-With alpha = beta = 0, motion ``none`` and e = rho/2 this is SPAM (the energy
-equation then keeps e_i = rho_i/2 up to the time-step error).
+The first step starts the extrapolation with dv^{-1} = dv^0. With
+alpha = beta = 0, motion ``none`` and e = rho/2 this is SPAM (the energy
+equation keeps e_i = rho_i/2 up to the time-step error).
 
 Domain decomposition: the run uses ``atom_style sph``, whose per-atom
 ``esph``, ``rho`` and ``vest`` LAMMPS sends to ghost atoms every step; they
-carry e^n, edot^n and a^n. Ghosts reach 3h + skin (``comm_modify cutoff``):
-the XSPH correction is exact for atoms within 2h of the sub-domain, the
-density within h, so forces on local atoms are exact. Every rank runs the same
-code on its local + ghost atoms (a compiled cell list, no periodic images:
-the ghosts are the images), so one rank and many give the same physics.
+carry the predicted e, the position correction and a (see
+``pair_external.lmp``). Per-atom state that must travel with an atom from
+rank to rank (e, edot, dv) lives in ``fix property/atom``. Ghosts reach
+2h + skin, so the densities of all neighbours of local atoms are exact. Every
+rank runs the same code on its local + ghost atoms (a compiled cell list, no
+periodic images: the ghosts are the images), so one rank and many give the
+same physics.
 """
 from __future__ import annotations
 
 import math
+import os
 import time
 from dataclasses import dataclass
 
@@ -78,7 +82,11 @@ class MonaghanFix:
     def __init__(self, lmp, h: float, params: Params):
         self.lmp, self.h, self.p = lmp, h, params
         self.m = 1.0
-        self.verlet = kernels.VerletList(h, params.skin)
+        self.verlet = kernels.VerletList(h, params.skin, self.m)
+        ranks = lmp.extract_setting("world_size")
+        if ranks > 1:  # share the cores among the ranks: oversubscribed threads spin against MPI
+            import numba
+            numba.set_num_threads(max(1, min(numba.config.NUMBA_NUM_THREADS, (os.cpu_count() or 1) // ranks)))
         self.step = None
         self.seconds = 0.0
 
@@ -86,33 +94,48 @@ class MonaghanFix:
         lmp.set_fix_external_callback(self.FIX, self.callback)
 
     def callback(self, caller, step, nlocal, tag, x, f):
+        if step == self.step:  # a second set-up on the same step: the forces stand
+            return
         t0 = time.perf_counter()
         lmp, dt, h, m, p = self.lmp, self.p.dt, self.h, self.m, self.p
         nall = nlocal + lmp.extract_setting("nghost")
-        X = lmp.numpy.extract_atom("x", nelem=nall, dim=3)
-        V = np.ascontiguousarray(lmp.numpy.extract_atom("v", nelem=nall, dim=3)[:, :2])
-        ids = lmp.numpy.extract_atom("id", nelem=nall)
-        e_old = lmp.numpy.extract_atom("esph", nelem=nall)      # e^n (ghosts: forwarded)
-        edot_old = lmp.numpy.extract_atom("rho", nelem=nall)    # edot^n, kept in the rho slot
-        a_old = lmp.numpy.extract_atom("vest", nelem=nall, dim=3)  # a^n, kept in vest
-        advance = self.step is not None and step != self.step
-        if advance and p.motion != "none":
-            mid = X[:, :2] - 0.5 * dt * V
-            pairs = self.verlet.pairs(mid, ids)
-            rho_mid = kernels.summation_density(mid, 0.0, h, m, pairs=pairs)
-            X[:, :2] += dt * kernels.motion_correction(pairs, V, rho_mid, p.motion, h, m, p.xsph_eps)
-        pairs = self.verlet.pairs(X[:, :2], ids)
-        rho = kernels.summation_density(X[:, :2], 0.0, h, m, pairs=pairs)
-        if advance:
-            e_pred = e_old + dt * edot_old
-            v_pred = V + 0.5 * dt * a_old[:, :2]
+        get = lmp.numpy.extract_atom
+        X = get("x", nelem=nall, dim=3)
+        V = np.ascontiguousarray(get("v", nelem=nall, dim=3)[:, :2])
+        ids = get("id", nelem=nall)
+        # forwarded to ghosts (all nall rows valid)
+        e_fwd = get("esph", nelem=nall)                # predicted e^{n+1}
+        c_x = get("rho", nelem=nall)                   # position correction, x ...
+        a_fwd = get("vest", nelem=nall, dim=3)         # a^n in [:, :2]; ... and y in [:, 2]
+        # travelling with the local atoms
+        e, edot_old = get("d_e", nelem=nlocal), get("d_edot", nelem=nlocal)
+        dv_now, dv_old = get("d2_dv", nelem=nlocal, dim=2), get("d2_dvold", nelem=nlocal, dim=2)
+        first = self.step is None
+        if not first:
+            X[:, 0] += dt * c_x
+            X[:, 1] += dt * a_fwd[:, 2]
+            v_pred = V + 0.5 * dt * a_fwd[:, :2]
         else:
-            e_pred, v_pred = np.array(e_old), V
-        a, edot = kernels.monaghan_rates(pairs, v_pred, rho, e_pred, h, m, p.alpha, p.beta)
-        if advance:
-            e_old[:nlocal] += 0.5 * dt * (edot_old[:nlocal] + edot[:nlocal])
-        edot_old[:nlocal] = edot[:nlocal]
-        a_old[:nlocal, :2] = a[:nlocal]
+            v_pred = V
+        e_pred = np.array(e_fwd)                       # e^0 from the data file on the first call
+        x2 = np.ascontiguousarray(X[:, :2])
+        vl = self.verlet
+        vl.update(x2, ids)
+        rho = vl.density(x2)
+        a, edot, dv = vl.rates(x2, v_pred, rho, e_pred, p.alpha, p.beta, p.motion, p.xsph_eps)
+        if first:
+            e[:] = e_pred[:nlocal]
+            dv_old[:] = dv[:nlocal]
+        else:
+            e += 0.5 * dt * (edot_old + edot[:nlocal])
+            dv_old[:] = dv_now
+        edot_old[:] = edot[:nlocal]
+        dv_now[:] = dv[:nlocal]
+        # what the ghosts of these atoms need on the next step
+        e_fwd[:nlocal] = e + dt * edot_old
+        c_x[:nlocal] = 1.5 * dv_now[:, 0] - 0.5 * dv_old[:, 0]
+        a_fwd[:nlocal, 2] = 1.5 * dv_now[:, 1] - 0.5 * dv_old[:, 1]
+        a_fwd[:nlocal, :2] = a[:nlocal]
         f[:, :2] = m * a[:nlocal]
         f[:, 2] = 0.0
         self.step = step
@@ -123,9 +146,9 @@ def run(problem, scene, params: Params, workdir, progress=None):
     """SPAM_M in LAMMPS with the Monaghan fix; records what ``scene`` asks for."""
     from .spam import deck_variables
     x, L = problem.lattice()
-    if L < 3 * problem.h + params.skin:
+    if L < 2 * problem.h + params.skin:
         raise ValueError(f"n = {problem.n} is too small for SPAM_M: the box L = {L:g} must exceed "
-                         f"3 h + skin = {3 * problem.h + params.skin:g}")
+                         f"2 h + skin = {2 * problem.h + params.skin:g}")
     e = 0.5 * kernels.summation_density(x, L, problem.h)  # e = rho/2 at rest (SPEC.md 2)
     data = str(workdir / f"spam_m-n{problem.n}.data")
     write_data(data, x, L, f"{problem.name} lattice, n = {problem.n}, L = {L:g} (expansion)", e=e)

@@ -1,0 +1,96 @@
+"""The SPAM_M pair loops against a direct O(N^2) evaluation of SPEC.md's equations."""
+import math
+
+import numpy as np
+import pytest
+
+from expansion import kernels
+
+H = 6.0
+
+
+def _reference(x, v, e, alpha, beta, eps):
+    N = len(x)
+    d = x[:, None, :] - x[None, :, :]
+    r = np.sqrt((d ** 2).sum(-1))
+    w = kernels.lucy_w(r, H)
+    rho = w.sum(1)  # self term: w(0) on the diagonal
+    with np.errstate(invalid="ignore", divide="ignore"):
+        grad = np.where(r[..., None] > 0, kernels.lucy_dwdr(r, H)[..., None] * d / r[..., None], 0.0)
+    vij = v[:, None, :] - v[None, :, :]
+    vr = (vij * d).sum(-1)
+    mu = H * vr / (r ** 2 + 0.01 * H * H)
+    c = np.sqrt(2 * e)
+    Pi = np.where(vr < 0, (-alpha * 0.5 * (c[:, None] + c[None, :]) * mu + beta * mu ** 2)
+                  / (0.5 * (rho[:, None] + rho[None, :])), 0.0)
+    coef = (e / rho)[:, None] + (e / rho)[None, :] + Pi
+    a = -(coef[..., None] * grad).sum(1)
+    edot = 0.5 * (coef * (vij * grad).sum(-1)).sum(1)
+    xsph = eps * ((w / (0.5 * (rho[:, None] + rho[None, :])))[..., None] * (-vij)).sum(1)
+    smoothed = (w[..., None] * v[None, :, :]).sum(1) / w.sum(1)[:, None] - v
+    return rho, a, edot, xsph, smoothed
+
+
+@pytest.fixture
+def cloud():
+    rng = np.random.default_rng(7)
+    x = rng.uniform(0, 25, size=(160, 2))
+    v = rng.normal(scale=0.3, size=(160, 2))
+    e = rng.uniform(0.05, 0.5, size=160)
+    return x, v, e
+
+
+def test_rates_match_direct_sums(cloud):
+    x, v, e = cloud
+    vl = kernels.VerletList(H, 1.0)
+    vl.update(x, np.arange(len(x)))
+    rho = vl.density(x).copy()
+    a, edot, dv = vl.rates(x, v, rho, e, 1.0, 2.0, "xsph", 1.0)
+    R = _reference(x, v, e, 1.0, 2.0, 1.0)
+    np.testing.assert_allclose(rho, R[0], rtol=1e-12)
+    np.testing.assert_allclose(a, R[1], rtol=1e-9, atol=1e-14)
+    np.testing.assert_allclose(edot, R[2], rtol=1e-9, atol=1e-14)
+    np.testing.assert_allclose(dv, R[3], rtol=1e-9, atol=1e-14)
+    _, _, sm = vl.rates(x, v, rho, e, 1.0, 2.0, "smoothed")
+    np.testing.assert_allclose(sm, R[4], rtol=1e-9, atol=1e-14)
+
+
+def test_conservation_in_the_pair_sums(cloud):
+    x, v, e = cloud
+    vl = kernels.VerletList(H, 1.0)
+    vl.update(x, np.arange(len(x)))
+    rho = vl.density(x)
+    a, edot, dv = vl.rates(x, v, rho, e, 1.0, 2.0, "xsph")
+    scale = np.abs(a).max()
+    assert np.abs(a.sum(0)).max() < 1e-12 * scale * len(x)       # momentum
+    assert np.abs(dv.sum(0)).max() < 1e-12 * np.abs(dv).max() * len(x)  # XSPH moves no momentum
+    # d/dt (sum v^2/2 + sum e) = sum v.a + sum edot = 0: the viscosity only converts energy
+    assert abs((v * a).sum() + edot.sum()) < 1e-12 * np.abs(v * a).sum()
+    assert edot.sum() > 0 or (v * a).sum() < 0
+
+
+def test_viscosity_heats_only_approaching_pairs():
+    x = np.array([[0.0, 0.0], [2.0, 0.0]])
+    e = np.array([0.3, 0.3])
+    vl = kernels.VerletList(H, 1.0)
+    vl.update(x, np.arange(2))
+    rho = vl.density(x)
+    apart = np.array([[-0.1, 0.0], [0.1, 0.0]])
+    edot = lambda v, alpha, beta: vl.rates(x, v, rho, e, alpha, beta)[1].copy()  # results are reused buffers
+    ed0, ed1 = edot(apart, 0.0, 0.0), edot(apart, 1.0, 2.0)
+    np.testing.assert_array_equal(ed0, ed1)                      # receding: Pi = 0
+    ed2, ed3 = edot(-apart, 1.0, 2.0), edot(-apart, 0.0, 0.0)
+    assert np.all(ed2 > ed3)                                     # approaching: heated
+
+
+def test_list_rebuilds_only_when_needed(cloud):
+    x, _, _ = cloud
+    vl = kernels.VerletList(H, 1.0)
+    ids = np.arange(len(x))
+    vl.update(x, ids)
+    vl.update(x + np.array([0.4, 0.0]), ids)  # moved less than skin/2 = 0.5
+    assert vl.builds == 1
+    vl.update(x + np.array([0.6, 0.0]), ids)
+    assert vl.builds == 2
+    vl.update(x[::-1].copy(), ids[::-1].copy())  # atoms re-ordered (LAMMPS sorted them)
+    assert vl.builds == 3
