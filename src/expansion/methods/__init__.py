@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable
 
-from . import spam, spam_m
+from . import euler, spam, spam_m
 
 
 @dataclass(frozen=True)
@@ -31,6 +31,9 @@ METHODS = {
                    "conventional smooth particles: Lucy-potential pair MD in LAMMPS"),
     "spam_m": Method("spam_m", "particles", spam_m.Params, spam_m.run,
                      "Monaghan's smooth particles: XSPH + artificial viscosity, a Python fix on LAMMPS"),
+    "euler": Method("euler", "grid", euler.Params, euler.run,
+                    "staggered fixed grid with viscosity and heat conduction (NumPy)",
+                    reference_key=lambda p: f"euler-{p['eta']:.2f}"),
 }
 
 

@@ -1,0 +1,275 @@
+"""Euler: the staggered fixed-grid solver with viscosity and heat conduction (SPEC.md 3).
+
+Unknowns on a periodic n x n grid of unit spacing (L = n). Node (i, j) sits
+at (-L/2 + i, -L/2 + j); zone (i, j) is the unit square between nodes i, i+1
+and j, j+1, centred at (-L/2 + i + 1/2, -L/2 + j + 1/2).
+
+* zone centres: density rho_c (the zone's mass); there too the pressure
+  P = rho_c e_c, the stress sigma, the heat flux Q and every flux are formed;
+* nodes: momentum m = rho_n v and total energy E = rho_n (e + v^2/2), with the
+  node density rho_n the mean of the four zones around the node.
+
+Two four-point stencils connect the grids: node -> centre (mean A, and
+differences Dx, Dy over the zone), centre -> node (mean a, differences dx,
+dy over the dual cell). The equations, in conservation form::
+
+    d rho_c/dt = -(Dx m_x + Dy m_y)
+    d m/dt     = -div_n(rho_c vbar vbar + P I - sigma)
+    d E/dt     = -div_n((Ebar + P) vbar - sigma . vbar + Q)
+
+with vbar = A v, Ebar = A E at the centres, sigma = eta (grad v + grad v^T)
++ (eta_V - eta)(div v) I, eta_V = eta/3, Q = -kappa grad T, T = e, kappa = eta
+(SPEC.md 3). Each node update is a difference of centre fluxes, so total
+mass, momentum and energy are conserved to round-off.
+
+A four-point stencil cannot see the nodal checkerboard (-1)^(i+j): its
+differences vanish at every centre, so neither pressure nor viscosity acts on
+it. ``K_cb`` reports the kinetic energy in that mode (the zone-wise
+combination (v_00 - v_10 - v_01 + v_11)/4).
+
+Time integration: ``rk4`` (classical, dt from the sound-speed CFL limit and
+the diffusive limit) or ``rkl2`` (Strang split: RKL2 super-time-stepping of
+the viscous and conductive terms, Meyer, Balsara & Aslam 2014, around an RK4
+step of the rest, at the hyperbolic dt alone).
+
+K(t) = sum over nodes of |m|^2 / (2 rho_n), the kinetic energy of the
+velocities the scheme carries, each node with the mass of its dual cell.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import diagnostics as dg
+from .grid import run_grid
+
+INTEGRATORS = ("rk4", "rkl2")
+RK4_REAL = 2.785   # RK4's stability interval on the negative real axis
+RK4_IMAG = 2.828   # ... and on the imaginary axis
+
+
+@dataclass(frozen=True)
+class Params:
+    """Euler settings; every field is a CLI flag."""
+
+    eta: float = 0.05
+    integrator: str = "rk4"
+    cfl: float = 0.5
+    diffusive_safety: float = 0.9
+
+    def __post_init__(self):
+        if not (math.isfinite(self.eta) and self.eta >= 0):
+            raise ValueError(f"eta must be >= 0, got {self.eta!r}")
+        if self.integrator not in INTEGRATORS:
+            raise ValueError(f"integrator must be one of {', '.join(INTEGRATORS)}, got {self.integrator!r}")
+        if not 0 < self.cfl <= 1.0:
+            raise ValueError(f"cfl must lie in (0, 1], got {self.cfl!r}")
+        if not 0 < self.diffusive_safety <= 1.0:
+            raise ValueError(f"diffusive safety must lie in (0, 1], got {self.diffusive_safety!r}")
+
+
+# -- the two four-point stencils (periodic) -------------------------------------------------
+
+def _up(f, axis):      # f[i+1]
+    return np.roll(f, -1, axis=axis)
+
+
+def _down(f, axis):    # f[i-1]
+    return np.roll(f, 1, axis=axis)
+
+
+def node_to_centre(f):
+    """A f: mean of the four nodes of each zone. (n, n) -> (n, n)."""
+    g = f + _up(f, 0)
+    return 0.25 * (g + _up(g, 1))
+
+
+def node_diff(f):
+    """(Dx f, Dy f) at zone centres from the four nodes (unit spacing)."""
+    gx = _up(f, 0) - f
+    gy = _up(f, 1) - f
+    return 0.5 * (gx + _up(gx, 1)), 0.5 * (gy + _up(gy, 0))
+
+
+def centre_to_node(g):
+    """a g: mean of the four zones around each node."""
+    f = g + _down(g, 0)
+    return 0.25 * (f + _down(f, 1))
+
+
+def centre_div(gx, gy):
+    """dx gx + dy gy at nodes: the flux divergence over each node's dual cell."""
+    hx = gx - _down(gx, 0)
+    hy = gy - _down(gy, 1)
+    return 0.5 * (hx + _down(hx, 1)) + 0.5 * (hy + _down(hy, 0))
+
+
+class EulerSolver:
+    """State (rho_c, m_x, m_y, E) as a (4, n, n) array; see the module docstring."""
+
+    def __init__(self, problem, params: Params):
+        self.problem, self.p = problem, params
+        self.n = problem.n
+        self.eta = params.eta
+        self.eta_v = params.eta / 3.0
+        self.kappa = params.eta
+
+    # -- state -------------------------------------------------------------
+    def init(self) -> np.ndarray:
+        """Fields sampled from the formula: rho at the centres, e = rho/2 at the nodes, v = 0."""
+        xn, L = self.problem.grid_points(staggered=False)
+        xc, _ = self.problem.grid_points(staggered=True)
+        rho_c = self.problem.density(xc[:, None], xc[None, :], L)
+        e_n = 0.5 * self.problem.density(xn[:, None], xn[None, :], L)
+        rho_n = centre_to_node(rho_c)
+        return np.stack([rho_c, np.zeros_like(rho_c), np.zeros_like(rho_c), rho_n * e_n])
+
+    def primitives(self, U):
+        rho_c, mx, my, E = U
+        rho_n = centre_to_node(rho_c)
+        vx, vy = mx / rho_n, my / rho_n
+        e_n = E / rho_n - 0.5 * (vx * vx + vy * vy)
+        return rho_c, rho_n, vx, vy, e_n
+
+    # -- right-hand sides -----------------------------------------------------
+    def rhs(self, U, hyperbolic=True, parabolic=True):
+        rho_c, mx, my, E = U
+        rho_n = centre_to_node(rho_c)
+        vx, vy = mx / rho_n, my / rho_n
+        vxc, vyc = node_to_centre(vx), node_to_centre(vy)
+        out = np.zeros_like(U)
+        Fxx = Fxy = Fyy = FEx = FEy = 0.0
+        if hyperbolic:
+            e_n = E / rho_n - 0.5 * (vx * vx + vy * vy)
+            P = rho_c * node_to_centre(e_n)
+            dmx, dmy = node_diff(mx)[0], node_diff(my)[1]
+            out[0] = -(dmx + dmy)
+            rv = rho_c * vxc
+            Fxx, Fxy, Fyy = rv * vxc + P, rv * vyc, rho_c * vyc * vyc + P
+            H = node_to_centre(E) + P
+            FEx, FEy = H * vxc, H * vyc
+        if parabolic and self.eta > 0:
+            ux, uy = node_diff(vx)
+            wx, wy = node_diff(vy)
+            div = ux + wy
+            lam = self.eta_v - self.eta
+            sxx = 2 * self.eta * ux + lam * div
+            syy = 2 * self.eta * wy + lam * div
+            sxy = self.eta * (uy + wx)
+            if not hyperbolic:
+                e_n = E / rho_n - 0.5 * (vx * vx + vy * vy)
+            Tx, Ty = node_diff(e_n)
+            Fxx = Fxx - sxx
+            Fxy = Fxy - sxy
+            Fyy = Fyy - syy
+            FEx = FEx - (sxx * vxc + sxy * vyc) - self.kappa * Tx
+            FEy = FEy - (sxy * vxc + syy * vyc) - self.kappa * Ty
+        if hyperbolic or (parabolic and self.eta > 0):
+            out[1] = -centre_div(Fxx + 0 * rho_c, Fxy + 0 * rho_c)
+            out[2] = -centre_div(Fxy + 0 * rho_c, Fyy + 0 * rho_c)
+            out[3] = -centre_div(FEx + 0 * rho_c, FEy + 0 * rho_c)
+        return out
+
+    # -- time steps -------------------------------------------------------------
+    def hyperbolic_dt(self, U) -> float:
+        """CFL: RK4's imaginary-axis bound over the largest centred-difference
+        frequency, |lambda| <= (|v_x| + c) + (|v_y| + c) on a unit grid."""
+        _, rho_n, vx, vy, e_n = self.primitives(U)
+        c = np.sqrt(2.0 * np.maximum(e_n, 0.0))
+        speed = np.max(np.abs(vx) + np.abs(vy) + 2 * c)
+        return self.p.cfl * RK4_IMAG / speed
+
+    def parabolic_rate(self, U) -> float:
+        """Largest decay rate of the viscous / conductive operator: the
+        node-centre-node Laplacian has eigenvalues down to -4 on a unit grid;
+        the longitudinal viscosity acts with (eta + eta_V) = 4 eta / 3, the
+        conduction with kappa / (rho c_v), c_v = 1."""
+        if self.eta == 0:
+            return 0.0
+        rho_min = float(np.min(centre_to_node(U[0])))
+        return 4.0 * max(self.eta + self.eta_v, self.kappa) / rho_min
+
+    def max_dt(self, U) -> float:
+        dt_h = self.hyperbolic_dt(U)
+        if self.p.integrator == "rkl2":
+            return dt_h
+        rate = self.parabolic_rate(U)
+        dt_p = self.p.diffusive_safety * RK4_REAL / rate if rate > 0 else math.inf
+        return min(dt_h, dt_p)
+
+    def advance(self, U, dt):
+        if self.p.integrator == "rk4":
+            return _rk4(lambda V: self.rhs(V), U, dt), 4
+        rate = self.parabolic_rate(U)
+        if rate == 0:
+            return _rk4(lambda V: self.rhs(V, parabolic=False), U, dt), 4
+        par = lambda V: self.rhs(V, hyperbolic=False)
+        U, n1 = _rkl2(par, U, 0.5 * dt, self.p.diffusive_safety * 2.0 / rate)
+        U = _rk4(lambda V: self.rhs(V, parabolic=False), U, dt)
+        U, n2 = _rkl2(par, U, 0.5 * dt, self.p.diffusive_safety * 2.0 / rate)
+        return U, n1 + n2 + 4
+
+    # -- what the scene records ---------------------------------------------------
+    def observe(self, U) -> dict:
+        rho_c, rho_n, vx, vy, e_n = self.primitives(U)
+        cbx = 0.25 * (vx - _up(vx, 0) - _up(vx, 1) + _up(_up(vx, 0), 1))
+        cby = 0.25 * (vy - _up(vy, 0) - _up(vy, 1) + _up(_up(vy, 0), 1))
+        K = dg.grid_ke(rho_n, vx, vy)
+        E = float(U[3].sum())
+        return dict(K=K, U=E - K, E=E, mass=float(rho_c.sum()), px=float(U[1].sum()), py=float(U[2].sum()),
+                    K_cb=dg.grid_ke(rho_c, cbx, cby))
+
+    def check(self, U):
+        if not np.all(np.isfinite(U)):
+            return "non-finite density, momentum or energy"
+        rho_c, rho_n, vx, vy, e_n = self.primitives(U)
+        if np.min(rho_c) <= 0:
+            return f"negative density {np.min(rho_c):.3g}"
+        if np.min(e_n) <= 0:
+            return f"negative internal energy {np.min(e_n):.3g}"
+        return None
+
+
+def _rk4(f, U, dt):
+    k1 = f(U)
+    k2 = f(U + 0.5 * dt * k1)
+    k3 = f(U + 0.5 * dt * k2)
+    k4 = f(U + dt * k3)
+    return U + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+
+def rkl2_stages(dt: float, dt_fe: float) -> int:
+    """Smallest s with RKL2's stable step dt_fe (s^2 + s - 2)/4 >= dt (MBA 2014, eq. 21)."""
+    return max(2, math.ceil(0.5 * (math.sqrt(9.0 + 16.0 * dt / dt_fe) - 1.0)))
+
+
+def _rkl2(f, U, dt, dt_fe):
+    """One RKL2 super-step of length dt for dU/dt = f(U) (Meyer, Balsara & Aslam 2014).
+
+    dt_fe is the forward-Euler limit 2/|lambda_max|. Returns (U, evaluations).
+    """
+    s = rkl2_stages(dt, dt_fe)
+    w1 = 4.0 / (s * s + s - 2.0)
+    b = [1.0 / 3.0] * 3 + [(j * j + j - 2.0) / (2.0 * j * (j + 1.0)) for j in range(3, s + 1)]
+    L0 = f(U)
+    Y_prev2 = U
+    Y_prev = U + (b[1] * w1) * dt * L0   # mu~_1 = b_1 w1 = w1 / 3
+    for j in range(2, s + 1):
+        mu = (2.0 * j - 1.0) / j * b[j] / b[j - 1]
+        nu = -(j - 1.0) / j * b[j] / b[j - 2]
+        mut = mu * w1
+        gt = -(1.0 - b[j - 1]) * mut
+        Y = mu * Y_prev + nu * Y_prev2 + (1.0 - mu - nu) * U + mut * dt * f(Y_prev) + gt * dt * L0
+        Y_prev2, Y_prev = Y_prev, Y
+    return Y_prev, s
+
+
+def run(problem, scene, params: Params, workdir=None, progress=None):
+    """The Euler solver through the shared grid loop; records K, energy, mass, momentum, K_cb."""
+    solver = EulerSolver(problem, params)
+    L = problem.box("grid")
+    record = run_grid(solver, scene, L, progress=progress)
+    record.meta.update(eta=params.eta, eta_v=params.eta / 3.0, kappa=params.eta)
+    return record

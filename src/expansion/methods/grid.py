@@ -1,0 +1,72 @@
+"""The driver loop shared by the grid methods (PyClaw's Controller, in small).
+
+A grid solver supplies ``init() -> state``, ``max_dt(state)``,
+``advance(state, dt) -> (state, evaluations)``, ``observe(state) -> dict`` of
+the scene's quantities, and ``check(state) -> None | str`` (the reason the
+state is no longer physical). The loop steps with the solver's stable dt,
+shortened to land exactly on each sample time, records only at sample
+times, applies the scene's stop rule, and stops an unstable run with the
+time and cause, keeping the history so far.
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from .. import diagnostics as dg
+from ..record import Record
+
+
+def run_grid(solver, scene, L: float, progress=None, max_steps: int = 50_000_000) -> Record:
+    state = solver.init()
+    t, steps, evals = 0.0, 0, 0
+    t_stop = scene.end_time(L)
+    every = scene.sample_interval(L)
+    cols: dict[str, list] = {}
+    status, message = "ok", ""
+    dts = []
+
+    def record(t, state):
+        obs = solver.observe(state)
+        cols.setdefault("t", []).append(t)
+        for k, v in obs.items():
+            cols.setdefault(k, []).append(v)
+
+    start = time.perf_counter()
+    record(0.0, state)
+    k = 0
+    while t < t_stop * (1 - 1e-12):
+        k += 1
+        t_next = min(k * every, t_stop)
+        while t < t_next * (1 - 1e-12):
+            dt = solver.max_dt(state)
+            if not (math.isfinite(dt) and dt > 0):
+                status, message = "unstable", f"stopped at t = {t:.6g}: no stable time step (dt = {dt:g})"
+                break
+            dt = min(dt, t_next - t)
+            state, n_eval = solver.advance(state, dt)
+            t += dt
+            steps += 1
+            evals += n_eval
+            dts.append(dt)
+            problem = solver.check(state)
+            if problem is not None:
+                status, message = "unstable", f"stopped at t = {t:.6g} (step {steps}): {problem}"
+                break
+            if steps >= max_steps:
+                status, message = "unstable", f"stopped at t = {t:.6g}: {max_steps} steps"
+                break
+        if status != "ok":
+            break
+        record(t, state)
+        if progress is not None:
+            progress(t, t_stop)
+        if scene.stop == "first-min" and dg.first_extrema(cols["t"], cols["K"], scene.rise)["min_confirmed"]:
+            break
+    columns = {k: np.asarray(v, dtype=float) for k, v in cols.items()}
+    meta = dict(status=status, message=message, steps=steps, evaluations=evals, t_end=t,
+                dt=float(np.median(dts)) if dts else None, dt_min=float(min(dts)) if dts else None,
+                loop_s=time.perf_counter() - start)
+    return Record(columns, meta)
