@@ -100,6 +100,9 @@ def run(method: str, n: int, scene: Scene | None = None, out: str | os.PathLike 
         wall = time.perf_counter() - start
         L = problem.box(m.layout)
         ext = dg.first_extrema(record["t"], record["K"], scene.rise)
+        for kind in ("max", "min"):  # an extremum the history does not confirm is not reported
+            if not ext[f"{kind}_confirmed"]:
+                ext[f"t_{kind}"] = ext[f"K_{kind}"] = None
         E = record.columns.get("E")
         record.meta = dict(
             method=method, n=n, N=problem.N, L=L, scene=scene.name, problem=problem.name,

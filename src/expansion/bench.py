@@ -166,3 +166,22 @@ def particle_cost(sizes=(64, 128), t_end_tau: float = 0.25) -> list[dict]:
                          rest_ms=1e3 * (sm["loop_s"] - sm["callback_s"]) / sm["steps"],
                          builds=sm["verlet_builds"], steps=sm["steps"]))
     return rows
+
+
+def euler_integrators(sizes=(48, 96), etas=(0.05, 0.10)) -> list[dict]:
+    """RK4 (diffusive limit) against RKL2 (hyperbolic limit) on the Table I scene:
+    right-hand-side evaluations, wall time, and the difference in K(t) at the
+    shared sample times (max |dK| / K_max) and in the extrema."""
+    from .api import run
+    rows = []
+    for n in sizes:
+        for eta in etas:
+            rec = {i: run("euler", n, save=False, eta=eta, integrator=i) for i in ("rk4", "rkl2")}
+            a, b = rec["rk4"], rec["rkl2"]
+            m = min(len(a.t), len(b.t))
+            rows.append(dict(n=n, eta=eta, rk4_evals=a.meta["evaluations"], rkl2_evals=b.meta["evaluations"],
+                             eval_ratio=a.meta["evaluations"] / b.meta["evaluations"],
+                             rk4_s=a.meta["wall_s"], rkl2_s=b.meta["wall_s"], speedup=a.meta["wall_s"] / b.meta["wall_s"],
+                             dK=float(np.max(np.abs(a["K"][:m] - b["K"][:m])) / np.max(a["K"])),
+                             dK_max=b.meta["K_max"] / a.meta["K_max"] - 1, dt_min=b.meta["t_min"] - a.meta["t_min"]))
+    return rows

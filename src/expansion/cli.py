@@ -81,7 +81,7 @@ def build_parser() -> _Parser:
                        description="Run METHOD at size n on a scene and write summary.json and history.csv "
                        "to results/<scene>/<method>-n<n>/. The table1 scene stops once the first minimum of "
                        "the hydrodynamic kinetic energy K(t) is confirmed.")
-    r.add_argument("method", help="spam (see below)")
+    r.add_argument("method", help="spam, spam_m or euler (see below)")
     r.add_argument("--n", type=_positive_int, required=True,
                    help="particles per side (N = n^2) or grid zones per side; at least 4")
     r.add_argument("--scene", default="table1", choices=sorted(SCENES), help="what to record [table1]")
@@ -138,6 +138,8 @@ def cmd_run(args, rest) -> int:
             raise ValueError(f"--t-end must be positive, got {args.t_end:g}")
         scene = scene.with_(t_end=args.t_end)
     if args.dump_every is not None:
+        if method.layout != "particles":
+            raise ValueError(f"--dump-every writes LAMMPS dumps; {method.name} is a grid method")
         scene = scene.with_(dump_every=args.dump_every)
     from .methods.lammps_run import mpi_rank
     update, close = _progress_bar(not args.quiet and sys.stderr.isatty() and mpi_rank() == 0)

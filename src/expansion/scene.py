@@ -42,7 +42,7 @@ class Scene:
 
     name: str
     problem: str = "sinusoid"
-    sample_every_tau: float = 1.0 / 400.0
+    sample_every_tau: float = 1.0 / 200.0
     stop: str = "first-min"
     t_end_tau: float = 3.0
     t_end: float | None = None
