@@ -1,7 +1,6 @@
 # expansion: `make run` (the main job) and `make test` (the fast suite) each set themselves up.
 PY      := .venv/bin/python
 STAMP   := .venv/.installed
-N       ?= 64
 
 .PHONY: setup run test test-slow bench table1 figures clean
 
@@ -13,8 +12,8 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e '.[test]'
 	touch $(STAMP)
 
-run: $(STAMP)             ## SPAM at n = $(N), extrema beside the paper's
-	.venv/bin/expansion run spam --n $(N) --compare
+run: $(STAMP)             ## every method at a modest size, beside the paper, one K(t) plot
+	.venv/bin/expansion overview
 
 test: $(STAMP)            ## the fast suite (slow physics runs excluded)
 	$(PY) -m pytest -q

@@ -105,7 +105,8 @@ def run(method: str, n: int, scene: Scene | None = None, out: str | os.PathLike 
                 ext[f"t_{kind}"] = ext[f"K_{kind}"] = None
         E = record.columns.get("E")
         record.meta = dict(
-            method=method, n=n, N=problem.N, L=L, scene=scene.name, problem=problem.name,
+            method=method, n=n, N=problem.N, L=L, M=problem.mass(m.layout), layout=m.layout,
+            scene=scene.name, problem=problem.name,
             **{k: ext[k] for k in ("t_max", "K_max", "t_min", "K_min")},
             max_confirmed=ext["max_confirmed"], min_confirmed=ext["min_confirmed"],
             E0=float(E[0]) if E is not None and len(E) else None,

@@ -94,6 +94,8 @@ def build_parser() -> _Parser:
     r.add_argument("--compare", action="store_true", help="print the extrema beside the paper's Table I")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
 
+    sub.add_parser("overview", help="every method at a modest size beside the paper, and one K(t) plot (make run)")
+
     lat = sub.add_parser("lattice", help="write the initial mapped lattice as a LAMMPS data file (for lmp)")
     lat.add_argument("--n", type=_positive_int, required=True)
     lat.add_argument("--out", required=True, help="data file to write")
@@ -189,6 +191,10 @@ def main(argv=None) -> int:
             raise UsageError(f"unrecognized arguments: {' '.join(rest)}")
         if args.command == "lattice":
             return cmd_lattice(args)
+        if args.command == "overview":
+            from .overview import run_overview
+            run_overview(progress_factory=lambda: _progress_bar(sys.stderr.isatty())[0])
+            return 0
         print(f"expansion {args.command}: not yet (its issue has not landed)")
         return 0
     except (UsageError, ValueError, TypeError, OSError) as exc:

@@ -71,6 +71,14 @@ class Problem:
             return 2.0 * self.n
         return (1.0 + self.amplitude) * self.n if layout == "particles" else float(self.n)
 
+    def mass(self, layout: str) -> float:
+        """Total mass M: N for particles (mass 1 each); for a grid of unit zones
+        the integral of rho, n^2 / (1+a)^2 (sinusoid) or (L/2)^2 (free expansion)."""
+        if layout == "particles":
+            return float(self.N)
+        L = self.box("grid")
+        return (L / 2.0) ** 2 if self.name == "free-expansion" else self.N / (1.0 + self.amplitude) ** 2
+
     # -- continuum fields ----------------------------------------------------
     def f(self, x: np.ndarray, L: float) -> np.ndarray:
         """f(x) = [1 + a cos(2 pi x / L)] / (1 + a), so f(0) = 1."""
