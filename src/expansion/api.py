@@ -121,6 +121,9 @@ def run(method: str, n: int, scene: Scene | None = None, out: str | os.PathLike 
             record.meta["message"] = f"first minimum not confirmed by t = {record['t'][-1]:.6g}"
         if save:
             record.save(stage / "record")
+            if scene.images:
+                from .figures import record_images
+                record_images(record, scene, stage / "record")
             keep = [f for f in ("log.lammps", "traj.lammpstrj") if (stage / f).exists()]
             for f in keep:
                 shutil.move(str(stage / f), stage / "record" / f)

@@ -81,7 +81,7 @@ def build_parser() -> _Parser:
                        description="Run METHOD at size n on a scene and write summary.json and history.csv "
                        "to results/<scene>/<method>-n<n>/. The table1 scene stops once the first minimum of "
                        "the hydrodynamic kinetic energy K(t) is confirmed.")
-    r.add_argument("method", help="spam, spam_m or euler (see below)")
+    r.add_argument("method", help="spam, spam_m, euler or lagrange (see below)")
     r.add_argument("--n", type=_positive_int, required=True,
                    help="particles per side (N = n^2) or grid zones per side; at least 4")
     r.add_argument("--scene", default="table1", choices=sorted(SCENES), help="what to record [table1]")
@@ -89,6 +89,8 @@ def build_parser() -> _Parser:
                    help="run to this time (time units) instead of the scene's stop rule")
     r.add_argument("--dump-every", type=_number, default=None,
                    help="write a LAMMPS dump every DT time units (particle methods)")
+    r.add_argument("--mesh-png", action="store_true",
+                   help="save the initial and final mesh as PNGs (lagrange)")
     r.add_argument("--out", default=None, help="results folder [results/<scene>/<method>-n<n>]")
     r.add_argument("--json", action="store_true", help="print the summary as one JSON object on stdout")
     r.add_argument("--compare", action="store_true", help="print the extrema beside the paper's Table I")
@@ -143,6 +145,10 @@ def cmd_run(args, rest) -> int:
         if method.layout != "particles":
             raise ValueError(f"--dump-every writes LAMMPS dumps; {method.name} is a grid method")
         scene = scene.with_(dump_every=args.dump_every)
+    if args.mesh_png:
+        if method.name != "lagrange":
+            raise ValueError(f"--mesh-png draws a Lagrangian mesh; {method.name} has none")
+        scene = scene.with_(images=("mesh",))
     from .methods.lammps_run import mpi_rank
     update, close = _progress_bar(not args.quiet and sys.stderr.isatty() and mpi_rank() == 0)
     try:

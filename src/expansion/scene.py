@@ -38,6 +38,7 @@ class Scene:
     dump_every : LAMMPS dump spacing in time units (None: no dump).
     quantities : the recorded time series, a subset of QUANTITIES.
     rise : relative rise (drop) of K that confirms a minimum (maximum).
+    images : PNGs to write beside the record: ``mesh`` (each mesh snapshot).
     """
 
     name: str
@@ -50,6 +51,7 @@ class Scene:
     dump_every: float | None = None
     quantities: tuple[str, ...] = ("K", "K_particles", "energy", "momentum")
     rise: float = 0.05
+    images: tuple[str, ...] = ()
 
     def __post_init__(self):
         if self.stop not in STOPS:
@@ -61,6 +63,8 @@ class Scene:
             raise ValueError("sample_every_tau must be positive")
         if self.t_end is not None and not self.t_end > 0:
             raise ValueError(f"t_end must be positive, got {self.t_end}")
+        if set(self.images) - {"mesh"}:
+            raise ValueError(f"unknown images {sorted(set(self.images) - {'mesh'})}; choose from mesh")
         if self.dump_every is not None and not self.dump_every > 0:
             raise ValueError(f"dump_every must be positive, got {self.dump_every}")
 

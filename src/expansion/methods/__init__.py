@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable
 
-from . import euler, spam, spam_m
+from . import euler, lagrange, spam, spam_m
 
 
 @dataclass(frozen=True)
@@ -34,6 +34,8 @@ METHODS = {
     "euler": Method("euler", "grid", euler.Params, euler.run,
                     "staggered fixed grid with viscosity and heat conduction (NumPy)",
                     reference_key=lambda p: f"euler-{p['eta']:.2f}"),
+    "lagrange": Method("lagrange", "grid", lagrange.Params, lagrange.run,
+                       "quadrilateral moving grid, compatible hydro, edge viscosity, hourglass control"),
 }
 
 

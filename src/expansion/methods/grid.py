@@ -19,7 +19,9 @@ from .. import diagnostics as dg
 from ..record import Record
 
 
-def run_grid(solver, scene, L: float, progress=None, max_steps: int = 50_000_000) -> Record:
+def run_grid(solver, scene, L: float, progress=None, max_steps: int = 50_000_000, snapshot=None) -> Record:
+    """Advance ``solver`` through ``scene``; ``snapshot(state) -> array``, if given,
+    is kept at t = 0, at the scene's snapshot times and at the end."""
     state = solver.init()
     t, steps, evals = 0.0, 0, 0
     t_stop = scene.end_time(L)
@@ -34,12 +36,22 @@ def run_grid(solver, scene, L: float, progress=None, max_steps: int = 50_000_000
         for k, v in obs.items():
             cols.setdefault(k, []).append(v)
 
+    snaps = {}
+    snap_times = sorted(x * L for x in scene.snapshots_tau if x * L <= t_stop)
+
+    def keep(t, state):
+        if snapshot is not None:
+            snaps[f"X_t{t:.6g}"] = np.array(snapshot(state))
+
     start = time.perf_counter()
     record(0.0, state)
+    keep(0.0, state)
     k = 0
     while t < t_stop * (1 - 1e-12):
-        k += 1
-        t_next = min(k * every, t_stop)
+        t_sample = min((k + 1) * every, t_stop)
+        t_next = min([t_sample] + [ts for ts in snap_times if ts > t * (1 + 1e-12)])
+        if t_next >= t_sample * (1 - 1e-12):
+            k += 1
         while t < t_next * (1 - 1e-12):
             dt = solver.max_dt(state)
             if not (math.isfinite(dt) and dt > 0):
@@ -60,13 +72,19 @@ def run_grid(solver, scene, L: float, progress=None, max_steps: int = 50_000_000
                 break
         if status != "ok":
             break
+        if any(abs(t - ts) <= 1e-9 * max(1.0, ts) for ts in snap_times):
+            keep(t, state)
+        if t < t_sample * (1 - 1e-12):
+            continue  # a snapshot time between samples
         record(t, state)
         if progress is not None:
             progress(t, t_stop)
         if scene.stop == "first-min" and dg.first_extrema(cols["t"], cols["K"], scene.rise)["min_confirmed"]:
             break
+    if snapshot is not None:
+        snaps["X_final"] = np.array(snapshot(state))
     columns = {k: np.asarray(v, dtype=float) for k, v in cols.items()}
     meta = dict(status=status, message=message, steps=steps, evaluations=evals, t_end=t,
                 dt=float(np.median(dts)) if dts else None, dt_min=float(min(dts)) if dts else None,
                 loop_s=time.perf_counter() - start)
-    return Record(columns, meta)
+    return Record(columns, meta, snaps)

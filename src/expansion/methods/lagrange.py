@@ -1,0 +1,266 @@
+"""Lagrange: the quadrilateral moving-grid solver (SPEC.md 3, "Lagrange").
+
+Mesh: n x n periodic nodes, mapped like the particle lattice so that every
+zone holds mass (L/n)^2/(1+a)^2 = 1/3.61 (SPEC.md 2, Fig. 3 left). Zone (i, j)
+has corners 1..4 = nodes (i, j), (i+1, j), (i+1, j+1), (i, j+1),
+counter-clockwise. Node mass: a quarter of each of its four zones, so every
+node carries 1/3.61 too.
+
+Compatible staggered hydrodynamics (Caramana, Burton, Shashkov & Whalen,
+J. Comput. Phys. 146, 227, 1998):
+
+* corner force of zone z on its node p: f_zp = (P_z + q_z) dA_z/dx_p, with
+  A_z the zone area (shoelace), plus the edge-viscosity and hourglass forces;
+* m_p du_p/dt = sum_z f_zp;  M_z de_z/dt = -sum_p f_zp . u_p;  P = rho e;
+* time: predictor to the half step with the forces at t^n, then
+  u^{n+1} = u^n + dt F^{n+1/2}/m, x^{n+1} = x^n + dt ubar, and
+  e^{n+1} = e^n - dt sum_p f^{n+1/2}_zp . ubar / M_z with ubar = (u^n + u^{n+1})/2:
+  the same forces and velocities in both updates, so kinetic + internal
+  energy is conserved to round-off, and the scheme is second order;
+* dt = cfl * min_z l_z / sqrt(c^2 + 2 q/rho) (the viscous sound speed; l the
+  shortest zone height), also limited so no zone changes its area by more
+  than ``max_dvol`` per step.
+
+Dissipation, each switchable (``--viscosity``, ``--hourglass``, ``--no-controls``):
+
+* ``edge`` viscosity (default; Caramana, Shashkov & Whalen, J. Comput. Phys. 144,
+  70, 1998): for each compressing edge of a zone (du . dx < 0),
+  q = rho [c2 (gamma+1)/4 |du| + sqrt((c2 (gamma+1)/4)^2 du^2 + c1^2 c^2)] |du|,
+  c1 = c2 = 1, acting along du on the edge's two nodes through the median-mesh
+  segment from the zone centre to the edge midpoint;
+* ``zone`` viscosity (von Neumann-Richtmyer / Wilkins): an isotropic
+  q = rho (c_quad l^2 d^2 + c_lin c l |d|) for d = div u < 0, l = sqrt(A),
+  c_quad = 2, c_lin = 1, added to P;
+* hourglass control: Flanagan & Belytschko's viscous form (Int. J. Numer.
+  Meth. Eng. 17, 679, 1981): the two zero-energy modes of each quadrilateral,
+  q_hg = sum_i gamma_i u_i with gamma orthogonal to every linear velocity
+  field, are damped by f_i = -4 kappa rho c sqrt(A) q_hg gamma_i, kappa = 0.1.
+  Chosen over subzonal pressures because it is a few lines, vanishes for
+  linear flow on any quadrilateral, and heats compatibly (sum f . u <= 0).
+
+The hourglass energy E_hg = sum_z M_z |q_hg|^2 / 2 (the kinetic energy in those
+modes: for a pure mode of amplitude U on a square zone it is M U^2/2) is
+recorded beside K. Zones whose area turns non-positive are counted
+(``inverted``); the run goes on while the state stays finite and e > 0.
+
+K(t) = sum_p m_p |u_p|^2 / 2 over the nodes.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import diagnostics as dg
+from .grid import run_grid
+
+VISCOSITIES = ("edge", "zone", "none")
+GAMMA = 2.0
+
+
+@dataclass(frozen=True)
+class Params:
+    """Lagrange settings; every field is a CLI flag."""
+
+    viscosity: str = "edge"
+    hourglass: float = 0.1
+    controls: bool = True
+    c1: float = 1.0
+    c2: float = 1.0
+    c_lin: float = 1.0
+    c_quad: float = 2.0
+    cfl: float = 0.3
+    max_dvol: float = 0.05
+
+    def __post_init__(self):
+        if self.viscosity not in VISCOSITIES:
+            raise ValueError(f"viscosity must be one of {', '.join(VISCOSITIES)}, got {self.viscosity!r}")
+        for k in ("hourglass", "c1", "c2", "c_lin", "c_quad"):
+            if not getattr(self, k) >= 0:
+                raise ValueError(f"{k} must be >= 0, got {getattr(self, k)!r}")
+        if not 0 < self.cfl <= 1:
+            raise ValueError(f"cfl must lie in (0, 1], got {self.cfl!r}")
+        if not 0 < self.max_dvol < 1:
+            raise ValueError(f"max_dvol must lie in (0, 1), got {self.max_dvol!r}")
+
+    @property
+    def active_viscosity(self) -> str:
+        return self.viscosity if self.controls else "none"
+
+    @property
+    def active_hourglass(self) -> float:
+        return self.hourglass if self.controls else 0.0
+
+
+class Mesh:
+    """Periodic connectivity by rolls: corner k of zone (i, j) and its node."""
+
+    def __init__(self, n: int, L: float):
+        self.n, self.L = n, L
+
+    def corners(self, X):
+        """Positions of corners 1..4 of every zone, unwrapped across the periodic seam.
+        X: (n, n, 2) -> (4, n, n, 2)."""
+        L = self.L
+        c2 = np.roll(X, -1, axis=0)
+        c2[-1, :, 0] += L
+        c4 = np.roll(X, -1, axis=1)
+        c4[:, -1, 1] += L
+        c3 = np.roll(c2, -1, axis=1)
+        c3[:, -1, 1] += L
+        return np.stack([X, c2, c3, c4])
+
+    @staticmethod
+    def corner_values(u):
+        """Node values at corners 1..4 of every zone. (n, n, d) -> (4, n, n, d)."""
+        u2 = np.roll(u, -1, axis=0)
+        return np.stack([u, u2, np.roll(u2, -1, axis=1), np.roll(u, -1, axis=1)])
+
+    @staticmethod
+    def gather(f):
+        """Sum corner values (4, n, n, d) onto their nodes (n, n, d)."""
+        return (f[0] + np.roll(f[1], 1, axis=0) + np.roll(np.roll(f[2], 1, axis=0), 1, axis=1)
+                + np.roll(f[3], 1, axis=1))
+
+
+def area_and_gradient(C):
+    """Zone areas A (n, n) and dA/dx at each corner, B (4, n, n, 2), for corners C (4, n, n, 2).
+
+    Shoelace: A = sum_k (x_k y_{k+1} - x_{k+1} y_k)/2, so
+    dA/dx_k = (y_{k+1} - y_{k-1})/2, dA/dy_k = (x_{k-1} - x_{k+1})/2.
+    """
+    nxt = np.roll(C, -1, axis=0)
+    prv = np.roll(C, 1, axis=0)
+    A = 0.5 * np.sum(C[..., 0] * nxt[..., 1] - nxt[..., 0] * C[..., 1], axis=0)
+    B = np.stack([0.5 * (nxt[..., 1] - prv[..., 1]), 0.5 * (prv[..., 0] - nxt[..., 0])], axis=-1)
+    return A, B
+
+
+HG = np.array([1.0, -1.0, 1.0, -1.0])  # the hourglass pattern over corners 1..4
+
+
+class LagrangeSolver:
+    """State: dict of node positions X, velocities u (n, n, 2), zone energies e (n, n)."""
+
+    def __init__(self, problem, params: Params):
+        self.problem, self.p = problem, params
+        self.n = problem.n
+        nodes, self.L = problem.mapped_mesh()
+        self.mesh = Mesh(self.n, self.L)
+        self.nodes1d = nodes
+        self.M = problem.mass("grid") / problem.N   # every zone, and every node, holds 1/3.61
+        self.first_inverted = None
+
+    def init(self):
+        q = self.nodes1d
+        X = np.stack(np.meshgrid(q, q, indexing="ij"), axis=-1)
+        C = self.mesh.corners(X)
+        A, _ = area_and_gradient(C)
+        rho = self.M / A
+        return dict(X=X, u=np.zeros_like(X), e=0.5 * rho)  # e = rho/2 (SPEC.md 2)
+
+    # -- forces -------------------------------------------------------------------
+    def forces(self, X, u, e):
+        """Corner forces f (4, n, n, 2), and per-zone rho, c, q, hourglass rate, areas."""
+        p = self.p
+        C = self.mesh.corners(X)
+        A, B = area_and_gradient(C)
+        rho = self.M / A
+        c = np.sqrt(GAMMA * (GAMMA - 1.0) * np.maximum(e, 0.0))
+        U = self.mesh.corner_values(u)
+        P = rho * e
+        q = np.zeros_like(P)
+        if p.active_viscosity == "zone":
+            div = np.sum(B * U, axis=(0, -1)) / A          # dA/dt / A
+            ell = np.sqrt(np.abs(A))
+            q = np.where(div < 0, rho * (p.c_quad * ell ** 2 * div ** 2 + p.c_lin * c * ell * np.abs(div)), 0.0)
+        f = (P + q)[None, ..., None] * B
+        q_edge = np.zeros_like(P)
+        if p.active_viscosity == "edge":
+            centre = C.mean(axis=0)
+            g = 0.25 * (GAMMA + 1.0) * p.c2
+            for k in range(4):
+                a, b = k, (k + 1) % 4
+                du = U[b] - U[a]
+                dx = C[b] - C[a]
+                dun = np.sqrt(np.sum(du * du, axis=-1))
+                compress = np.sum(du * dx, axis=-1) < 0
+                qe = np.where(compress, rho * (g * dun + np.sqrt(g * g * dun ** 2 + (p.c1 * c) ** 2)) * dun, 0.0)
+                S = np.sqrt(np.sum((0.5 * (C[a] + C[b]) - centre) ** 2, axis=-1))
+                with np.errstate(invalid="ignore", divide="ignore"):
+                    fe = np.where(dun[..., None] > 0, (qe * S / np.where(dun > 0, dun, 1.0))[..., None] * du, 0.0)
+                f[a] += fe
+                f[b] -= fe
+                q_edge = np.maximum(q_edge, qe)
+        # Flanagan-Belytschko hourglass: gamma = (h - (h.x) b_x / A - (h.y) b_y / A) / 4
+        hx = np.tensordot(HG, C[..., 0], axes=1)
+        hy = np.tensordot(HG, C[..., 1], axes=1)
+        gam = 0.25 * (HG[:, None, None] - (hx / A)[None] * B[..., 0] - (hy / A)[None] * B[..., 1])
+        qhg = np.sum(gam[..., None] * U, axis=0)             # (n, n, 2)
+        if p.active_hourglass > 0:
+            coef = 4.0 * p.active_hourglass * rho * c * np.sqrt(np.abs(A))
+            f -= (coef[..., None] * qhg)[None] * gam[..., None]
+        return f, dict(A=A, B=B, rho=rho, c=c, q=np.maximum(q, q_edge), qhg=qhg)
+
+    # -- time step ----------------------------------------------------------------
+    def max_dt(self, s) -> float:
+        C = self.mesh.corners(s["X"])
+        A, B = area_and_gradient(C)
+        edges = np.stack([np.sqrt(np.sum((C[(k + 1) % 4] - C[k]) ** 2, axis=-1)) for k in range(4)])
+        ell = np.abs(A) / np.max(edges, axis=0)              # the zone's shortest height
+        rho = self.M / A
+        c2 = GAMMA * (GAMMA - 1.0) * np.maximum(s["e"], 0.0)
+        _, aux = self.forces(s["X"], s["u"], s["e"])
+        cs = np.sqrt(c2 + 2.0 * np.abs(aux["q"]) / np.abs(rho))
+        dt = self.p.cfl * np.min(ell / np.maximum(cs, 1e-300))
+        rate = np.max(np.abs(np.sum(B * self.mesh.corner_values(s["u"]), axis=(0, -1)) / A))
+        if rate > 0:
+            dt = min(dt, self.p.max_dvol / rate)
+        return float(dt)
+
+    def advance(self, s, dt):
+        X, u, e = s["X"], s["u"], s["e"]
+        M, m = self.M, self.M
+        f, _ = self.forces(X, u, e)
+        F = self.mesh.gather(f)
+        # predictor: half step with the forces at t^n
+        uh = u + 0.5 * dt * F / m
+        Xh = X + 0.5 * dt * u
+        eh = e - 0.5 * dt * np.sum(f * self.mesh.corner_values(u), axis=(0, -1)) / M
+        fh, _ = self.forces(Xh, uh, eh)
+        Fh = self.mesh.gather(fh)
+        u1 = u + dt * Fh / m
+        ubar = 0.5 * (u + u1)
+        X1 = X + dt * ubar
+        e1 = e - dt * np.sum(fh * self.mesh.corner_values(ubar), axis=(0, -1)) / M
+        return dict(X=X1, u=u1, e=e1), 2
+
+    # -- diagnostics ---------------------------------------------------------------
+    def observe(self, s) -> dict:
+        u = s["u"]
+        K = dg.grid_ke(np.full(u.shape[:2], self.M), u[..., 0], u[..., 1])
+        Ui = float(self.M * s["e"].sum())
+        _, aux = self.forces(s["X"], u, s["e"])
+        qhg = aux["qhg"]
+        return dict(K=K, U=Ui, E=K + Ui, px=float(self.M * u[..., 0].sum()), py=float(self.M * u[..., 1].sum()),
+                    E_hg=float(0.5 * self.M * np.sum(qhg * qhg)), inverted=float(np.sum(aux["A"] <= 0)))
+
+    def check(self, s):
+        if not (np.all(np.isfinite(s["X"])) and np.all(np.isfinite(s["u"])) and np.all(np.isfinite(s["e"]))):
+            return "non-finite positions, velocities or energies"
+        if np.min(s["e"]) <= 0:
+            return f"negative internal energy {np.min(s['e']):.3g}"
+        return None
+
+
+def run(problem, scene, params: Params, workdir=None, progress=None):
+    """The Lagrangian solver through the shared grid loop."""
+    solver = LagrangeSolver(problem, params)
+    record = run_grid(solver, scene, solver.L, progress=progress, snapshot=lambda s: s["X"])
+    inv = record["inverted"]
+    hit = np.nonzero(inv > 0)[0]
+    record.meta.update(viscosity=params.active_viscosity, hourglass=params.active_hourglass,
+                       inverted_max=int(inv.max()) if len(inv) else 0,
+                       first_inverted_t=float(record.t[hit[0]]) if len(hit) else None)
+    return record

@@ -1,0 +1,99 @@
+"""Lagrange: compatible energy, hourglass control, the mesh, against Euler."""
+import numpy as np
+import pytest
+
+import expansion
+from expansion.methods import lagrange
+from expansion.problem import Problem
+from expansion.scene import Scene
+
+
+def test_every_zone_holds_the_same_mass():
+    s = lagrange.LagrangeSolver(Problem(24), lagrange.Params())
+    st = s.init()
+    A, _ = lagrange.area_and_gradient(s.mesh.corners(st["X"]))
+    np.testing.assert_allclose(A * (2 * st["e"]), 1 / 3.61, rtol=1e-12)  # rho A with rho = 2e
+    assert A.sum() == pytest.approx(24 * 24, rel=1e-12)                   # the zones tile the box
+
+
+def test_area_gradient_is_the_derivative_of_the_area():
+    rng = np.random.default_rng(4)
+    C = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], float)[:, None, None, :] + 0.2 * rng.normal(size=(4, 3, 3, 2))
+    A, B = lagrange.area_and_gradient(C)
+    d = 1e-7
+    for k in range(4):
+        for a in range(2):
+            Cp = C.copy()
+            Cp[k, ..., a] += d
+            np.testing.assert_allclose((lagrange.area_and_gradient(Cp)[0] - A) / d, B[k, ..., a], atol=1e-6)
+
+
+def test_hourglass_rate_ignores_linear_velocity_fields():
+    # Flanagan-Belytschko gamma is orthogonal to u = a + G x on any quadrilateral
+    p = Problem(12)
+    s = lagrange.LagrangeSolver(p, lagrange.Params())
+    st = s.init()
+    rng = np.random.default_rng(5)
+    X = st["X"] + 0.1 * rng.normal(size=st["X"].shape)
+    G = np.array([[0.3, -0.2], [0.5, 0.1]])
+    C = s.mesh.corners(X)
+    # a linear field on each zone's own (unwrapped) corners: set u = G x at corners directly
+    U = C @ G.T + 0.7
+    A, B = lagrange.area_and_gradient(C)
+    hx = np.tensordot(lagrange.HG, C[..., 0], axes=1)
+    hy = np.tensordot(lagrange.HG, C[..., 1], axes=1)
+    gam = 0.25 * (lagrange.HG[:, None, None] - (hx / A)[None] * B[..., 0] - (hy / A)[None] * B[..., 1])
+    assert np.abs(np.sum(gam[..., None] * U, axis=0)).max() < 1e-13
+    hg = lagrange.HG[:, None, None, None] * np.ones_like(U)   # the pure hourglass pattern is seen
+    assert np.abs(np.sum(gam[..., None] * hg, axis=0)).min() > 0.1
+
+
+@pytest.mark.parametrize("kw", [{}, {"viscosity": "zone"}, {"controls": False}])
+def test_energy_and_momentum_conserved_to_round_off(kw):
+    rec = expansion.run("lagrange", 12, scene=Scene.table1().with_(t_end=12.0), save=False, **kw)
+    assert rec.meta["status"] == "ok"
+    assert rec.meta["energy_drift"] < 1e-13                     # compatible update: round-off only
+    assert np.abs(rec["px"]).max() < 1e-12 and np.abs(rec["py"]).max() < 1e-12
+
+
+def test_controls_remove_hourglass_energy_within_one_tau():
+    # Fig. 1: without viscosity and hourglass control the 12 x 12 mesh fills with zero-energy
+    # modes by t = tau (measured: 18% of K); with them, 0.1%
+    scene = Scene.table1().with_(t_end=12.0)
+    off = expansion.run("lagrange", 12, scene=scene, save=False, controls=False)
+    on = expansion.run("lagrange", 12, scene=scene, save=False)
+    assert off["E_hg"][-1] / off["K"][-1] > 0.05
+    assert on["E_hg"][-1] / on["K"][-1] < 0.01
+
+
+def test_converges_to_the_euler_history_not_the_papers_early_times():
+    # SPEC.md 5: a faithful Lagrangian solver gives the Euler times (the paper's sit ~25% early)
+    lag = expansion.run("lagrange", 48, save=False).meta
+    eul = expansion.run("euler", 48, save=False, eta=0.05, integrator="rkl2").meta
+    assert lag["status"] == "ok" and lag["min_confirmed"] and lag["inverted_max"] == 0
+    assert lag["t_max"] == pytest.approx(eul["t_max"], rel=0.03)
+    assert lag["t_min"] == pytest.approx(eul["t_min"], rel=0.06)
+    assert lag["K_max"] == pytest.approx(eul["K_max"], rel=0.12)
+
+
+def test_inverted_zones_are_counted():
+    s = lagrange.LagrangeSolver(Problem(12), lagrange.Params())
+    st = s.init()
+    X = st["X"].copy()
+    X[5, 5] = X[6, 6] + 0.3   # drag a node past its diagonal neighbour
+    obs = s.observe(dict(X=X, u=st["u"], e=st["e"]))
+    assert obs["inverted"] >= 1
+
+
+def test_mesh_pngs(tmp_path):
+    rec = expansion.run("lagrange", 12, scene=Scene.table1().with_(t_end=2.0, images=("mesh",)),
+                        out=tmp_path / "r")
+    files = sorted(p.name for p in (tmp_path / "r").iterdir())
+    assert "mesh-t0.png" in files and "mesh-final.png" in files and "snapshots.npz" in files
+    assert rec.snapshots["X_final"].shape == (12, 12, 2)
+
+
+@pytest.mark.parametrize("kw", [dict(viscosity="bulk"), dict(hourglass=-1.0), dict(cfl=2.0)])
+def test_bad_params(kw):
+    with pytest.raises(ValueError):
+        lagrange.Params(**kw)
