@@ -124,7 +124,7 @@ def run(method: str, n: int, scene: Scene | None = None, out: str | os.PathLike 
             if scene.images:
                 from .figures import record_images
                 record_images(record, scene, stage / "record")
-            keep = [f for f in ("log.lammps", "traj.lammpstrj") if (stage / f).exists()]
+            keep = [f for f in ("log.lammps", "traj.lammpstrj.gz") if (stage / f).exists()]
             for f in keep:
                 shutil.move(str(stage / f), stage / "record" / f)
             if out.exists():

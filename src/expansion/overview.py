@@ -18,6 +18,7 @@ CASES = [  # (method, n, params): a couple of minutes in all on 2 cores
     ("spam_m", 64, {}),
     ("euler", 48, {"eta": 0.05, "integrator": "rkl2"}),
     ("euler", 48, {"eta": 0.10, "integrator": "rkl2"}),
+    ("lagrange", 48, {}),
 ]
 
 

@@ -35,14 +35,19 @@ class Record:
         return self.columns[key]
 
     # -- disk ---------------------------------------------------------------
-    def save(self, folder: str | os.PathLike) -> Path:
-        folder = Path(folder)
-        folder.mkdir(parents=True, exist_ok=True)
+    def save_history(self, path: str | os.PathLike) -> Path:
+        """The time series alone, as CSV (``t`` and one column per series), atomically."""
+        path = Path(path)
         names = list(self.columns)
         data = np.column_stack([np.asarray(self.columns[k], dtype=float) for k in names]) \
             if names else np.empty((0, 0))
-        _atomic(folder / "history.csv",
-                lambda f: np.savetxt(f, data, delimiter=",", header=",".join(names), comments="", fmt="%.17g"))
+        _atomic(path, lambda f: np.savetxt(f, data, delimiter=",", header=",".join(names), comments="", fmt="%.17g"))
+        return path
+
+    def save(self, folder: str | os.PathLike) -> Path:
+        folder = Path(folder)
+        folder.mkdir(parents=True, exist_ok=True)
+        self.save_history(folder / "history.csv")
         if self.snapshots:
             _atomic(folder / "snapshots.npz", lambda f: np.savez_compressed(f, **self.snapshots), binary=True)
         _atomic(folder / "summary.json", lambda f: f.write(to_json(self.meta, indent=2) + "\n"))

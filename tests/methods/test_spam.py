@@ -84,11 +84,13 @@ def test_lmp_executable_runs_the_same_trajectory(tmp_path):
                    cwd=tmp_path, check=True)
     rec = expansion.run("spam", n, out=tmp_path / "py", dt=dt,
                         scene=Scene.table1().with_(t_end=t_end, dump_every=every * dt, sample_every_tau=every * dt / L))
-    a = (tmp_path / "spam-n16.lammpstrj").read_text()
-    b = (tmp_path / "py" / "traj.lammpstrj").read_text()
+    import gzip
+    a = gzip.open(tmp_path / "spam-n16.lammpstrj.gz", "rt").read()
+    b = gzip.open(tmp_path / "py" / "traj.lammpstrj.gz", "rt").read()
     assert a == b
-    # and the MDAnalysis path gives the in-situ K(t), to single precision
-    from expansion.dumps import KineticEnergyHistory, open_dump
-    res = KineticEnergyHistory(open_dump(tmp_path / "spam-n16.lammpstrj", dt)).run().results
+    # and the MDAnalysis path gives the in-situ K(t) to round-off (double-precision columns)
+    from expansion.dumps import ke_history
+    res = ke_history(tmp_path / "spam-n16.lammpstrj.gz", dt, L=L)
+    assert res.precision == "double"
     np.testing.assert_allclose(res.t, rec.t, rtol=1e-12)
-    np.testing.assert_allclose(res.K, rec["K"], rtol=2e-5, atol=1e-9 * rec["K"].max())
+    np.testing.assert_allclose(res.K, rec["K"], rtol=1e-8, atol=1e-12 * rec["K"].max())

@@ -63,7 +63,7 @@ def deck_variables(problem, scene, params, data: str, pair=None, threads=None, a
                 dump_every=dump_every, dump_file=DUMP_FILE)
 
 
-DUMP_FILE = "traj.lammpstrj"
+DUMP_FILE = "traj.lammpstrj.gz"
 
 
 def run(problem, scene, params: Params, workdir, progress=None):

@@ -1,0 +1,80 @@
+"""The MDAnalysis path: dumps of SPAM and SPAM_M runs give the in-situ K(t); bad dumps are one line."""
+import gzip
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import expansion
+from expansion.dumps import DumpError, ke_history
+from expansion.problem import Problem
+from expansion.scene import Scene
+
+pytestmark = pytest.mark.lammps
+SCRIPT = Path(__file__).resolve().parents[2] / "analysis" / "ke_history.py"
+
+
+@pytest.fixture(scope="module", params=["spam", "spam_m"])
+def dumped_run(request, tmp_path_factory):
+    n, dt = 16, 0.05
+    L = Problem(n).box("particles")
+    out = tmp_path_factory.mktemp(request.param) / "run"
+    every = 10 * dt
+    rec = expansion.run(request.param, n, out=out, scene=Scene.table1().with_(
+        t_end=30 * every, dump_every=every, sample_every_tau=every / L))
+    return out, rec
+
+
+def test_dump_reproduces_the_in_situ_history(dumped_run):
+    out, rec = dumped_run
+    res = ke_history(out / "traj.lammpstrj.gz", rec.meta["dt"], L=rec.meta["L"])
+    assert res.precision == "double"
+    np.testing.assert_allclose(res.t, rec.t, rtol=1e-12)
+    # issue 6: to 1e-8 relative; the same positions in double precision give round-off
+    assert np.max(np.abs(res.K - rec["K"])) <= 1e-8 * np.max(rec["K"])
+    np.testing.assert_allclose(res.K_particles, rec["K_particles"], rtol=1e-10)
+
+
+def test_script_writes_ke_history(dumped_run):
+    out, _ = dumped_run
+    r = subprocess.run([sys.executable, str(SCRIPT), str(out)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert "max |dK| / K_max" in r.stdout and (out / "ke_history.csv").exists()
+
+
+def test_truncated_dump_reports_the_frame_and_keeps_the_rest(dumped_run, tmp_path):
+    out, rec = dumped_run
+    text = gzip.open(out / "traj.lammpstrj.gz", "rt").read()
+    lines = text.splitlines(keepends=True)
+    per = len(lines) // len(rec.t)                      # lines per frame
+    bad = tmp_path / "traj.lammpstrj.gz"
+    cut = lines[: 3 * per + per // 2]                   # three whole frames, then half of one
+    cut[3 * per + 12] = "garbage here\n"
+    with gzip.open(bad, "wt") as f:
+        f.writelines(cut)
+    with pytest.raises(DumpError, match="frame") as err:
+        ke_history(bad, rec.meta["dt"], L=rec.meta["L"])
+    kept = err.value.results
+    assert kept is not None and len(kept.t) == 3
+    np.testing.assert_allclose(kept.K, rec["K"][:3], rtol=1e-8)
+
+
+def test_missing_dump_is_one_line(tmp_path):
+    (tmp_path / "summary.json").write_text('{"dt": 0.05}')
+    r = subprocess.run([sys.executable, str(SCRIPT), str(tmp_path)], capture_output=True, text=True)
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
+
+
+def test_corrupt_frame_reports_the_frame(dumped_run, tmp_path):
+    out, rec = dumped_run
+    lines = gzip.open(out / "traj.lammpstrj.gz", "rt").read().splitlines(keepends=True)
+    per = len(lines) // len(rec.t)
+    lines[5 * per + 20] = "1 1 not-a-number 0 0 0 0 0 0 0 0 0\n"   # a whole dump, one bad line in frame 5
+    bad = tmp_path / "traj.lammpstrj.gz"
+    with gzip.open(bad, "wt") as f:
+        f.writelines(lines)
+    with pytest.raises(DumpError, match="frame 5") as err:
+        ke_history(bad, rec.meta["dt"], L=rec.meta["L"])
+    assert len(err.value.results.t) == 5
