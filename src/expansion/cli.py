@@ -102,7 +102,12 @@ def build_parser() -> _Parser:
     lat.add_argument("--n", type=_positive_int, required=True)
     lat.add_argument("--out", required=True, help="data file to write")
 
-    for name, what in [("table1", "run every row of Table I"), ("figures", "regenerate the paper's figures"),
+    t1 = sub.add_parser("table1", help="run every row of Table I and extrapolate to the continuum limit")
+    t1.add_argument("--quick", action="store_true", help="only the rows that take seconds (N <= 64^2, V <= 48^2)")
+    t1.add_argument("--force", action="store_true", help="rerun rows whose results exist")
+    t1.add_argument("--jobs", type=_positive_int, default=2, help="grid rows run at once [2]")
+    t1.add_argument("--root", default="results", help="results folder [results]")
+    for name, what in [("figures", "regenerate the paper's figures"),
                        ("bench", "run time against error"), ("stress", "numerical stability stress tests")]:
         sub.add_parser(name, help=f"{what} (not yet)")
     return p
@@ -197,6 +202,10 @@ def main(argv=None) -> int:
             raise UsageError(f"unrecognized arguments: {' '.join(rest)}")
         if args.command == "lattice":
             return cmd_lattice(args)
+        if args.command == "table1":
+            from .table1 import run_table
+            run_table(root=args.root, quick=args.quick, force=args.force, jobs=args.jobs)
+            return 0
         if args.command == "overview":
             from .overview import run_overview
             run_overview(progress_factory=lambda: _progress_bar(sys.stderr.isatty())[0])
