@@ -24,10 +24,10 @@ test-slow: $(STAMP)       ## only the slow physics checks
 bench: $(STAMP)
 	.venv/bin/expansion bench
 
-table1: $(STAMP)
+table1: $(STAMP)          ## every Table I row (about half an hour; finished rows are reused)
 	.venv/bin/expansion table1
 
-figures: $(STAMP)
+figures: $(STAMP)         ## the paper's figures and results/REPORT.md (after table1 for the convergence plot)
 	.venv/bin/expansion figures
 
 clean:

@@ -107,8 +107,9 @@ def build_parser() -> _Parser:
     t1.add_argument("--force", action="store_true", help="rerun rows whose results exist")
     t1.add_argument("--jobs", type=_positive_int, default=2, help="grid rows run at once [2]")
     t1.add_argument("--root", default="results", help="results folder [results]")
-    for name, what in [("figures", "regenerate the paper's figures"),
-                       ("bench", "run time against error"), ("stress", "numerical stability stress tests")]:
+    fg = sub.add_parser("figures", help="regenerate the paper's figures into results/figures (PNG)")
+    fg.add_argument("--root", default="results", help="results folder [results]")
+    for name, what in [("bench", "run time against error"), ("stress", "numerical stability stress tests")]:
         sub.add_parser(name, help=f"{what} (not yet)")
     return p
 
@@ -205,6 +206,12 @@ def main(argv=None) -> int:
         if args.command == "table1":
             from .table1 import run_table
             run_table(root=args.root, quick=args.quick, force=args.force, jobs=args.jobs)
+            return 0
+        if args.command == "figures":
+            from .figures import make_figures
+            from .report import write_report
+            make_figures(root=args.root)
+            print(f"report: {write_report(args.root)}")
             return 0
         if args.command == "overview":
             from .overview import run_overview

@@ -47,12 +47,23 @@ def run_lammps_method(session, problem, scene, params, L, progress=None):
             return f"energy drift {drift:.3g} exceeds {params.max_drift:g}"
         return None
 
+    snap_steps = sorted({int(round(x * L / dt)) for x in scene.snapshots_tau if x * L <= t_stop + 1e-9})
+    snaps = {}
     loop_start = time.perf_counter()
     try:
         with session:
             problem_msg = sample()
+            if 0 in snap_steps:
+                snaps["X_t0"] = session.positions()
+            next_sample = every
             while problem_msg is None and session.step < nmax:
-                session.run(min(every, nmax - session.step))
+                target = min([next_sample, nmax] + [k for k in snap_steps if k > session.step])
+                session.run(target - session.step)
+                if session.step in snap_steps:
+                    snaps[f"X_t{session.step * dt:.6g}"] = session.positions()
+                if session.step not in (next_sample, nmax):
+                    continue  # a snapshot between samples
+                next_sample += every
                 problem_msg = sample()
                 if progress is not None:
                     progress(session.step * dt, t_stop)
@@ -69,4 +80,4 @@ def run_lammps_method(session, problem, scene, params, L, progress=None):
     columns = {k: np.asarray(c[:n], dtype=float) for k, c in cols.items()}
     meta = dict(status=status, message=message, steps=session.step, dt=dt,
                 sample_every_steps=every, loop_s=time.perf_counter() - loop_start)
-    return Record(columns, meta)
+    return Record(columns, meta, snaps)
