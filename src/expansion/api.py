@@ -16,6 +16,8 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
+
 from . import __version__
 from . import diagnostics as dg
 from .methods import get as get_method
@@ -116,6 +118,15 @@ def run(method: str, n: int, scene: Scene | None = None, out: str | os.PathLike 
             params=dataclasses.asdict(p), scene_settings=dataclasses.asdict(scene),
             versions=versions(), command=" ".join(sys.argv), out=str(out) if save else None,
         )
+        if "S" in record.columns and len(record.t) > 1:
+            import math
+            S, t = record["S"], record["t"]
+            rise = dg.rise_times(t, S, total=math.log(4.0))
+            record.meta.update(
+                S0=float(S[0]), dS_tau=float(np.interp(L, t, S) - S[0]) if t[-1] >= L else None,
+                dS_2tau=float(np.interp(2 * L, t, S) - S[0]) if t[-1] >= 2 * L * (1 - 1e-9) else None,
+                dS_expected=math.log(4.0),
+                t50_tau=None if rise[0.5] is None else rise[0.5] / L, t90_tau=None if rise[0.9] is None else rise[0.9] / L)
         if scene.stop == "first-min" and record.meta["status"] == "ok" and not ext["min_confirmed"]:
             record.meta["status"] = "no-minimum"
             record.meta["message"] = f"first minimum not confirmed by t = {record['t'][-1]:.6g}"

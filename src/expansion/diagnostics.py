@@ -122,3 +122,42 @@ def lucy_self_energy(N: int, h: float = 6.0, m: float = 1.0) -> float:
     energy sum_i rho_i/2 = pe + N m w(0)/2 (SPEC.md 3).
     """
     return N * m * 5.0 / (math.pi * h * h) / 2.0
+
+
+def coarse_grained_entropy(x: np.ndarray, v: np.ndarray, L: float, h: float = 6.0, m: float = 1.0,
+                           e_internal: np.ndarray | None = None) -> float:
+    """S/N = mean_i ln(e_i / rho_i), from smoothed local fields (SPEC.md 6; Hoover & Posch,
+    Phys. Rev. E 59, 1770, 1999), k = 1.
+
+    rho_i is the summation density; e_i = e_int,i + e_eff,i with the thermal part
+    2 e_eff = <v^2>_i - |<v>_i|^2 from kernel-weighted averages at each particle, and
+    e_int = rho/2 (SPAM, whose internal energy is the pair potential) unless
+    ``e_internal`` (N,) is given (SPAM_M integrates its own e_i).
+    """
+    pairs = kernels.pair_list(x, L, h)
+    rho = kernels.summation_density(x, L, h, m, pairs=pairs)
+    mean_v, mean_v2 = kernels.smoothed_moments(x, v, L, h, pairs=pairs)
+    e_eff = 0.5 * np.maximum(mean_v2 - np.sum(mean_v * mean_v, axis=1), 0.0)
+    e_int = 0.5 * rho if e_internal is None else np.asarray(e_internal)
+    return float(np.mean(np.log((e_int + e_eff) / rho)))
+
+
+def rise_times(t: np.ndarray, S: np.ndarray, fractions=(0.5, 0.9), total: float | None = None) -> dict:
+    """First times at which S - S(0) reaches each fraction of ``total`` (default: of its final value),
+    interpolated between samples; None if never reached."""
+    t, S = np.asarray(t, float), np.asarray(S, float)
+    dS = S - S[0]
+    total = dS[-1] if total is None else total
+    out = {}
+    for f in fractions:
+        hit = np.nonzero(dS >= f * total)[0]
+        if len(hit) == 0 or total == 0:
+            out[f] = None
+            continue
+        k = hit[0]
+        if k == 0:
+            out[f] = float(t[0])
+        else:
+            a, b = dS[k - 1], dS[k]
+            out[f] = float(t[k - 1] + (f * total - a) / (b - a) * (t[k] - t[k - 1]))
+    return out

@@ -54,6 +54,10 @@ def mesh_png(X: np.ndarray, L: float, path: Path, title: str) -> Path:
 def record_images(record, scene, folder: Path) -> list[Path]:
     """The PNGs the scene asks for (``scene.images``), from the record's snapshots."""
     out = []
+    if "snapshots" in scene.images and record.meta.get("layout") == "particles" and record.snapshots:
+        meta = record.meta
+        out.append(_snapshot_grid(record, f"{meta['method']}, {scene.name}, N = {meta['N']}",
+                                  folder / "snapshots.png", taus=scene.snapshots_tau))
     if "mesh" in scene.images:
         meta = record.meta
         for key, X in record.snapshots.items():
@@ -90,12 +94,12 @@ def _run_or_reuse(method, n, scene, folder: Path, **params):
     return run(method, n, scene=scene, out=folder, **params)
 
 
-def _snapshot_grid(rec, title, path):
-    """Particle positions at each snapshot time, one panel each (Figs. 4, 6)."""
+def _snapshot_grid(rec, title, path, taus=None):
+    """Particle positions at each snapshot time, one panel each (Figs. 2, 4, 6)."""
     plt = _pyplot()
     L = rec.meta["L"]
     times = {k: float(k[3:]) for k in rec.snapshots if k.startswith("X_t")}
-    keys = [min(times, key=lambda k: abs(times[k] - tau * L)) for tau in SNAP_TAU]  # the paper's five times
+    keys = [min(times, key=lambda k: abs(times[k] - tau * L)) for tau in (taus or SNAP_TAU)]  # the paper's times
     fig, axes = plt.subplots(1, len(keys), figsize=(3.2 * len(keys), 3.4))
     for ax, k in zip(np.atleast_1d(axes), keys):
         x = (rec.snapshots[k] + L / 2) % L - L / 2

@@ -474,3 +474,41 @@ class VerletList:
         return a, edot, dv
 
 
+
+
+@nb.njit(cache=True)
+def _smoothed_moments(N, I, J, R, v, h):
+    """Kernel-weighted <v> (N, 2) and <v^2> (N,), self term included."""
+    w0 = _w(0.0, h)
+    den = np.full(N, w0)
+    m1 = np.empty((N, 2))
+    m2 = np.empty(N)
+    for i in range(N):
+        m1[i, 0] = w0 * v[i, 0]
+        m1[i, 1] = w0 * v[i, 1]
+        m2[i] = w0 * (v[i, 0] ** 2 + v[i, 1] ** 2)
+    for p in range(I.shape[0]):
+        w = _w(R[p], h)
+        i, j = I[p], J[p]
+        den[i] += w
+        den[j] += w
+        vi2 = v[i, 0] ** 2 + v[i, 1] ** 2
+        vj2 = v[j, 0] ** 2 + v[j, 1] ** 2
+        m2[i] += w * vj2
+        m2[j] += w * vi2
+        for k in range(2):
+            m1[i, k] += w * v[j, k]
+            m1[j, k] += w * v[i, k]
+    for i in range(N):
+        m1[i, 0] /= den[i]
+        m1[i, 1] /= den[i]
+        m2[i] /= den[i]
+    return m1, m2
+
+
+def smoothed_moments(x, v, L, h=6.0, pairs=None):
+    """<v>_i = sum_j v_j w_ij / sum_j w_ij and <v^2>_i likewise (self term included)."""
+    if pairs is None:
+        pairs = pair_list(x, L, h)
+    i, j, _, _, r = pairs
+    return _smoothed_moments(len(x), i, j, r, np.ascontiguousarray(v[:, :2], dtype=float), float(h))

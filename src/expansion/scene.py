@@ -38,7 +38,8 @@ class Scene:
     dump_every : LAMMPS dump spacing in time units (None: no dump).
     quantities : the recorded time series, a subset of QUANTITIES.
     rise : relative rise (drop) of K that confirms a minimum (maximum).
-    images : PNGs to write beside the record: ``mesh`` (each mesh snapshot).
+    images : PNGs to write beside the record: ``mesh`` (each mesh snapshot),
+        ``snapshots`` (the particle snapshots in one panel row).
     """
 
     name: str
@@ -63,8 +64,9 @@ class Scene:
             raise ValueError("sample_every_tau must be positive")
         if self.t_end is not None and not self.t_end > 0:
             raise ValueError(f"t_end must be positive, got {self.t_end}")
-        if set(self.images) - {"mesh"}:
-            raise ValueError(f"unknown images {sorted(set(self.images) - {'mesh'})}; choose from mesh")
+        if set(self.images) - {"mesh", "snapshots"}:
+            raise ValueError(f"unknown images {sorted(set(self.images) - {'mesh', 'snapshots'})}; "
+                             "choose from mesh, snapshots")
         if self.dump_every is not None and not self.dump_every > 0:
             raise ValueError(f"dump_every must be positive, got {self.dump_every}")
 
@@ -84,8 +86,8 @@ class Scene:
     def free_expansion(cls) -> "Scene":
         """The fourfold free expansion (Fig. 2): snapshots, K(t) and entropy to 2 tau."""
         return cls(name="free-expansion", problem="free-expansion", stop="t-end", t_end_tau=2.0,
-                   snapshots_tau=(0.125, 0.25, 0.5, 1.0, 2.0),
-                   quantities=("K", "K_particles", "energy", "momentum", "entropy"))
+                   sample_every_tau=1.0 / 100.0, snapshots_tau=(0.125, 0.25, 0.5, 1.0, 2.0),
+                   quantities=("K", "K_particles", "energy", "momentum", "entropy"), images=("snapshots",))
 
     @classmethod
     def named(cls, name: str) -> "Scene":

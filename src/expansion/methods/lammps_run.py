@@ -159,6 +159,10 @@ class LammpsSession:
         data = self.lmp.gather_atoms(name, 1, 3)
         return np.ctypeslib.as_array(data).reshape(N, 3)[:, :2].copy()
 
+    def gather_scalar(self, name: str) -> np.ndarray:
+        """(N,) copy of a per-atom scalar (e.g. the custom ``d_e``) of every atom, by atom ID."""
+        return np.ctypeslib.as_array(self.lmp.gather_atoms(name, 1, 1)).copy()
+
     def positions(self) -> np.ndarray:
         return self._gather("x")
 

@@ -17,8 +17,11 @@ from .. import diagnostics as dg
 from ..record import Record
 
 
-def run_lammps_method(session, problem, scene, params, L, progress=None):
+def run_lammps_method(session, problem, scene, params, L, progress=None, internal_energy=None):
     """Sample the running ``session`` until ``scene`` is satisfied; return a Record.
+
+    ``internal_energy(session)``, if given, returns the per-particle internal
+    energy by atom ID, for the entropy (SPAM_M); SPAM's is rho/2.
     """
     dt = params.dt
     h = problem.h
@@ -26,7 +29,7 @@ def run_lammps_method(session, problem, scene, params, L, progress=None):
     t_stop = scene.end_time(L)
     nmax = int(math.ceil(t_stop / dt - 1e-9))
     q = set(scene.quantities)
-    cols = {k: [] for k in ["t", "K", "K_particles", "U", "E", "px", "py"]}
+    cols = {k: [] for k in ["t", "K", "K_particles", "U", "E", "px", "py"] + (["S"] if "entropy" in q else [])}
     status, message = "ok", ""
 
     def sample():
@@ -39,6 +42,9 @@ def run_lammps_method(session, problem, scene, params, L, progress=None):
         U = session.variable("U")
         cols["U"].append(U)
         cols["E"].append(cols["K_particles"][-1] + U)
+        if "entropy" in q:
+            e_int = internal_energy(session) if internal_energy is not None else None
+            cols["S"].append(dg.coarse_grained_entropy(x, v, L, h, e_internal=e_int))
         p = v.sum(axis=0)
         cols["px"].append(p[0])
         cols["py"].append(p[1])

@@ -160,7 +160,8 @@ def run(problem, scene, params: Params, workdir, progress=None):
         holder["fix"].attach(lmp)
 
     session = LammpsSession("in.spam", variables, workdir, before_setup=attach)
-    record = run_lammps_method(session, problem, scene, params, L, progress=progress)
+    record = run_lammps_method(session, problem, scene, params, L, progress=progress,
+                               internal_energy=lambda s: s.gather_scalar("d_e"))
     fix = holder["fix"]
     record.meta.update(callback_s=fix.seconds, verlet_builds=fix.verlet.builds)
     return record
