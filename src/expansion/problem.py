@@ -63,12 +63,13 @@ class Problem:
 
         sinusoid: particles of unit mass at mean density 1/(1+a)^2 give
         L = (1+a) n (= 1.9 n); grids have unit spacing, L = n (SPEC.md 2).
-        free-expansion: a unit lattice filling the central half, L = 2 n.
+        free-expansion: particles, a unit lattice filling the central half,
+        L = 2 n; grids, unit zones, L = n (the gas fills n/2 x n/2 of them).
         """
         if layout not in ("particles", "grid"):
             raise ValueError(f"layout must be 'particles' or 'grid', got {layout!r}")
         if self.name == "free-expansion":
-            return 2.0 * self.n
+            return 2.0 * self.n if layout == "particles" else float(self.n)
         return (1.0 + self.amplitude) * self.n if layout == "particles" else float(self.n)
 
     def mass(self, layout: str) -> float:
@@ -157,4 +158,6 @@ class Problem:
         a+1 holds mass (L/n)^2 / (1+a)^2 = 1/3.61 for a unit grid.
         """
         L = self.box("grid")
+        if self.name == "free-expansion":  # uniform gas: a uniform mesh; zone masses follow rho
+            return np.arange(self.n) * (L / self.n) - L / 2.0, L
         return self.mapped_coordinates(self.n, L, offset=0.0), L

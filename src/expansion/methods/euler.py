@@ -58,6 +58,7 @@ class Params:
     integrator: str = "rk4"
     cfl: float = 0.5
     diffusive_safety: float = 0.9
+    rho_floor: float = 1e-3
 
     def __post_init__(self):
         if not (math.isfinite(self.eta) and self.eta >= 0):
@@ -66,6 +67,8 @@ class Params:
             raise ValueError(f"integrator must be one of {', '.join(INTEGRATORS)}, got {self.integrator!r}")
         if not 0 < self.cfl <= 1.0:
             raise ValueError(f"cfl must lie in (0, 1], got {self.cfl!r}")
+        if not self.rho_floor > 0:
+            raise ValueError(f"rho_floor must be positive, got {self.rho_floor!r}")
         if not 0 < self.diffusive_safety <= 1.0:
             raise ValueError(f"diffusive safety must lie in (0, 1], got {self.diffusive_safety!r}")
 
@@ -118,11 +121,17 @@ class EulerSolver:
 
     # -- state -------------------------------------------------------------
     def init(self) -> np.ndarray:
-        """Fields sampled from the formula: rho at the centres, e = rho/2 at the nodes, v = 0."""
+        """Fields sampled from the formula: rho at the centres, e = rho/2 at the nodes, v = 0.
+
+        Vacuum (the free expansion) is a gas of density ``rho_floor`` with
+        e = rho_floor/2: the scheme has no empty zones. The sinusoid's least
+        density, 0.0028, lies above the default floor, which then does nothing.
+        """
         xn, L = self.problem.grid_points(staggered=False)
         xc, _ = self.problem.grid_points(staggered=True)
-        rho_c = self.problem.density(xc[:, None], xc[None, :], L)
-        e_n = 0.5 * self.problem.density(xn[:, None], xn[None, :], L)
+        floor = self.p.rho_floor
+        rho_c = np.maximum(self.problem.density(xc[:, None], xc[None, :], L), floor)
+        e_n = 0.5 * np.maximum(self.problem.density(xn[:, None], xn[None, :], L), floor)
         rho_n = centre_to_node(rho_c)
         return np.stack([rho_c, np.zeros_like(rho_c), np.zeros_like(rho_c), rho_n * e_n])
 
@@ -272,4 +281,6 @@ def run(problem, scene, params: Params, workdir=None, progress=None):
     L = problem.box("grid")
     record = run_grid(solver, scene, L, progress=progress)
     record.meta.update(eta=params.eta, eta_v=params.eta / 3.0, kappa=params.eta)
+    if problem.name == "free-expansion":
+        record.meta["vacuum"] = f"density floor {params.rho_floor:g} (e = rho/2 there)"
     return record

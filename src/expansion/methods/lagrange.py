@@ -4,7 +4,8 @@ Mesh: n x n periodic nodes, mapped like the particle lattice so that every
 zone holds mass (L/n)^2/(1+a)^2 = 1/3.61 (SPEC.md 2, Fig. 3 left). Zone (i, j)
 has corners 1..4 = nodes (i, j), (i+1, j), (i+1, j+1), (i, j+1),
 counter-clockwise. Node mass: a quarter of each of its four zones, so every
-node carries 1/3.61 too.
+node carries 1/3.61 too. The free expansion uses a uniform mesh whose zone
+masses follow rho, with vacuum as gas at ``rho_floor`` (no empty zones).
 
 Compatible staggered hydrodynamics (Caramana, Burton, Shashkov & Whalen,
 J. Comput. Phys. 146, 227, 1998):
@@ -72,6 +73,7 @@ class Params:
     c_quad: float = 2.0
     cfl: float = 0.3
     max_dvol: float = 0.05
+    rho_floor: float = 1e-3
 
     def __post_init__(self):
         if self.viscosity not in VISCOSITIES:
@@ -81,6 +83,8 @@ class Params:
                 raise ValueError(f"{k} must be >= 0, got {getattr(self, k)!r}")
         if not 0 < self.cfl <= 1:
             raise ValueError(f"cfl must lie in (0, 1], got {self.cfl!r}")
+        if not self.rho_floor > 0:
+            raise ValueError(f"rho_floor must be positive, got {self.rho_floor!r}")
         if not 0 < self.max_dvol < 1:
             raise ValueError(f"max_dvol must lie in (0, 1), got {self.max_dvol!r}")
 
@@ -149,16 +153,21 @@ class LagrangeSolver:
         nodes, self.L = problem.mapped_mesh()
         self.mesh = Mesh(self.n, self.L)
         self.nodes1d = nodes
-        self.M = problem.mass("grid") / problem.N   # every zone, and every node, holds 1/3.61
-        self.first_inverted = None
+        q = nodes
+        self.X0 = np.stack(np.meshgrid(q, q, indexing="ij"), axis=-1)
+        A, _ = area_and_gradient(self.mesh.corners(self.X0))
+        if problem.name == "sinusoid":   # the mapped mesh: every zone holds exactly 1/3.61
+            self.M = np.full((self.n, self.n), problem.mass("grid") / problem.N)
+        else:                            # uniform mesh; vacuum is gas at rho_floor (no empty zones)
+            c = self.mesh.corners(self.X0).mean(axis=0)
+            self.M = np.maximum(problem.density(c[..., 0], c[..., 1], self.L), params.rho_floor) * A
+        self.m = self.mesh.gather(np.broadcast_to(0.25 * self.M[None, ..., None], (4, self.n, self.n, 1)))[..., 0]
 
     def init(self):
-        q = self.nodes1d
-        X = np.stack(np.meshgrid(q, q, indexing="ij"), axis=-1)
-        C = self.mesh.corners(X)
+        C = self.mesh.corners(self.X0)
         A, _ = area_and_gradient(C)
         rho = self.M / A
-        return dict(X=X, u=np.zeros_like(X), e=0.5 * rho)  # e = rho/2 (SPEC.md 2)
+        return dict(X=self.X0.copy(), u=np.zeros_like(self.X0), e=0.5 * rho)  # e = rho/2 (SPEC.md 2)
 
     # -- forces -------------------------------------------------------------------
     def forces(self, X, u, e):
@@ -221,7 +230,7 @@ class LagrangeSolver:
 
     def advance(self, s, dt):
         X, u, e = s["X"], s["u"], s["e"]
-        M, m = self.M, self.M
+        M, m = self.M, self.m[..., None]
         f, _ = self.forces(X, u, e)
         F = self.mesh.gather(f)
         # predictor: half step with the forces at t^n
@@ -239,12 +248,12 @@ class LagrangeSolver:
     # -- diagnostics ---------------------------------------------------------------
     def observe(self, s) -> dict:
         u = s["u"]
-        K = dg.grid_ke(np.full(u.shape[:2], self.M), u[..., 0], u[..., 1])
-        Ui = float(self.M * s["e"].sum())
+        K = dg.grid_ke(self.m, u[..., 0], u[..., 1])
+        Ui = float(np.sum(self.M * s["e"]))
         _, aux = self.forces(s["X"], u, s["e"])
         qhg = aux["qhg"]
-        return dict(K=K, U=Ui, E=K + Ui, px=float(self.M * u[..., 0].sum()), py=float(self.M * u[..., 1].sum()),
-                    E_hg=float(0.5 * self.M * np.sum(qhg * qhg)), inverted=float(np.sum(aux["A"] <= 0)))
+        return dict(K=K, U=Ui, E=K + Ui, px=float(np.sum(self.m * u[..., 0])), py=float(np.sum(self.m * u[..., 1])),
+                    E_hg=float(0.5 * np.sum(self.M[..., None] * qhg * qhg)), inverted=float(np.sum(aux["A"] <= 0)))
 
     def check(self, s):
         if not (np.all(np.isfinite(s["X"])) and np.all(np.isfinite(s["u"])) and np.all(np.isfinite(s["e"]))):
@@ -260,6 +269,8 @@ def run(problem, scene, params: Params, workdir=None, progress=None):
     record = run_grid(solver, scene, solver.L, progress=progress, snapshot=lambda s: s["X"])
     inv = record["inverted"]
     hit = np.nonzero(inv > 0)[0]
+    if problem.name == "free-expansion":
+        record.meta["vacuum"] = f"density floor {params.rho_floor:g} (e = rho/2 there)"
     record.meta.update(viscosity=params.active_viscosity, hourglass=params.active_hourglass,
                        inverted_max=int(inv.max()) if len(inv) else 0,
                        first_inverted_t=float(record.t[hit[0]]) if len(hit) else None)
