@@ -1,0 +1,58 @@
+"""The free-expansion scene: the problem, the entropy diagnostic, and what each method does."""
+import math
+
+import numpy as np
+import pytest
+
+import expansion
+from expansion import diagnostics as dg
+from expansion.problem import Problem
+from expansion.scene import Scene
+
+
+def test_problem_geometry():
+    p = Problem(16, name="free-expansion")
+    x, L = p.lattice()
+    assert L == 32 and np.allclose(np.abs(x).max(), 7.5)          # a unit lattice in the central half
+    assert p.box("grid") == 16 and p.mass("grid") == 64 and p.E0_per_mass() == 0.5
+
+
+def test_entropy_at_rest_is_ln_half_and_thermal_motion_raises_it():
+    p = Problem(24, name="free-expansion")
+    x, L = p.lattice()
+    S0 = dg.coarse_grained_entropy(x, np.zeros_like(x), L)
+    assert S0 == pytest.approx(math.log(0.5), abs=1e-14)           # e = rho/2 for every particle
+    rng = np.random.default_rng(0)
+    v = rng.normal(scale=0.3, size=x.shape)
+    assert dg.coarse_grained_entropy(x, v, L) > S0 + 0.05
+    assert dg.coarse_grained_entropy(x, np.tile([0.3, 0.0], (len(x), 1)), L) == pytest.approx(S0, abs=1e-12)  # flow is not heat
+
+
+def test_rise_times_interpolate():
+    t = np.linspace(0, 10, 11)
+    S = 1 - np.exp(-t)
+    r = dg.rise_times(t, S, total=1.0)
+    assert r[0.5] == pytest.approx(math.log(2), abs=0.15) and r[0.9] == pytest.approx(math.log(10), abs=0.2)
+    assert dg.rise_times(t, 0.1 * S, total=1.0)[0.5] is None
+
+
+@pytest.mark.lammps
+def test_spam_entropy_rises_toward_ln4(tmp_path):
+    n = 16
+    L = Problem(n, name="free-expansion").box("particles")
+    rec = expansion.run("spam", n, scene=Scene.free_expansion().with_(t_end=L), out=tmp_path / "r")
+    m = rec.meta
+    assert m["status"] == "ok" and m["energy_drift"] < 1e-4
+    assert m["S0"] == pytest.approx(math.log(0.5))
+    # most of the ln 4 = 1.386 rise within one sound traversal time (the paper); at n = 16 ~0.8 of it
+    assert 0.5 * math.log(4) < m["dS_tau"] < 1.2 * math.log(4)
+    assert (tmp_path / "r" / "snapshots.png").exists()
+
+
+@pytest.mark.parametrize("method", ["euler", pytest.param("lagrange", marks=pytest.mark.slow)])
+def test_grid_methods_report_their_failure(method, tmp_path):
+    # Lagrange takes ever smaller steps in the floor zones before it fails (~1 min at n = 16): slow
+    rec = expansion.run(method, 16, scene=Scene.free_expansion(), out=tmp_path / "r")
+    m = rec.meta
+    assert m["status"] == "unstable" and "negative internal energy" in m["message"]
+    assert "floor" in m["vacuum"] and (tmp_path / "r" / "history.csv").exists()
