@@ -18,12 +18,27 @@ def _pyplot():
 
 
 def save_png(fig, path: Path) -> Path:
+    """Write ``fig`` to ``path`` atomically and close it."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name("." + path.name + ".tmp.png")
-    fig.savefig(tmp, dpi=120, bbox_inches="tight")
-    tmp.replace(path)
-    return path
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name("." + path.name + ".tmp.png")
+        fig.savefig(tmp, dpi=120, bbox_inches="tight")
+        tmp.replace(path)
+        return path
+    finally:
+        _pyplot().close(fig)
+
+
+def _square_panel(fig, ax, lo, hi, title, path) -> Path:
+    """Equal-aspect x-y axes over [lo, hi]^2, titled, saved."""
+    ax.set_xlim(lo, hi)
+    ax.set_ylim(lo, hi)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x")
+    ax.set_ylabel("y")
+    ax.set_title(title)
+    return save_png(fig, path)
 
 
 def mesh_png(X: np.ndarray, L: float, path: Path, title: str) -> Path:
@@ -39,16 +54,7 @@ def mesh_png(X: np.ndarray, L: float, path: Path, title: str) -> Path:
     fig, ax = plt.subplots(figsize=(6, 6))
     ax.add_collection(PolyCollection(polys, facecolors=np.where(tone[:, None], [0.55, 0.7, 0.9], [0.9, 0.93, 1.0]),
                                      edgecolors="k", linewidths=0.4))
-    ax.set_xlim(-L / 2, L / 2 + L / n)
-    ax.set_ylim(-L / 2, L / 2 + L / n)
-    ax.set_aspect("equal")
-    ax.set_xlabel("x")
-    ax.set_ylabel("y")
-    ax.set_title(title)
-    try:
-        return save_png(fig, path)
-    finally:
-        plt.close(fig)
+    return _square_panel(fig, ax, -L / 2, L / 2 + L / n, title, path)
 
 
 def record_images(record, scene, folder: Path) -> list[Path]:
@@ -111,10 +117,7 @@ def _snapshot_grid(rec, title, path, taus=None):
         ax.set_xticks([])
         ax.set_yticks([])
     fig.suptitle(title)
-    try:
-        return save_png(fig, path)
-    finally:
-        plt.close(fig)
+    return save_png(fig, path)
 
 
 def _histories(curves, title, path, xlabel="t", per_mass=False, x_over_L=False):
@@ -129,10 +132,7 @@ def _histories(curves, title, path, xlabel="t", per_mass=False, x_over_L=False):
     ax.set_title(title)
     ax.grid(alpha=0.3)
     ax.legend()
-    try:
-        return save_png(fig, path)
-    finally:
-        plt.close(fig)
+    return save_png(fig, path)
 
 
 def _density_surfaces(rec, times, path):
@@ -154,26 +154,14 @@ def _density_surfaces(rec, times, path):
         ax.set_xlabel("x")
         ax.set_ylabel("y")
         ax.set_zlabel("rho")
-    try:
-        return save_png(fig, path)
-    finally:
-        plt.close(fig)
+    return save_png(fig, path)
 
 
 def lattice_png(x, L, path, title):
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(6, 6))
     ax.scatter(x[:, 0], x[:, 1], s=1.5, c="k", linewidths=0)
-    ax.set_xlim(-L / 2, L / 2)
-    ax.set_ylim(-L / 2, L / 2)
-    ax.set_aspect("equal")
-    ax.set_xlabel("x")
-    ax.set_ylabel("y")
-    ax.set_title(title)
-    try:
-        return save_png(fig, path)
-    finally:
-        plt.close(fig)
+    return _square_panel(fig, ax, -L / 2, L / 2, title, path)
 
 
 def make_figures(root: str = "results", out=print) -> dict[str, Path]:

@@ -54,9 +54,5 @@ def plot_histories(records, path: Path) -> Path:
     ax.set_title("Sinusoidal expansion: the first maximum and minimum of K")
     ax.legend()
     ax.grid(alpha=0.3)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp.png")
-    fig.savefig(tmp, dpi=120, bbox_inches="tight")
-    plt.close(fig)
-    tmp.replace(path)
-    return path
+    from .figures import save_png
+    return save_png(fig, path)
