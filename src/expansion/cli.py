@@ -174,6 +174,9 @@ def cmd_run(args, rest) -> int:
     if args.compare:
         print("\n".join(comparison_lines(meta, method.reference_key(record.meta["params"]))),
               file=sys.stderr if args.json else sys.stdout)
+    if meta.get("inverted_max"):
+        print(f"expansion: warning: up to {meta['inverted_max']} inverted zones, the first at "
+              f"t = {meta['first_inverted_t']:.6g}", file=sys.stderr)
     if meta["status"] != "ok":
         print(f"expansion: {meta['status']}: {meta['message']}", file=sys.stderr)
     return EXIT_UNSTABLE if meta["status"] == "unstable" else 0

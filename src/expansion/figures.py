@@ -114,8 +114,8 @@ def _snapshot_grid(rec, title, path, taus=None):
         ax.set_ylim(-L / 2, L / 2)
         ax.set_aspect("equal")
         ax.set_title(f"t/tau = {float(k[3:]) / L:g}")
-        ax.set_xticks([])
-        ax.set_yticks([])
+        ax.set_xlabel("x")
+        ax.set_ylabel("y")
     fig.suptitle(title)
     return save_png(fig, path)
 
