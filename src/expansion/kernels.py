@@ -32,11 +32,6 @@ def lucy_dwdr(r, h: float = 6.0):
     return np.where(x < 1.0, -60.0 / (math.pi * h ** 3) * x * (1.0 - x) ** 2, 0.0)
 
 
-def lucy_expression(h: float = 6.0) -> str:
-    """w(r) as a Lepton expression in r, numerically identical to :func:`lucy_w`."""
-    return f"{5.0 / (math.pi * h * h):.17g}*(1+3*r/{h:.17g})*(1-r/{h:.17g})^3"
-
-
 def _check_box(L: float, h: float) -> None:
     if L < 2.0 * h:
         raise ValueError(f"box side L = {L:g} must be at least 2 h = {2 * h:g} for the minimum image")

@@ -20,12 +20,6 @@ def test_lucy_derivative_matches_finite_difference():
     np.testing.assert_allclose(kernels.lucy_dwdr(r), fd, rtol=1e-7, atol=1e-12)
 
 
-def test_lepton_expression_is_lucy():
-    r = 2.345
-    expr = kernels.lucy_expression().replace("^", "**")
-    assert eval(expr) == pytest.approx(float(kernels.lucy_w(r)), rel=1e-15)
-
-
 def _brute_pairs(x, L, rc):
     d = x[:, None, :] - x[None, :, :]
     d -= L * np.rint(d / L)

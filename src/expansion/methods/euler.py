@@ -176,9 +176,9 @@ class EulerSolver:
             FEx = FEx - (sxx * vxc + sxy * vyc) - self.kappa * Tx
             FEy = FEy - (sxy * vxc + syy * vyc) - self.kappa * Ty
         if hyperbolic or (parabolic and self.eta > 0):
-            out[1] = -centre_div(Fxx + 0 * rho_c, Fxy + 0 * rho_c)
-            out[2] = -centre_div(Fxy + 0 * rho_c, Fyy + 0 * rho_c)
-            out[3] = -centre_div(FEx + 0 * rho_c, FEy + 0 * rho_c)
+            out[1] = -centre_div(Fxx, Fxy)
+            out[2] = -centre_div(Fxy, Fyy)
+            out[3] = -centre_div(FEx, FEy)
         return out
 
     # -- time steps -------------------------------------------------------------
