@@ -161,8 +161,9 @@ def particle_cost(sizes=(64, 128), t_end_tau: float = 0.25) -> list[dict]:
             out[method] = rec.meta
         sp, sm = out["spam"], out["spam_m"]
         per = lambda m: m["loop_s"] / m["steps"]  # the stepping loop with its samples; no start-up
+        split = {f"{k}_ms": 1e3 * v / sm["steps"] for k, v in sm["callback_split_s"].items()}
         rows.append(dict(n=n, N=n * n, spam_ms=1e3 * per(sp), spam_m_ms=1e3 * per(sm), ratio=per(sm) / per(sp),
-                         callback_ms=1e3 * sm["callback_s"] / sm["steps"],
+                         callback_ms=1e3 * sm["callback_s"] / sm["steps"], **split,
                          rest_ms=1e3 * (sm["loop_s"] - sm["callback_s"]) / sm["steps"],
                          builds=sm["verlet_builds"], steps=sm["steps"]))
     return rows

@@ -89,6 +89,7 @@ class MonaghanFix:
             numba.set_num_threads(max(1, min(numba.config.NUMBA_NUM_THREADS, (os.cpu_count() or 1) // ranks)))
         self.step = None
         self.seconds = 0.0
+        self.split = dict(list=0.0, density=0.0, rates=0.0)  # the rest of ``seconds``: array moves
 
     def attach(self, lmp) -> None:
         lmp.set_fix_external_callback(self.FIX, self.callback)
@@ -120,9 +121,16 @@ class MonaghanFix:
         e_pred = np.array(e_fwd)                       # e^0 from the data file on the first call
         x2 = np.ascontiguousarray(X[:, :2])
         vl = self.verlet
+        t1 = time.perf_counter()
         vl.update(x2, ids)
+        t2 = time.perf_counter()
         rho = vl.density(x2)
+        t3 = time.perf_counter()
         a, edot, dv = vl.rates(x2, v_pred, rho, e_pred, p.alpha, p.beta, p.motion, p.xsph_eps)
+        t4 = time.perf_counter()
+        self.split["list"] += t2 - t1
+        self.split["density"] += t3 - t2
+        self.split["rates"] += t4 - t3
         if first:
             e[:] = e_pred[:nlocal]
             dv_old[:] = dv[:nlocal]
@@ -163,5 +171,6 @@ def run(problem, scene, params: Params, workdir, progress=None):
     record = run_lammps_method(session, problem, scene, params, L, progress=progress,
                                internal_energy=lambda s: s.gather_scalar("d_e"))
     fix = holder["fix"]
-    record.meta.update(callback_s=fix.seconds, verlet_builds=fix.verlet.builds)
+    record.meta.update(callback_s=fix.seconds, verlet_builds=fix.verlet.builds,
+                       callback_split_s={**fix.split, "moves": fix.seconds - sum(fix.split.values())})
     return record
