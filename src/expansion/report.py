@@ -62,8 +62,10 @@ def write_report(root: str = "results") -> Path:
             f"K = {e2['K_max']:.4g}. First minimum: SPAM t = {e1['t_min']:.4g}, K = {e1['K_min']:.4g}; "
             f"SPAM_M t = {e2['t_min']:.4g}, K = {e2['K_min']:.4g}.")
         fig("fig8_density_spam_m.png", "Fig. 8: SPAM_M density at the first maximum and minimum of K",
-            "The smoothed density rho(r) = sum_j w(|r - r_j|) on the unit grid: at the maximum the gas has spread "
-            "into the corners; at the minimum it has overshot and piled up there.")
+            "The smoothed density rho(r) = sum_j w(|r - r_j|) on the unit grid. At the maximum of K the central "
+            "peak has spread into a broad dome; at the minimum the gas has overshot: the centre has fallen below "
+            "the mean density and the density peaks lie on the cell boundary, where the flows from neighbouring "
+            "periodic images meet.")
     eul, lag = _load(runs / "euler-0.10-n48"), _load(runs / "lagrange-n48")
     if eul and lag:
         from .diagnostics import first_extrema
