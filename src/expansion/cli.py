@@ -65,7 +65,8 @@ def _methods_help() -> str:
     lines = ["methods and their options (defaults in brackets):"]
     for m in METHODS.values():
         lines.append(f"  {m.name:9s}{m.summary}")
-        opts = ", ".join(f"{_flag(f.name)} [{f.default}]" for f in dataclasses.fields(m.Params))
+        opts = ", ".join((f"--[no-]{f.name.replace('_', '-')} [{'on' if f.default else 'off'}]" if isinstance(f.default, bool)
+                          else f"{_flag(f.name)} [{f.default}]") for f in dataclasses.fields(m.Params))
         lines.append(f"  {'':9s}{opts}")
     return "\n".join(lines)
 
@@ -91,7 +92,8 @@ def build_parser() -> _Parser:
                    help="write a LAMMPS dump every DT time units (particle methods)")
     r.add_argument("--mesh-png", action="store_true",
                    help="save the initial and final mesh as PNGs (lagrange)")
-    r.add_argument("--out", default=None, help="results folder [results/<scene>/<method>-n<n>]")
+    r.add_argument("--out", default=None,
+                   help="results folder [results/sinusoid/<method>-n<n> for table1, results/<scene>/... otherwise]")
     r.add_argument("--json", action="store_true", help="print the summary as one JSON object on stdout")
     r.add_argument("--compare", action="store_true", help="print the extrema beside the paper's Table I")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
