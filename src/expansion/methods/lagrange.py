@@ -149,6 +149,7 @@ class LagrangeSolver:
 
     def __init__(self, problem, params: Params):
         self.problem, self.p = problem, params
+        self._cached = None
         self.n = problem.n
         nodes, self.L = problem.mapped_mesh()
         self.mesh = Mesh(self.n, self.L)
@@ -210,20 +211,28 @@ class LagrangeSolver:
         if p.active_hourglass > 0:
             coef = 4.0 * p.active_hourglass * rho * c * np.sqrt(np.abs(A))
             f -= (coef[..., None] * qhg)[None] * gam[..., None]
-        return f, dict(A=A, B=B, rho=rho, c=c, q=np.maximum(q, q_edge), qhg=qhg)
+        return f, dict(C=C, A=A, B=B, rho=rho, c=c, q=np.maximum(q, q_edge), qhg=qhg, U=U)
+
+    def forces_at(self, s):
+        """``forces`` of state ``s``, computed once: the time-step limit, the step's
+        predictor and the diagnostics all need the forces of the same state."""
+        if self._cached is None or self._cached[0] is not s:
+            self._cached = (s, self.forces(s["X"], s["u"], s["e"]))
+        return self._cached[1]
 
     # -- time step ----------------------------------------------------------------
     def max_dt(self, s) -> float:
-        C = self.mesh.corners(s["X"])
-        A, B = area_and_gradient(C)
+        """cfl * shortest zone height / viscous sound speed, and at most ``max_dvol`` area change.
+
+        """
+        _, aux = self.forces_at(s)
+        C, A, B = aux["C"], aux["A"], aux["B"]
         edges = np.stack([np.sqrt(np.sum((C[(k + 1) % 4] - C[k]) ** 2, axis=-1)) for k in range(4)])
         ell = np.abs(A) / np.max(edges, axis=0)              # the zone's shortest height
-        rho = self.M / A
         c2 = GAMMA * (GAMMA - 1.0) * np.maximum(s["e"], 0.0)
-        _, aux = self.forces(s["X"], s["u"], s["e"])
-        cs = np.sqrt(c2 + 2.0 * np.abs(aux["q"]) / np.abs(rho))
+        cs = np.sqrt(c2 + 2.0 * np.abs(aux["q"]) / np.abs(aux["rho"]))
         dt = self.p.cfl * np.min(ell / np.maximum(cs, 1e-300))
-        rate = np.max(np.abs(np.sum(B * self.mesh.corner_values(s["u"]), axis=(0, -1)) / A))
+        rate = np.max(np.abs(np.sum(B * aux["U"], axis=(0, -1)) / A))
         if rate > 0:
             dt = min(dt, self.p.max_dvol / rate)
         return float(dt)
@@ -231,7 +240,7 @@ class LagrangeSolver:
     def advance(self, s, dt):
         X, u, e = s["X"], s["u"], s["e"]
         M, m = self.M, self.m[..., None]
-        f, _ = self.forces(X, u, e)
+        f, _ = self.forces_at(s)
         F = self.mesh.gather(f)
         # predictor: half step with the forces at t^n
         uh = u + 0.5 * dt * F / m
@@ -250,7 +259,7 @@ class LagrangeSolver:
         u = s["u"]
         K = dg.grid_ke(self.m, u[..., 0], u[..., 1])
         Ui = float(np.sum(self.M * s["e"]))
-        _, aux = self.forces(s["X"], u, s["e"])
+        _, aux = self.forces_at(s)
         qhg = aux["qhg"]
         return dict(K=K, U=Ui, E=K + Ui, px=float(np.sum(self.m * u[..., 0])), py=float(np.sum(self.m * u[..., 1])),
                     E_hg=float(0.5 * np.sum(self.M[..., None] * qhg * qhg)), inverted=float(np.sum(aux["A"] <= 0)))
