@@ -2,7 +2,6 @@
 paragraph whose numbers are read from the results (generated, not hand-written)."""
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 from .record import Record, _atomic

@@ -1,5 +1,4 @@
 """Table I bookkeeping, the extrapolation, and the figure writers on small inputs."""
-import json
 
 import numpy as np
 import pytest

@@ -1,5 +1,4 @@
 """The SPAM_M pair loops against a direct O(N^2) evaluation of SPEC.md's equations."""
-import math
 
 import numpy as np
 import pytest
@@ -10,7 +9,6 @@ H = 6.0
 
 
 def _reference(x, v, e, alpha, beta, eps):
-    N = len(x)
     d = x[:, None, :] - x[None, :, :]
     r = np.sqrt((d ** 2).sum(-1))
     w = kernels.lucy_w(r, H)

@@ -48,7 +48,6 @@ K(t) = sum_p m_p |u_p|^2 / 2 over the nodes.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np

@@ -98,7 +98,7 @@ class MonaghanFix:
         if step == self.step:  # a second set-up on the same step: the forces stand
             return
         t0 = time.perf_counter()
-        lmp, dt, h, m, p = self.lmp, self.p.dt, self.h, self.m, self.p
+        lmp, dt, m, p = self.lmp, self.p.dt, self.m, self.p
         nall = nlocal + lmp.extract_setting("nghost")
         get = lmp.numpy.extract_atom
         X = get("x", nelem=nall, dim=3)
