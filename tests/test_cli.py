@@ -78,3 +78,11 @@ def test_default_relative_results_folder(tmp_path, capsys, monkeypatch):
     assert sorted(os.listdir(tmp_path / "results" / "sinusoid" / "spam-n16")) == \
         ["history.csv", "log.lammps", "summary.json"]
     assert os.listdir(tmp_path / "results" / "sinusoid") == ["spam-n16"]  # no staging folder left
+
+
+@pytest.mark.lammps
+@pytest.mark.parametrize("method, n", [("spam", 4), ("spam_m", 6)])
+def test_particle_box_too_small_is_bad_input(method, n, tmp_path, capsys):
+    code, out, err = _run(["run", method, "--n", str(n), "--out", str(tmp_path / "r")], capsys)
+    assert code == 2 and "too small" in err and err.count("\n") == 1
+    assert not (tmp_path / "r").exists() and [p.name for p in tmp_path.iterdir()] == []

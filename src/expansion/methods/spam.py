@@ -69,6 +69,9 @@ DUMP_FILE = "traj.lammpstrj.gz"
 def run(problem, scene, params: Params, workdir, progress=None):
     """Advance the particles in LAMMPS, recording what ``scene`` asks for."""
     x, L = problem.lattice()
+    if L < 2 * problem.h:  # the diagnostics' minimum image needs it
+        raise ValueError(f"n = {problem.n} is too small for SPAM: the box L = {L:g} must be at least "
+                         f"2 h = {2 * problem.h:g}")
     data = str(workdir / f"spam-n{problem.n}.data")
     write_data(data, x, L, f"{problem.name} lattice, n = {problem.n}, L = {L:g} (expansion)")
     session = LammpsSession("in.spam", deck_variables(problem, scene, params, data), workdir)
