@@ -67,7 +67,7 @@ def check_writable(out: Path) -> None:
 
 
 def run(method: str, n: int, scene: Scene | None = None, out: str | os.PathLike | None = None,
-        save: bool = True, progress=None, **params) -> Record:
+        save: bool = True, progress=None, resume: bool = False, **params) -> Record:
     """Run ``method`` on the ``scene``'s problem at size ``n``; return the Record.
 
     Parameters
@@ -78,6 +78,8 @@ def run(method: str, n: int, scene: Scene | None = None, out: str | os.PathLike 
     out : results folder (default ``results/<scene>/<method>-n<n>``).
     save : write ``summary.json`` and ``history.csv`` to ``out``.
     progress : optional callable ``(t, t_end)`` called after each sample.
+    resume : continue from the checkpoint beside ``out`` (``scene.checkpoint_every``
+        writes them; grid methods), if there is one.
     **params : the method's settings (see its ``Params``).
     """
     from .methods.lammps_run import mpi_rank
@@ -96,9 +98,20 @@ def run(method: str, n: int, scene: Scene | None = None, out: str | os.PathLike 
         stage = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent if save else None)).resolve()
     except OSError as exc:
         raise PermissionError(f"cannot write results to {out}: {exc.strerror or exc}") from None
+    checkpoint = None
+    if scene.checkpoint_every is not None or resume:
+        if m.layout != "grid":
+            raise ValueError(f"checkpoints are written by the grid methods only so far, not {method}")
+        from .checkpoint import Checkpoint
+        checkpoint = Checkpoint(out.parent / f".{out.name}.checkpoint.npz",
+                                dict(method=method, n=n, params=dataclasses.asdict(p),
+                                     scene={k: v for k, v in dataclasses.asdict(scene).items() if k != "checkpoint_every"}))
+        if not resume:
+            checkpoint.clear()
     start = time.perf_counter()
     try:
-        record = m.run(problem, scene, p, stage, progress=progress)
+        kw = dict(checkpoint=checkpoint) if checkpoint is not None else {}
+        record = m.run(problem, scene, p, stage, progress=progress, **kw)
         wall = time.perf_counter() - start
         L = problem.box(m.layout)
         ext = dg.first_extrema(record["t"], record["K"], scene.rise)
@@ -141,6 +154,8 @@ def run(method: str, n: int, scene: Scene | None = None, out: str | os.PathLike 
             if out.exists():
                 shutil.rmtree(out)
             os.replace(stage / "record", out)
+            if checkpoint is not None and record.meta["status"] == "ok":
+                checkpoint.clear()
         return record
     finally:
         shutil.rmtree(stage, ignore_errors=True)

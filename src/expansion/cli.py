@@ -90,6 +90,10 @@ def build_parser() -> _Parser:
                    help="run to this time (time units) instead of the scene's stop rule")
     r.add_argument("--dump-every", type=_number, default=None,
                    help="write a LAMMPS dump every DT time units (particle methods)")
+    r.add_argument("--checkpoint-every", type=_number, default=None,
+                   help="save a checkpoint every T time units beside the results (grid methods)")
+    r.add_argument("--resume", action="store_true",
+                   help="continue an interrupted run from its checkpoint (same options as before)")
     r.add_argument("--mesh-png", action="store_true",
                    help="save the initial and final mesh as PNGs (lagrange)")
     r.add_argument("--out", default=None,
@@ -153,6 +157,8 @@ def cmd_run(args, rest) -> int:
         if method.layout != "particles":
             raise ValueError(f"--dump-every writes LAMMPS dumps; {method.name} is a grid method")
         scene = scene.with_(dump_every=args.dump_every)
+    if args.checkpoint_every is not None:
+        scene = scene.with_(checkpoint_every=args.checkpoint_every)
     if args.mesh_png:
         if method.name != "lagrange":
             raise ValueError(f"--mesh-png draws a Lagrangian mesh; {method.name} has none")
@@ -160,7 +166,7 @@ def cmd_run(args, rest) -> int:
     from .methods.lammps_run import mpi_rank
     update, close = _progress_bar(not args.quiet and sys.stderr.isatty() and mpi_rank() == 0)
     try:
-        record = api.run(method.name, args.n, scene=scene, out=args.out, progress=update, **params)
+        record = api.run(method.name, args.n, scene=scene, out=args.out, progress=update, resume=args.resume, **params)
     finally:
         close()
     meta = record.meta

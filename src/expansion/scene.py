@@ -40,6 +40,7 @@ class Scene:
     rise : relative rise (drop) of K that confirms a minimum (maximum).
     images : PNGs to write beside the record: ``mesh`` (each mesh snapshot),
         ``snapshots`` (the particle snapshots in one panel row).
+    checkpoint_every : time units between checkpoints (grid methods), None: none.
     """
 
     name: str
@@ -53,6 +54,7 @@ class Scene:
     quantities: tuple[str, ...] = ("K", "K_particles", "energy", "momentum")
     rise: float = 0.05
     images: tuple[str, ...] = ()
+    checkpoint_every: float | None = None
 
     def __post_init__(self):
         if self.stop not in STOPS:
@@ -67,6 +69,8 @@ class Scene:
         if set(self.images) - {"mesh", "snapshots"}:
             raise ValueError(f"unknown images {sorted(set(self.images) - {'mesh', 'snapshots'})}; "
                              "choose from mesh, snapshots")
+        if self.checkpoint_every is not None and not self.checkpoint_every > 0:
+            raise ValueError(f"checkpoint_every must be positive, got {self.checkpoint_every}")
         if self.dump_every is not None and not self.dump_every > 0:
             raise ValueError(f"dump_every must be positive, got {self.dump_every}")
 

@@ -275,11 +275,11 @@ def _rkl2(f, U, dt, dt_fe):
     return Y_prev, s
 
 
-def run(problem, scene, params: Params, workdir=None, progress=None):
+def run(problem, scene, params: Params, workdir=None, progress=None, checkpoint=None):
     """The Euler solver through the shared grid loop; records K, energy, mass, momentum, K_cb."""
     solver = EulerSolver(problem, params)
     L = problem.box("grid")
-    record = run_grid(solver, scene, L, progress=progress)
+    record = run_grid(solver, scene, L, progress=progress, checkpoint=checkpoint)
     record.meta.update(eta=params.eta, eta_v=params.eta / 3.0, kappa=params.eta)
     if problem.name == "free-expansion":
         record.meta["vacuum"] = f"density floor {params.rho_floor:g} (e = rho/2 there)"

@@ -19,9 +19,12 @@ from .. import diagnostics as dg
 from ..record import Record
 
 
-def run_grid(solver, scene, L: float, progress=None, max_steps: int = 50_000_000, snapshot=None) -> Record:
+def run_grid(solver, scene, L: float, progress=None, max_steps: int = 50_000_000, snapshot=None,
+             checkpoint=None) -> Record:
     """Advance ``solver`` through ``scene``; ``snapshot(state) -> array``, if given,
-    is kept at t = 0, at the scene's snapshot times and at the end."""
+    is kept at t = 0, at the scene's snapshot times and at the end. With a
+    ``checkpoint`` (:class:`expansion.checkpoint.Checkpoint`), the run resumes
+    from it if one is there and saves one every ``scene.checkpoint_every``."""
     state = solver.init()
     t, steps, evals = 0.0, 0, 0
     t_stop = scene.end_time(L)
@@ -44,9 +47,17 @@ def run_grid(solver, scene, L: float, progress=None, max_steps: int = 50_000_000
             snaps[f"X_t{t:.6g}"] = np.array(snapshot(state))
 
     start = time.perf_counter()
-    record(0.0, state)
-    keep(0.0, state)
     k = 0
+    saved = checkpoint.load() if checkpoint is not None else None
+    if saved is not None:
+        state, loop, loaded, snaps = saved
+        cols.update(loaded)
+        t, steps, evals, k, dts = loop["t"], loop["steps"], loop["evals"], loop["k"], loop["dts"]
+    else:
+        record(0.0, state)
+        keep(0.0, state)
+    next_checkpoint = (math.floor(t / scene.checkpoint_every + 1e-9) + 1) * scene.checkpoint_every \
+        if checkpoint is not None and scene.checkpoint_every else math.inf
     while t < t_stop * (1 - 1e-12):
         t_sample = min((k + 1) * every, t_stop)
         t_next = min([t_sample] + [ts for ts in snap_times if ts > t * (1 + 1e-12)])
@@ -77,6 +88,9 @@ def run_grid(solver, scene, L: float, progress=None, max_steps: int = 50_000_000
         if t < t_sample * (1 - 1e-12):
             continue  # a snapshot time between samples
         record(t, state)
+        if t >= next_checkpoint * (1 - 1e-12):
+            checkpoint.save(state, dict(t=t, steps=steps, evals=evals, k=k, dts=dts), cols, snaps)
+            next_checkpoint += scene.checkpoint_every
         if progress is not None:
             progress(t, t_stop)
         if scene.stop == "first-min" and dg.first_extrema(cols["t"], cols["K"], scene.rise)["min_confirmed"]:

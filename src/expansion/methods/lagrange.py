@@ -271,10 +271,10 @@ class LagrangeSolver:
         return None
 
 
-def run(problem, scene, params: Params, workdir=None, progress=None):
+def run(problem, scene, params: Params, workdir=None, progress=None, checkpoint=None):
     """The Lagrangian solver through the shared grid loop."""
     solver = LagrangeSolver(problem, params)
-    record = run_grid(solver, scene, solver.L, progress=progress, snapshot=lambda s: s["X"])
+    record = run_grid(solver, scene, solver.L, progress=progress, snapshot=lambda s: s["X"], checkpoint=checkpoint)
     inv = record["inverted"]
     hit = np.nonzero(inv > 0)[0]
     if problem.name == "free-expansion":

@@ -1,0 +1,65 @@
+"""Checkpoint and restart: a run killed mid-way resumes to the uninterrupted history, bit for bit."""
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+import expansion
+from expansion.scene import Scene
+
+EXE = shutil.which("expansion", path=os.path.dirname(sys.executable))
+
+
+def _kill_and_resume(tmp_path, args, every):
+    full, cut = tmp_path / "full", tmp_path / "cut"
+    subprocess.run([EXE, "run", *args, "--quiet", "--out", str(full)], check=True, capture_output=True)
+    ck = tmp_path / ".cut.checkpoint.npz"
+    p = subprocess.Popen([EXE, "run", *args, "--quiet", "--checkpoint-every", str(every), "--out", str(cut)],
+                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 120
+    while not ck.exists() and p.poll() is None and time.time() < deadline:
+        time.sleep(0.05)
+    assert p.poll() is None, "the run ended before its first checkpoint: make it longer"
+    p.send_signal(signal.SIGKILL)
+    p.wait()
+    assert ck.exists() and not cut.exists()           # killed: a checkpoint, no result
+    r = subprocess.run([EXE, "run", *args, "--quiet", "--checkpoint-every", str(every), "--resume", "--out", str(cut)],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    a = np.loadtxt(full / "history.csv", delimiter=",", skiprows=1)
+    b = np.loadtxt(cut / "history.csv", delimiter=",", skiprows=1)
+    assert a.shape == b.shape and np.array_equal(a, b)  # the grid loop is deterministic: bit for bit
+    assert not ck.exists()                              # removed once the run finished
+
+
+def test_euler_killed_and_resumed(tmp_path):
+    _kill_and_resume(tmp_path, ["euler", "--n", "48", "--eta", "0.1"], every=2.0)
+
+
+@pytest.mark.slow
+def test_lagrange_killed_and_resumed(tmp_path):
+    _kill_and_resume(tmp_path, ["lagrange", "--n", "96"], every=8.0)
+
+
+def test_resume_refuses_another_runs_checkpoint(tmp_path):
+    scene = Scene.table1().with_(t_end=3.0, checkpoint_every=1.0)
+    from expansion import checkpoint
+    orig = checkpoint.Checkpoint.clear
+    try:
+        checkpoint.Checkpoint.clear = lambda self: None   # keep the checkpoint of a finished run
+        expansion.run("euler", 12, scene=scene, out=tmp_path / "r", eta=0.05)
+    finally:
+        checkpoint.Checkpoint.clear = orig
+    with pytest.raises(ValueError, match="another run"):
+        expansion.run("euler", 12, scene=scene, out=tmp_path / "r", eta=0.10, resume=True)
+
+
+@pytest.mark.lammps
+def test_particle_methods_refuse_checkpoints():
+    with pytest.raises(ValueError, match="grid methods"):
+        expansion.run("spam", 16, scene=Scene.table1().with_(checkpoint_every=5.0), save=False)
