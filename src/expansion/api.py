@@ -100,10 +100,9 @@ def run(method: str, n: int, scene: Scene | None = None, out: str | os.PathLike 
         raise PermissionError(f"cannot write results to {out}: {exc.strerror or exc}") from None
     checkpoint = None
     if scene.checkpoint_every is not None or resume:
-        if m.layout != "grid":
-            raise ValueError(f"checkpoints are written by the grid methods only so far, not {method}")
         from .checkpoint import Checkpoint
-        checkpoint = Checkpoint(out.parent / f".{out.name}.checkpoint.npz",
+        where = out.parent if save else stage  # unsaved runs keep theirs in the staging folder
+        checkpoint = Checkpoint(where / f".{out.name}.checkpoint.npz",
                                 dict(method=method, n=n, params=dataclasses.asdict(p),
                                      scene={k: v for k, v in dataclasses.asdict(scene).items() if k != "checkpoint_every"}))
         if not resume:

@@ -5,7 +5,11 @@ A checkpoint is one ``.npz`` beside the results folder
 ``checkpoint_every`` (time units, at sample times): the solver state, the
 loop's counters and the history so far, plus a key (method, n, parameters,
 scene) that a resume must match. The grid loop is deterministic, so a resumed
-run continues bit for bit; the file is removed once the run has finished.
+grid run continues bit for bit. The particle methods add a LAMMPS restart
+file (``.<name>.checkpoint.restart``, per-atom state included); LAMMPS
+rebuilds its neighbour lists after reading it, so their resumed trajectory
+agrees to round-off, not bit for bit. The files are removed once the run has
+finished.
 """
 from __future__ import annotations
 
@@ -22,7 +26,23 @@ class Checkpoint:
         self.path = Path(path)
         self.key = json.dumps(key, sort_keys=True, default=str)
 
-    def save(self, state, loop: dict, cols: dict, snaps: dict) -> None:
+    def _restarts(self):
+        return sorted(self.path.parent.glob(self.path.stem + ".*.restart"))
+
+    def restart_path(self, loop: dict) -> Path:
+        """The LAMMPS restart file of the checkpoint whose loop state is ``loop``."""
+        return self.path.with_name(f"{self.path.stem}.{loop['step']}.restart")
+
+    def save(self, state, loop: dict, cols: dict, snaps: dict, write_restart=None) -> None:
+        """Write the checkpoint. ``write_restart(path)``, if given, first writes the
+        LAMMPS restart file, named by the step, so that the .npz (replaced last)
+        always names a complete restart of its own step; older ones go after."""
+        keep = None
+        if write_restart is not None:
+            keep = self.restart_path(loop)
+            tmp = keep.with_name(keep.name + ".tmp")
+            write_restart(tmp)
+            os.replace(tmp, keep)
         arrays = {"key": np.array(self.key), "loop": np.array(json.dumps(loop))}
         if isinstance(state, dict):
             arrays.update({f"state:{k}": v for k, v in state.items()})
@@ -39,6 +59,9 @@ class Checkpoint:
             if os.path.exists(tmp):
                 os.unlink(tmp)
             raise
+        for old in self._restarts():
+            if old != keep:
+                old.unlink()
 
     def load(self):
         """(state, loop, cols, snaps) from a matching checkpoint, or None."""
@@ -58,5 +81,6 @@ class Checkpoint:
         return state, loop, cols, snaps
 
     def clear(self) -> None:
-        if self.path.exists():
-            self.path.unlink()
+        for p in [self.path] + self._restarts():
+            if p.exists():
+                p.unlink()

@@ -15,7 +15,7 @@ from expansion.scene import Scene
 EXE = shutil.which("expansion", path=os.path.dirname(sys.executable))
 
 
-def _kill_and_resume(tmp_path, args, every):
+def _kill_and_resume(tmp_path, args, every, rtol=0.0):
     full, cut = tmp_path / "full", tmp_path / "cut"
     subprocess.run([EXE, "run", *args, "--quiet", "--out", str(full)], check=True, capture_output=True)
     ck = tmp_path / ".cut.checkpoint.npz"
@@ -33,7 +33,11 @@ def _kill_and_resume(tmp_path, args, every):
     assert r.returncode == 0, r.stderr
     a = np.loadtxt(full / "history.csv", delimiter=",", skiprows=1)
     b = np.loadtxt(cut / "history.csv", delimiter=",", skiprows=1)
-    assert a.shape == b.shape and np.array_equal(a, b)  # the grid loop is deterministic: bit for bit
+    assert a.shape == b.shape
+    if rtol == 0:
+        assert np.array_equal(a, b)                     # the grid loop is deterministic: bit for bit
+    else:
+        assert np.max(np.abs(a[:, 1] - b[:, 1])) <= rtol * np.max(np.abs(a[:, 1]))
     assert not ck.exists()                              # removed once the run finished
 
 
@@ -60,6 +64,19 @@ def test_resume_refuses_another_runs_checkpoint(tmp_path):
 
 
 @pytest.mark.lammps
-def test_particle_methods_refuse_checkpoints():
-    with pytest.raises(ValueError, match="grid methods"):
-        expansion.run("spam", 16, scene=Scene.table1().with_(checkpoint_every=5.0), save=False)
+@pytest.mark.parametrize("method", ["spam", "spam_m"])
+def test_particles_killed_and_resumed(method, tmp_path):
+    # LAMMPS rebuilds its neighbour lists after read_restart, so sums may run in another order:
+    # round-off (measured 1.5e-16 of K_max over the whole n = 32 run); 1e-10 leaves room for its growth
+    _kill_and_resume(tmp_path, [method, "--n", "32"], every=10.0, rtol=1e-10)
+
+
+@pytest.mark.lammps
+def test_writing_checkpoints_does_not_disturb_the_run():
+    # write_restart re-sorts the atoms; a run continued on the old neighbour list went wrong (2e-4 energy
+    # error within 100 steps) until the next chunk was made to set up anew
+    L = 30.4
+    a = expansion.run("spam", 16, scene=Scene.table1().with_(t_end=L), save=False)
+    b = expansion.run("spam", 16, scene=Scene.table1().with_(t_end=L, checkpoint_every=3.0), save=False)
+    assert b.meta["energy_drift"] < 1e-5
+    assert np.max(np.abs(a["K"] - b["K"])) <= 1e-10 * np.max(a["K"])

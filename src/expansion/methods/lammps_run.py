@@ -138,17 +138,26 @@ class LammpsSession:
             raise
         finally:
             os.chdir(cwd)
-        self.step = 0
+        self.step = int(self.lmp.extract_global("ntimestep"))  # 0, or the restart's step
+        self._stale = False
 
     def run(self, steps: int) -> None:
-        """Advance ``steps`` steps, continuing the trajectory exactly."""
+        """Advance ``steps`` steps, continuing the trajectory exactly (``pre no``), except
+        after a restart was written: that re-sorts the atoms, so the next run sets up anew."""
         cwd = os.getcwd()
         os.chdir(self.workdir)
         try:
-            self.lmp.command(f"run {int(steps)} pre no post no")
+            self.lmp.command(f"run {int(steps)} pre {'yes' if self._stale else 'no'} post no")
+            self._stale = False
         finally:
             os.chdir(cwd)
         self.step += int(steps)
+
+    def write_restart(self, path) -> None:
+        """A LAMMPS restart file of the current state (it migrates and sorts the atoms,
+        which invalidates the neighbour lists: the next ``run`` rebuilds them)."""
+        self.lmp.command(f"write_restart {path}")
+        self._stale = True
 
     def natoms(self) -> int:
         return int(self.lmp.get_natoms())

@@ -17,11 +17,15 @@ from .. import diagnostics as dg
 from ..record import Record
 
 
-def run_lammps_method(session, problem, scene, params, L, progress=None, internal_energy=None):
+def run_lammps_method(session, problem, scene, params, L, progress=None, internal_energy=None,
+                      checkpoint=None, resumed=None):
     """Sample the running ``session`` until ``scene`` is satisfied; return a Record.
 
     ``internal_energy(session)``, if given, returns the per-particle internal
     energy by atom ID, for the entropy (SPAM_M); SPAM's is rho/2.
+    ``checkpoint`` saves a LAMMPS restart and the history every
+    ``scene.checkpoint_every``; ``resumed`` = (loop, cols, snaps) continues one
+    (the session was started from its restart file).
     """
     dt = params.dt
     h = problem.h
@@ -56,12 +60,21 @@ def run_lammps_method(session, problem, scene, params, L, progress=None, interna
     snap_steps = sorted({int(round(x * L / dt)) for x in scene.snapshots_tau if x * L <= t_stop + 1e-9})
     snaps = {}
     loop_start = time.perf_counter()
+    ck_every = scene.checkpoint_every if checkpoint is not None else None
     try:
         with session:
-            problem_msg = sample()
-            if 0 in snap_steps:
-                snaps["X_t0"] = session.positions()
-            next_sample = every
+            if resumed is None:
+                problem_msg = sample()
+                if 0 in snap_steps:
+                    snaps["X_t0"] = session.positions()
+                next_sample = every
+            else:
+                loop, loaded, snaps = resumed
+                if session.step != loop["step"]:
+                    raise ValueError(f"the restart is of step {session.step}, its checkpoint of step {loop['step']}")
+                cols.update({k: list(v) for k, v in loaded.items()})
+                next_sample, problem_msg = loop["next_sample"], None
+            next_ck = (math.floor(session.step * dt / ck_every + 1e-9) + 1) * ck_every if ck_every else math.inf
             while problem_msg is None and session.step < nmax:
                 target = min([next_sample, nmax] + [k for k in snap_steps if k > session.step])
                 session.run(target - session.step)
@@ -71,6 +84,10 @@ def run_lammps_method(session, problem, scene, params, L, progress=None, interna
                     continue  # a snapshot between samples
                 next_sample += every
                 problem_msg = sample()
+                if problem_msg is None and session.step * dt >= next_ck * (1 - 1e-12):
+                    checkpoint.save({}, dict(step=session.step, next_sample=next_sample), cols, snaps,
+                                    write_restart=session.write_restart)
+                    next_ck += ck_every
                 if progress is not None:
                     progress(session.step * dt, t_stop)
                 if scene.stop == "first-min" and dg.first_extrema(cols["t"], cols["K"], scene.rise)["min_confirmed"]:

@@ -66,7 +66,22 @@ def deck_variables(problem, scene, params, data: str, pair=None, threads=None, a
 DUMP_FILE = "traj.lammpstrj.gz"
 
 
-def run(problem, scene, params: Params, workdir, progress=None):
+def resume_from(checkpoint, variables: dict):
+    """(resumed, variables): the checkpoint's (loop, cols, snaps) and the deck variables
+    that start LAMMPS from its restart file; (None, variables) without one."""
+    saved = checkpoint.load() if checkpoint is not None else None
+    if saved is None:
+        return None, variables
+    if variables.get("dump_every"):
+        raise ValueError("a resumed run cannot continue a dump; run without --dump-every")
+    _, loop, cols, snaps = saved
+    restart = checkpoint.restart_path(loop)
+    if not restart.exists():
+        raise ValueError(f"checkpoint {checkpoint.path} names a LAMMPS restart file {restart} that is missing")
+    return (loop, cols, snaps), dict(variables, resume=1, restart=str(restart))
+
+
+def run(problem, scene, params: Params, workdir, progress=None, checkpoint=None):
     """Advance the particles in LAMMPS, recording what ``scene`` asks for."""
     x, L = problem.lattice()
     if L < 2 * problem.h:  # the diagnostics' minimum image needs it
@@ -74,5 +89,7 @@ def run(problem, scene, params: Params, workdir, progress=None):
                          f"2 h = {2 * problem.h:g}")
     data = str(workdir / f"spam-n{problem.n}.data")
     write_data(data, x, L, f"{problem.name} lattice, n = {problem.n}, L = {L:g} (expansion)")
-    session = LammpsSession("in.spam", deck_variables(problem, scene, params, data), workdir)
-    return run_lammps_method(session, problem, scene, params, L, progress=progress)
+    resumed, variables = resume_from(checkpoint, deck_variables(problem, scene, params, data))
+    session = LammpsSession("in.spam", variables, workdir)
+    return run_lammps_method(session, problem, scene, params, L, progress=progress,
+                             checkpoint=checkpoint, resumed=resumed)

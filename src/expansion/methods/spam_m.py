@@ -79,8 +79,9 @@ class MonaghanFix:
 
     FIX = "monaghan"
 
-    def __init__(self, lmp, h: float, params: Params):
+    def __init__(self, lmp, h: float, params: Params, resumed: bool = False):
         self.lmp, self.h, self.p = lmp, h, params
+        self.resumed = resumed
         self.m = 1.0
         self.verlet = kernels.VerletList(h, params.skin, self.m)
         ranks = lmp.extract_setting("world_size")
@@ -112,6 +113,13 @@ class MonaghanFix:
         e, edot_old = get("d_e", nelem=nlocal), get("d_edot", nelem=nlocal)
         dv_now, dv_old = get("d2_dv", nelem=nlocal, dim=2), get("d2_dvold", nelem=nlocal, dim=2)
         first = self.step is None
+        if first and self.resumed:
+            # after read_restart: the state of this step is complete (e, de/dt, dv and a, the
+            # force, are all in the restart); hand LAMMPS the force and advance nothing
+            f[:, :2] = m * a_fwd[:nlocal, :2]
+            f[:, 2] = 0.0
+            self.step = step
+            return
         if not first:
             X[:, 0] += dt * c_x
             X[:, 1] += dt * a_fwd[:, 2]
@@ -150,9 +158,9 @@ class MonaghanFix:
         self.seconds += time.perf_counter() - t0
 
 
-def run(problem, scene, params: Params, workdir, progress=None):
+def run(problem, scene, params: Params, workdir, progress=None, checkpoint=None):
     """SPAM_M in LAMMPS with the Monaghan fix; records what ``scene`` asks for."""
-    from .spam import deck_variables
+    from .spam import deck_variables, resume_from
     x, L = problem.lattice()
     if L < 2 * problem.h + params.skin:
         raise ValueError(f"n = {problem.n} is too small for SPAM_M: the box L = {L:g} must exceed "
@@ -161,15 +169,16 @@ def run(problem, scene, params: Params, workdir, progress=None):
     data = str(workdir / f"spam_m-n{problem.n}.data")
     write_data(data, x, L, f"{problem.name} lattice, n = {problem.n}, L = {L:g} (expansion)", e=e)
     variables = deck_variables(problem, scene, params, data, pair="external", threads=0, atom_style="sph")
+    resumed, variables = resume_from(checkpoint, variables)
     holder = {}
 
     def attach(lmp):
-        holder["fix"] = MonaghanFix(lmp, problem.h, params)
+        holder["fix"] = MonaghanFix(lmp, problem.h, params, resumed=resumed is not None)
         holder["fix"].attach(lmp)
 
     session = LammpsSession("in.spam", variables, workdir, before_setup=attach)
     record = run_lammps_method(session, problem, scene, params, L, progress=progress,
-                               internal_energy=lambda s: s.gather_scalar("d_e"))
+                               internal_energy=lambda s: s.gather_scalar("d_e"), checkpoint=checkpoint, resumed=resumed)
     fix = holder["fix"]
     record.meta.update(callback_s=fix.seconds, verlet_builds=fix.verlet.builds,
                        callback_split_s={**fix.split, "moves": fix.seconds - sum(fix.split.values())})
