@@ -67,7 +67,8 @@ def check_writable(out: Path) -> None:
 
 
 def run(method: str, n: int, scene: Scene | None = None, out: str | os.PathLike | None = None,
-        save: bool = True, progress=None, resume: bool = False, **params) -> Record:
+        save: bool = True, progress=None, resume: bool = False, problem: dict | None = None,
+        **params) -> Record:
     """Run ``method`` on the ``scene``'s problem at size ``n``; return the Record.
 
     Parameters
@@ -80,6 +81,7 @@ def run(method: str, n: int, scene: Scene | None = None, out: str | os.PathLike 
     progress : optional callable ``(t, t_end)`` called after each sample.
     resume : continue from the checkpoint beside ``out`` (``scene.checkpoint_every``
         writes them; grid methods), if there is one.
+    problem : overrides of the Problem (``amplitude``, ``jitter``, ``seed``), for stress tests.
     **params : the method's settings (see its ``Params``).
     """
     from .methods.lammps_run import mpi_rank
@@ -88,7 +90,7 @@ def run(method: str, n: int, scene: Scene | None = None, out: str | os.PathLike 
         save, progress = False, None
     m = get_method(method)
     p = make_params(method, **params)
-    problem = Problem(n, name=scene.problem)
+    problem = Problem(n, name=scene.problem, **(problem or {}))
     out = Path(out) if out is not None else default_out(method, n, scene)
     if save:
         check_writable(out)
@@ -120,6 +122,7 @@ def run(method: str, n: int, scene: Scene | None = None, out: str | os.PathLike 
         E = record.columns.get("E")
         record.meta = dict(
             method=method, n=n, N=problem.N, L=L, M=problem.mass(m.layout), layout=m.layout,
+            problem_settings=dataclasses.asdict(problem),
             scene=scene.name, problem=problem.name,
             **{k: ext[k] for k in ("t_max", "K_max", "t_min", "K_min")},
             max_confirmed=ext["max_confirmed"], min_confirmed=ext["min_confirmed"],

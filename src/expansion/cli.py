@@ -115,8 +115,9 @@ def build_parser() -> _Parser:
     t1.add_argument("--root", default="results", help="results folder [results]")
     fg = sub.add_parser("figures", help="regenerate the paper's figures into results/figures (PNG)")
     fg.add_argument("--root", default="results", help="results folder [results]")
-    for name, what in [("bench", "run time against error"), ("stress", "numerical stability stress tests")]:
-        sub.add_parser(name, help=f"{what} (not yet)")
+    st = sub.add_parser("stress", help="numerical stability stress tests -> results/stress/STRESS.md")
+    st.add_argument("--root", default="results", help="results folder [results]")
+    sub.add_parser("bench", help="run time against error (not yet)")
     return p
 
 
@@ -217,6 +218,10 @@ def main(argv=None) -> int:
         if args.command == "table1":
             from .table1 import run_table
             run_table(root=args.root, quick=args.quick, force=args.force, jobs=args.jobs)
+            return 0
+        if args.command == "stress":
+            from .stress import run_stress
+            run_stress(root=args.root)
             return 0
         if args.command == "figures":
             from .figures import make_figures

@@ -35,12 +35,19 @@ class Problem:
         The ``a`` of f; 0.9 in the paper (361-fold density contrast).
     h : float
         Lucy smoothing range, 6 in the paper.
+    jitter : float
+        Random displacement of every lattice point / mesh node, as a fraction
+        of the local spacing in each direction (0: none; stress tests).
+    seed : int
+        Seed of the jitter.
     """
 
     n: int
     name: str = "sinusoid"
     amplitude: float = 0.9
     h: float = H
+    jitter: float = 0.0
+    seed: int = 0
 
     def __post_init__(self):
         if self.name not in PROBLEMS:
@@ -51,6 +58,8 @@ class Problem:
             raise ValueError(f"amplitude must lie in [0, 1), got {self.amplitude!r}")
         if not self.h > 0:
             raise ValueError(f"h must be positive, got {self.h!r}")
+        if not 0.0 <= self.jitter < 0.5:
+            raise ValueError(f"jitter must lie in [0, 0.5), got {self.jitter!r}")
 
     # -- sizes -------------------------------------------------------------
     @property
@@ -140,7 +149,17 @@ class Problem:
         else:
             q = self.mapped_coordinates(self.n, L)
         X, Y = np.meshgrid(q, q, indexing="ij")
-        return np.column_stack([X.ravel(), Y.ravel()]), L
+        return self._jittered(np.column_stack([X.ravel(), Y.ravel()]), q, L), L
+
+    def _jittered(self, x: np.ndarray, q: np.ndarray, L: float) -> np.ndarray:
+        """x displaced by jitter x the local 1-D spacings of q (uniform in +-jitter)."""
+        if self.jitter == 0:
+            return x
+        gap = np.diff(np.append(q, q[0] + L))
+        spacing = np.minimum(gap, np.roll(gap, 1))   # the nearer neighbour of each coordinate
+        idx = np.searchsorted(q, x, side="left").clip(0, len(q) - 1)
+        rng = np.random.default_rng(self.seed)
+        return x + self.jitter * spacing[idx] * rng.uniform(-1, 1, size=x.shape)
 
     def grid_points(self, staggered: bool = False) -> tuple[np.ndarray, float]:
         """1-D coordinates of a uniform unit grid, shape (n,), and L = n.

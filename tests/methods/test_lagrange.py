@@ -93,7 +93,7 @@ def test_mesh_pngs(tmp_path):
     assert rec.snapshots["X_final"].shape == (12, 12, 2)
 
 
-@pytest.mark.parametrize("kw", [dict(viscosity="bulk"), dict(hourglass=-1.0), dict(cfl=2.0)])
+@pytest.mark.parametrize("kw", [dict(viscosity="bulk"), dict(hourglass=-1.0), dict(cfl=5.0)])
 def test_bad_params(kw):
     with pytest.raises(ValueError):
         lagrange.Params(**kw)

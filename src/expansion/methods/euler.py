@@ -65,8 +65,8 @@ class Params:
             raise ValueError(f"eta must be >= 0, got {self.eta!r}")
         if self.integrator not in INTEGRATORS:
             raise ValueError(f"integrator must be one of {', '.join(INTEGRATORS)}, got {self.integrator!r}")
-        if not 0 < self.cfl <= 1.0:
-            raise ValueError(f"cfl must lie in (0, 1], got {self.cfl!r}")
+        if not 0 < self.cfl <= 4.0:  # above 1 the linear bound is exceeded: for stress tests
+            raise ValueError(f"cfl must lie in (0, 4], got {self.cfl!r}")
         if not self.rho_floor > 0:
             raise ValueError(f"rho_floor must be positive, got {self.rho_floor!r}")
         if not 0 < self.diffusive_safety <= 1.0:

@@ -80,8 +80,8 @@ class Params:
         for k in ("hourglass", "c1", "c2", "c_lin", "c_quad"):
             if not getattr(self, k) >= 0:
                 raise ValueError(f"{k} must be >= 0, got {getattr(self, k)!r}")
-        if not 0 < self.cfl <= 1:
-            raise ValueError(f"cfl must lie in (0, 1], got {self.cfl!r}")
+        if not 0 < self.cfl <= 4:  # above 1 the linear bound is exceeded: for stress tests
+            raise ValueError(f"cfl must lie in (0, 4], got {self.cfl!r}")
         if not self.rho_floor > 0:
             raise ValueError(f"rho_floor must be positive, got {self.rho_floor!r}")
         if not 0 < self.max_dvol < 1:
@@ -154,7 +154,8 @@ class LagrangeSolver:
         self.mesh = Mesh(self.n, self.L)
         self.nodes1d = nodes
         q = nodes
-        self.X0 = np.stack(np.meshgrid(q, q, indexing="ij"), axis=-1)
+        X0 = np.stack(np.meshgrid(q, q, indexing="ij"), axis=-1)
+        self.X0 = problem._jittered(X0.reshape(-1, 2), q, self.L).reshape(X0.shape)
         A, _ = area_and_gradient(self.mesh.corners(self.X0))
         if problem.name == "sinusoid":   # the mapped mesh: every zone holds exactly 1/3.61
             self.M = np.full((self.n, self.n), problem.mass("grid") / problem.N)

@@ -1,0 +1,167 @@
+"""`expansion stress`: numerical stability under stress, one row per case (issue 7, part 3).
+
+Cases, each on a small size so the whole set takes minutes:
+
+(a) the largest stable time step, by bisection: on dt for the particles
+    (stable: the run ends normally with total-energy drift below 1e-3 over one
+    tau), on the CFL number for the grids (stable: no negative density or
+    energy, energy conserved to 1e-10, K below the total energy; samples every
+    tau/4 so that the CFL number, not the sampling, sets dt; Euler with RKL2,
+    whose step the CFL number sets, and Lagrange with its 5% area limit);
+(b) dissipation switched off: SPAM_M alpha = beta = 0, Euler eta = kappa = 0,
+    Lagrange without viscosity and hourglass control;
+(c) a long run to 10 tau: energy drift and whether K stays bounded;
+(d) perturbed initial states: the lattice or mesh jittered by 10% of the
+    local spacing, and the density contrast raised from 0.9 to 0.99 (a
+    39601-fold contrast): does the method survive, how does K_max move;
+(e) bad input at the API and the CLI: each must be a clear error.
+
+Output: results/stress/STRESS.md and stress.csv.
+"""
+from __future__ import annotations
+
+import csv
+import io
+import math
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from .problem import Problem
+from .scene import Scene
+
+SMALL = {"spam": 16, "spam_m": 16, "euler": 24, "lagrange": 24}
+GRID_PARAMS = {"euler": {"eta": 0.05, "integrator": "rkl2"}, "lagrange": {}}
+
+
+def _run(method, n, scene, problem=None, **params):
+    from .api import run
+    p = dict(GRID_PARAMS.get(method, {}))
+    p.update(params)
+    return run(method, n, scene=scene, save=False, problem=problem, **p)
+
+
+def _L(method, n, problem=None):
+    from .methods import get
+    return Problem(n, **(problem or {})).box(get(method).layout)
+
+
+def _stable(method, rec) -> tuple[bool, str]:
+    m = rec.meta
+    if m["status"] != "ok":
+        return False, m["message"]
+    if m["layout"] == "particles":
+        return m["energy_drift"] < 1e-3, f"energy drift {m['energy_drift']:.2g}"
+    K, E = rec["K"], rec["E"]
+    if m["energy_drift"] > 1e-10:
+        return False, f"energy drift {m['energy_drift']:.2g}"
+    if not all(math.isfinite(k) for k in K) or max(K) > E[0]:
+        return False, "K above the total energy"
+    return True, f"energy drift {m['energy_drift']:.2g}"
+
+
+def largest_stable(method, lo, hi, key, iters=7):
+    """Bisection on ``key`` (dt or cfl) over one tau at the small size: (largest stable, first unstable, why)."""
+    n = SMALL[method]
+    scene = Scene.table1().with_(t_end=_L(method, n))
+    if method in GRID_PARAMS:  # sample coarsely, or the sample spacing, not the CFL number, caps dt
+        scene = scene.with_(sample_every_tau=0.25)
+    ok_hi, why_hi = _stable(method, _run(method, n, scene, **{key: hi}))
+    if ok_hi:
+        return hi, None, f"stable at the largest value tried, {key} = {hi:g}"
+    why = why_hi
+    for _ in range(iters):
+        mid = math.sqrt(lo * hi)  # geometric: the range spans decades
+        ok, msg = _stable(method, _run(method, n, scene, **{key: mid}))
+        if ok:
+            lo = mid
+        else:
+            hi, why = mid, msg
+    return lo, hi, why
+
+
+def cases():
+    rows = []
+
+    def add(case, method, outcome, t_fail=None, figure=""):
+        rows.append(dict(case=case, method=method, outcome=outcome, t_fail=t_fail, figure=figure))
+
+    # (a) largest stable step
+    for method, key, lo, hi in (("spam", "dt", 0.05, 8.0), ("spam_m", "dt", 0.05, 8.0),
+                                ("euler", "cfl", 0.1, 4.0), ("lagrange", "cfl", 0.05, 4.0)):
+        good, bad, why = largest_stable(method, lo, hi, key)
+        text = f"largest stable {key} = {good:.3g}" + (f"; {key} = {bad:.3g} fails: {why}" if bad else f" ({why})")
+        add("(a) largest stable step", method, text)
+    # (b) dissipation off
+    for method, n, params in (("spam_m", 32, dict(alpha=0.0, beta=0.0)), ("euler", 24, dict(eta=0.0)),
+                              ("lagrange", 24, dict(controls=False))):
+        rec = _run(method, n, Scene.table1(), **params)
+        m = rec.meta
+        extra = f", hourglass energy {rec['E_hg'].max() / max(rec['K'].max(), 1e-300):.2g} of K_max" if "E_hg" in rec.columns else ""
+        t_fail = float(m["message"].split("t = ")[1].split()[0]) if m["status"] == "unstable" else None
+        add("(b) dissipation off", f"{method} {params}", f"{m['status']}: K_max {m['K_max']}, K_min {m['K_min']}{extra}"
+            + (f"; {m['message']}" if m["message"] else ""), t_fail)
+    # (c) long runs to 10 tau
+    for method in ("spam", "spam_m", "euler", "lagrange"):
+        n = SMALL[method]
+        L = _L(method, n)
+        rec = _run(method, n, Scene.table1().with_(t_end=10 * L, sample_every_tau=1 / 50))
+        m = rec.meta
+        bounded = max(rec["K"]) <= rec["E"][0]
+        add("(c) 10 tau", method, f"{m['status']}: energy drift {m['energy_drift']:.2g}, K bounded: {bounded}, "
+            f"{m['steps']} steps in {m['wall_s']:.1f} s" + (f"; {m['message']}" if m["message"] else ""))
+    # (d) perturbed initial states
+    for method in ("spam", "spam_m", "euler", "lagrange"):
+        n = SMALL[method] * 2
+        base = _run(method, n, Scene.table1()).meta
+        for label, prob in (("jitter 10%", dict(jitter=0.1, seed=1)), ("contrast 0.99", dict(amplitude=0.99))):
+            if method == "euler" and "jitter" in prob:
+                continue  # a fixed grid has no lattice to jitter
+            rec = _run(method, n, Scene.table1(), problem=prob)
+            m = rec.meta
+            shift = f"K_max/M {m['K_max'] / m['M']:.4g} against {base['K_max'] / base['M']:.4g} unperturbed" \
+                if m.get("K_max") is not None else "no maximum"
+            add(f"(d) {label}", f"{method} n = {n}", f"{m['status']}: {shift}" + (f"; {m['message']}" if m["message"] else ""))
+    # (e) bad input
+    for label, call in (("n < 4", lambda: _run("euler", 3, Scene.table1())),
+                        ("unknown method", lambda: _run("nope", 12, Scene.table1())),
+                        ("negative dt", lambda: _run("spam", 16, Scene.table1(), dt=-1.0)),
+                        ("unknown parameter", lambda: _run("euler", 12, Scene.table1(), colour=1)),
+                        ("bad scene", lambda: Scene(name="x", stop="never"))):
+        try:
+            call()
+            add("(e) bad input, API", label, "NOT REFUSED")
+        except ValueError as exc:
+            add("(e) bad input, API", label, f"ValueError: {exc}")
+    for args in (["run", "spam", "--n", "abc"], ["run", "euler", "--n", "12", "--eta", "-1"],
+                 ["run", "lagrange", "--n", "12", "--cfl", "9"], ["run", "spam", "--n", "32", "--out", "/proc/x/y"]):
+        r = subprocess.run([sys.executable, "-m", "expansion.cli", *args], capture_output=True, text=True)
+        ok = r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
+        add("(e) bad input, CLI", " ".join(args), f"exit {r.returncode}{'' if ok else ' (NOT CLEAN)'}: {r.stderr.strip()}")
+    return rows
+
+
+def run_stress(root: str = "results", out=print) -> Path:
+    from .record import _atomic
+    start = time.perf_counter()
+    rows = cases()
+    folder = Path(root) / "stress"
+    folder.mkdir(parents=True, exist_ok=True)
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(rows[0]))
+    w.writeheader()
+    w.writerows(rows)
+    _atomic(folder / "stress.csv", lambda f: f.write(buf.getvalue()))
+    md = ["# Stress tests", "", "Generated by `expansion stress` (small sizes; see `expansion/stress.py` for the criteria).", "",
+          "| case | method | outcome | time of failure | figure |", "|---|---|---|---|---|"]
+    for r in rows:
+        t_fail = "" if r["t_fail"] is None else f"{r['t_fail']:.4g}"
+        outcome = r["outcome"].replace("|", "/")
+        md.append(f"| {r['case']} | {r['method']} | {outcome} | {t_fail} | {r['figure']} |")
+    md += ["", f"Wall time: {time.perf_counter() - start:.0f} s."]
+    _atomic(folder / "STRESS.md", lambda f: f.write("\n".join(md) + "\n"))
+    for r in rows:
+        out(f"{r['case']:24s} {r['method']:30s} {r['outcome']}")
+    out(f"wrote {folder / 'STRESS.md'}")
+    return folder / "STRESS.md"
