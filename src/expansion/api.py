@@ -8,6 +8,7 @@ then move the finished files into ``out`` in one rename.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import os
 import platform
 import shutil
@@ -42,6 +43,31 @@ def make_params(method: str, **params):
     return m.Params(**params)
 
 
+def finished(folder: str | os.PathLike, method: str, scene: Scene, **params) -> Record | None:
+    """The Record in ``folder`` if it is a finished run (status ok) of ``method`` with these
+    parameters and this scene, else None. ``checkpoint_every`` does not count: writing
+    checkpoints does not change a run (a test shows it)."""
+    import json
+
+    from .record import to_json
+    folder = Path(folder)
+    want = json.loads(to_json(dict(params=dataclasses.asdict(make_params(method, **params)),
+                                   scene=_scene_key(scene))))
+    try:
+        meta = json.loads((folder / "summary.json").read_text())
+    except (OSError, ValueError):
+        return None
+    stored = {k: v for k, v in (meta.get("scene_settings") or {}).items() if k != "checkpoint_every"}
+    if meta.get("status") != "ok" or meta.get("params") != want["params"] or stored != want["scene"]:
+        return None
+    return Record.load(folder)
+
+
+def _scene_key(scene: Scene) -> dict:
+    return {k: v for k, v in dataclasses.asdict(scene).items() if k != "checkpoint_every"}
+
+
+@functools.lru_cache(maxsize=1)
 def versions() -> dict:
     import numba
     import numpy
@@ -106,7 +132,7 @@ def run(method: str, n: int, scene: Scene | None = None, out: str | os.PathLike 
         where = out.parent if save else stage  # unsaved runs keep theirs in the staging folder
         checkpoint = Checkpoint(where / f".{out.name}.checkpoint.npz",
                                 dict(method=method, n=n, params=dataclasses.asdict(p),
-                                     scene={k: v for k, v in dataclasses.asdict(scene).items() if k != "checkpoint_every"}))
+                                     scene=_scene_key(scene)))
         if not resume:
             checkpoint.clear()
     start = time.perf_counter()
@@ -131,7 +157,7 @@ def run(method: str, n: int, scene: Scene | None = None, out: str | os.PathLike 
             energy_drift=dg.relative_drift(E) if E is not None else None,
             wall_s=wall, **record.meta,
             params=dataclasses.asdict(p), scene_settings=dataclasses.asdict(scene),
-            versions=versions(), command=" ".join(sys.argv), out=str(out) if save else None,
+            versions=dict(versions()), command=" ".join(sys.argv), out=str(out) if save else None,
         )
         if "S" in record.columns and len(record.t) > 1:
             import math

@@ -83,21 +83,8 @@ SNAP_TAU = (0.125, 0.25, 0.5, 1.0, 2.0)
 
 def _run_or_reuse(method, n, scene, folder: Path, **params):
     """A figure run, reused when a finished one with the same scene and parameters exists."""
-    import dataclasses
-    import json
-
-    from .api import make_params, run
-    from .record import Record, to_json
-    want = json.loads(to_json(dict(params=dataclasses.asdict(make_params(method, **params)),
-                                   scene=dataclasses.asdict(scene))))
-    try:
-        meta = json.loads((folder / "summary.json").read_text())
-        if meta.get("status") == "ok" and meta.get("params") == want["params"] \
-                and meta.get("scene_settings") == want["scene"]:
-            return Record.load(folder)
-    except (OSError, ValueError):
-        pass
-    return run(method, n, scene=scene, out=folder, **params)
+    from .api import finished, run
+    return finished(folder, method, scene, **params) or run(method, n, scene=scene, out=folder, **params)
 
 
 def _snapshot_grid(rec, title, path, taus=None):

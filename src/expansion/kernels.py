@@ -46,14 +46,6 @@ def _w(r, h):
 
 
 @nb.njit(cache=True)
-def _dwdr(r, h):
-    x = r / h
-    if x >= 1.0:
-        return 0.0
-    return -60.0 / (math.pi * h * h * h) * x * (1.0 - x) ** 2
-
-
-@nb.njit(cache=True)
 def _cells(x, L, rc):
     """Linked cells of side >= rc: (nc, head, nxt, cx, cy)."""
     N = x.shape[0]
@@ -443,10 +435,6 @@ class VerletList:
             self.start, self.nbr = _csr_open(np.ascontiguousarray(x, dtype=float), self.h + self.skin)
             self.x0, self.ids = np.array(x, dtype=float), np.array(ids)
             self.builds += 1
-
-    @property
-    def npairs(self) -> int:
-        return len(self.nbr)
 
     def _out(self, name, shape):
         b = self._buf.get(name)

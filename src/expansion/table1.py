@@ -16,11 +16,9 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 import math
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -52,16 +50,11 @@ def folder(root: Path, row: dict) -> Path:
 
 
 def _reusable(path: Path, row: dict) -> dict | None:
-    from .api import make_params
-    try:
-        meta = json.loads((path / "summary.json").read_text())
-    except (OSError, ValueError):
-        return None
-    want = asdict(make_params(row["method"], **row["params"]))
-    if meta.get("status") != "ok" or meta.get("params") != json.loads(json.dumps(want)) \
-            or meta.get("scene") != "table1":
-        return None
-    return meta
+    """The summary of a finished row with the same parameters, or None."""
+    from .api import finished
+    from .scene import Scene
+    rec = finished(path, row["method"], Scene.table1(), **row["params"])
+    return None if rec is None else rec.meta
 
 
 def _run_row(row: dict, root: str) -> dict:
