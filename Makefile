@@ -21,7 +21,7 @@ test: $(STAMP)            ## the fast suite (slow physics runs excluded)
 test-slow: $(STAMP)       ## only the slow physics checks
 	$(PY) -m pytest -q -m slow
 
-bench: $(STAMP)
+bench: $(STAMP)            ## run time against error, throughput -> results/bench/BENCH.md (reuses finished runs)
 	.venv/bin/expansion bench
 
 table1: $(STAMP)          ## every Table I row (about half an hour; finished rows are reused)

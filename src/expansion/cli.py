@@ -117,7 +117,18 @@ def build_parser() -> _Parser:
     fg.add_argument("--root", default="results", help="results folder [results]")
     st = sub.add_parser("stress", help="numerical stability stress tests -> results/stress/STRESS.md")
     st.add_argument("--root", default="results", help="results folder [results]")
-    sub.add_parser("bench", help="run time against error (not yet)")
+    bn = sub.add_parser("bench", help="run time against error, and throughput -> results/bench/BENCH.md",
+                        description="Sweep every method over resolution (and time step) on the sinusoidal problem, "
+                        "measure wall time and the error against the reference continuum history extrapolated "
+                        "from the Table I runs (missing ones are run first), and measure throughput against "
+                        "lmp and minimal numba baselines. Writes results/bench/bench.csv, throughput.json, "
+                        "pareto.png and BENCH.md. Finished points are reused.")
+    bn.add_argument("--root", default="results", help="results folder [results]")
+    bn.add_argument("--part", choices=("all", "sweep", "throughput"), default="all", help="what to measure [all]")
+    bn.add_argument("--quick", action="store_true",
+                    help="only the points that take seconds (N <= 32^2, V <= 48^2) and small throughput sizes")
+    bn.add_argument("--force", action="store_true", help="rerun sweep points whose results exist")
+    bn.add_argument("--report-only", action="store_true", help="rewrite BENCH.md and pareto.png from the files")
     return p
 
 
@@ -205,6 +216,20 @@ def cmd_lattice(args) -> int:
     return 0
 
 
+def cmd_bench(args) -> int:
+    from .bench_report import write_report
+    if not args.report_only:
+        if args.part in ("all", "sweep"):
+            from .bench_sweep import run_sweep
+            run_sweep(root=args.root, quick=args.quick, force=args.force)
+        if args.part in ("all", "throughput"):
+            from .throughput import run_throughput
+            sizes = dict(particle_sizes=(32,), grid_sizes=(48,)) if args.quick else {}
+            run_throughput(root=args.root, **sizes)
+    print(f"report: {write_report(args.root)}")
+    return 0
+
+
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     try:
@@ -223,6 +248,8 @@ def main(argv=None) -> int:
             from .stress import run_stress
             run_stress(root=args.root)
             return 0
+        if args.command == "bench":
+            return cmd_bench(args)
         if args.command == "figures":
             from .figures import make_figures
             from .report import write_report
@@ -233,8 +260,7 @@ def main(argv=None) -> int:
             from .overview import run_overview
             run_overview(progress_factory=lambda: _progress_bar(sys.stderr.isatty())[0])
             return 0
-        print(f"expansion {args.command}: not yet (its issue has not landed)")
-        return 0
+        raise UsageError(f"unknown command {args.command}")
     except (UsageError, ValueError, TypeError, OSError) as exc:
         print(f"expansion: error: {exc}", file=sys.stderr)
         return EXIT_USAGE

@@ -1,0 +1,211 @@
+"""results/bench/BENCH.md and pareto.png from bench.csv, reference.json and throughput.json.
+
+Nothing here runs a method: ``expansion bench --report-only`` redraws the
+report from the files a previous ``expansion bench`` wrote.
+"""
+from __future__ import annotations
+
+import json
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .bench_sweep import METHOD_LABEL, TARGETS, cheapest, pareto_front, read_csv
+
+METRICS = {"err_hist": "history error max|K/M - K_ref/M| / max K_ref/M over 0 <= t/L <= 0.75",
+           "err_kmax": "peak error |K_max/M - K_inf| / K_inf"}
+
+
+def extrapolated_wall(rows: list[dict], method: str, target: float, metric: str) -> dict | None:
+    """Wall time at ``target`` from a power law err = a wall^b through each setting's three
+    largest sizes of ``method``; the least over settings whose error falls at least as
+    wall^-0.3 there (a slower fall is taken as levelling off: no estimate)."""
+    best = None
+    for setting in dict.fromkeys(r["setting"] for r in rows if r["method"] == method):
+        pts = sorted((r for r in rows if r["method"] == method and r["setting"] == setting and r["status"] == "ok"
+                      and math.isfinite(r[metric]) and r[metric] > 0), key=lambda r: r["n"])[-3:]
+        if len(pts) < 3:
+            continue
+        b, a = np.polyfit(np.log([p["wall_s"] for p in pts]), np.log([p[metric] for p in pts]), 1)
+        if b > -0.3:
+            continue
+        wall = float(np.exp((math.log(target) - a) / b))
+        if best is None or wall < best["wall_s"]:
+            best = dict(wall_s=wall, setting=setting, sizes=[p["n"] for p in pts], slope=float(b))
+    return best
+
+
+def _cell(r):
+    return f"{r['wall_s']:.3g} s ({r['setting']}, n = {r['n']})"
+
+
+def pareto_table(rows: list[dict], metric: str, spread: float | None) -> list[str]:
+    methods = list(dict.fromkeys(r["method"] for r in rows))
+    head = "| method | " + " | ".join(f"{t:.0%}" for t in TARGETS) + " | least error measured |"
+    md = [head, "|---" * (len(TARGETS) + 2) + "|"]
+    for m in methods:
+        cells = []
+        for t in TARGETS:
+            r = cheapest(rows, t, metric, m)
+            if r is not None:
+                cells.append(_cell(r))
+                continue
+            ex = extrapolated_wall(rows, m, t, metric)
+            cells.append("not reached" + (f"; ~{ex['wall_s']:.3g} s extrapolated ({ex['setting']}, "
+                                          f"err ~ wall^{ex['slope']:.2f} through n = {', '.join(map(str, ex['sizes']))})"
+                                          if ex else "; no estimate (the error levels off)"))
+        best = min((r for r in rows if r["method"] == m and math.isfinite(r[metric])), key=lambda r: r[metric])
+        md.append(f"| {METHOD_LABEL[m]} | " + " | ".join(cells) + f" | {best[metric]:.2%} ({best['setting']}, n = {best['n']}) |")
+    win = []
+    for t in TARGETS:
+        r = cheapest(rows, t, metric)
+        win.append(f"**{METHOD_LABEL[r['method']]}** {_cell(r)}" if r else "none measured")
+    md.append("| winner | " + " | ".join(win) + " | |")
+    if spread is not None:
+        below = [f"{t:.0%}" for t in TARGETS if t < spread]
+        if below and metric == "err_hist":
+            md += ["", f"Targets {', '.join(below)} lie below the reference's own uncertainty ({spread:.1%}): "
+                   "reaching them means agreeing with the mean of the four limits better than they agree with "
+                   "each other, which a measured point can do by chance; read them as indicative."]
+    return md
+
+
+def plot(rows: list[dict], ref: dict, path: Path) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    colours = {"spam": "tab:red", "spam_m": "tab:orange", "euler": "tab:blue", "lagrange": "tab:green"}
+    markers = ["o", "s", "^", "D"]
+    fig, axes = plt.subplots(1, 2, figsize=(12, 5), sharey=True)
+    for ax, metric in zip(axes, ("err_hist", "err_kmax")):
+        for m in dict.fromkeys(r["method"] for r in rows):
+            for k, setting in enumerate(dict.fromkeys(r["setting"] for r in rows if r["method"] == m)):
+                pts = sorted((r for r in rows if r["method"] == m and r["setting"] == setting
+                              and math.isfinite(r[metric]) and r[metric] > 0), key=lambda r: r["n"])
+                if pts:
+                    ax.plot([p[metric] for p in pts], [p["wall_s"] for p in pts], marker=markers[k % 4], ms=5,
+                            color=colours[m], lw=1, alpha=0.85, label=f"{METHOD_LABEL[m]} {setting}")
+        front = pareto_front(rows, metric)
+        if front:
+            xs, ys = [front[0][metric]], [front[0]["wall_s"]]
+            for p in front[1:]:
+                xs += [xs[-1], p[metric]]
+                ys += [p["wall_s"], p["wall_s"]]
+            ax.plot(xs, ys, "k--", lw=1.2, label="Pareto front")
+        for t in TARGETS:
+            ax.axvline(t, color="grey", ls=":", lw=0.8)
+        if metric == "err_hist":
+            ax.axvspan(1e-4, ref["max_spread"], color="grey", alpha=0.15, label="below the reference's uncertainty")
+        else:
+            ax.axvspan(1e-4, ref["K_inf_spread"], color="grey", alpha=0.15)
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlim(left=min(0.003, 0.5 * min(r[metric] for r in rows if math.isfinite(r[metric]) and r[metric] > 0)))
+        ax.set_xlabel(METRICS[metric].split(" ", 2)[0] + " " + METRICS[metric].split(" ", 2)[1])
+        ax.set_title(METRICS[metric], fontsize=8)
+        ax.grid(True, which="both", alpha=0.2)
+    axes[0].set_ylabel("wall time per run, s")
+    axes[0].legend(fontsize=6.5, ncol=2, loc="upper right")
+    fig.suptitle("Run time against error, sinusoidal expansion to t/L = 0.75 (expansion bench)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def _rate(v):
+    return f"{v:.3g}"
+
+
+def throughput_md(tp: dict) -> list[str]:
+    md = ["## Throughput against baselines in the same run", "",
+          f"Measured in {tp['wall_s']:.0f} s; LAMMPS with 2 OpenMP threads (table pair style), numba "
+          f"{tp['numba_threads']} threads, NumPy one thread; load average {tp['load1_at_end']:.2f} at the end.", "",
+          "### Particles: atom-steps per second (from t = 0, 400 steps of dt = 0.05)", "",
+          "| n | N | lmp binary | its Pair share | Python module, one run | numba 1 thread | numba 2 threads "
+          "| SPAM run | SPAM_M run | SPAM_M fix share | lmp / SPAM | best / SPAM | best / SPAM_M |",
+          "|---" * 13 + "|"]
+    for r in tp["particles"]:
+        md.append(f"| {r['n']} | {r['N']} | {_rate(r['lmp_atom_steps_per_s'])} | {r['lmp_pair_share']:.0%} | "
+                  f"{_rate(r['library_atom_steps_per_s'])} | {_rate(r['numba_1thread_atom_steps_per_s'])} | "
+                  f"{_rate(r['numba_2threads_atom_steps_per_s'])} | {_rate(r['spam_atom_steps_per_s'])} | "
+                  f"{_rate(r['spam_m_atom_steps_per_s'])} | {r['spam_m_fix_share']:.0%} | {r['spam_vs_lmp']:.2f} | "
+                  f"{r['spam_vs_best']:.2f} ({r['best_baseline']}) | {r['spam_m_vs_best']:.2f} |")
+    md += ["", "SPAM_M's time inside the fix per step (ms):", "",
+           "| n | " + " | ".join(tp["particles"][0]["spam_m_split"]) + " | whole step |",
+           "|---" * (len(tp["particles"][0]["spam_m_split"]) + 2) + "|"]
+    for r in tp["particles"]:
+        k = r["steps"]
+        md.append(f"| {r['n']} | " + " | ".join(f"{1e3 * v / k:.2f}" for v in r["spam_m_split"].values())
+                  + f" | {1e3 * r['spam_m_loop_s'] / k:.2f} |")
+    md += ["", "### Grids: cell-steps and cell-evaluations per second (a quarter tau of the Table I problem)", "",
+           "| method | n | steps | evaluations | cell-steps/s | cell-evals/s | evaluation, NumPy ms | numba ms "
+           "| evaluations' share of the loop | baseline cell-steps/s | baseline / project |", "|---" * 11 + "|"]
+    for r in tp["grids"]:
+        md.append(f"| {r['method']} | {r['n']} | {r['steps']} | {r['evaluations']} | {_rate(r['cell_steps_per_s'])} | "
+                  f"{_rate(r['cell_evals_per_s'])} | {1e3 * r['rhs_numpy_s']:.3g} | {1e3 * r['rhs_numba_s']:.3g} | "
+                  f"{r['eval_share']:.0%} | {_rate(r['baseline_cell_steps_per_s'])} | {r['ratio']:.1f} |")
+    md += ["", "### Where the time goes (cProfile, own time, the largest grid)", ""]
+    for name, rows in tp["profiles"].items():
+        md += [f"{name}:", "", "| function | calls | own s | share |", "|---|---|---|---|"]
+        md += [f"| `{r['function']}` | {r['calls']} | {r['own_s']:.3f} | {r['share']:.0%} |" for r in rows]
+        md.append("")
+    return md
+
+
+def write_report(root="results") -> Path:
+    from .record import _atomic
+    bench = Path(root) / "bench"
+    csv_path = bench / "bench.csv"
+    if not csv_path.exists():
+        raise FileNotFoundError(f"{csv_path} is missing: run `expansion bench` first")
+    rows = read_csv(csv_path)
+    if not rows:
+        raise ValueError(f"{csv_path} holds no points")
+    ref = json.loads((bench / "reference.json").read_text())
+    plot(rows, ref, bench / "pareto.png")
+    first = rows[0]
+    loads = [r["load1_at_start"] for r in rows if math.isfinite(r["load1_at_start"])]
+    md = ["# Benchmarks: run time against error, and throughput", "",
+          f"Generated by `expansion bench` ({time.strftime('%Y-%m-%d %H:%M')}). Machine: {first['cpu']}, "
+          f"{first['cores']} cores. Versions: expansion {first['expansion']}, LAMMPS {first['lammps']}, NumPy "
+          f"{first['numpy']}, numba {first['numba']}, Python {first['python']}. Threads: SPAM 2 (OpenMP), "
+          "SPAM_M 2 (numba), grids 1 (NumPy). Points ran one at a time"
+          + (f"; load average at their start {min(loads):.2f} to {max(loads):.2f}." if loads else "."), "",
+          "## Reference continuum history", "",
+          f"K/M against t/L, the Table I runs at the three largest sizes of {', '.join(ref['labels'])} "
+          "extrapolated linearly in 1/L point by point, then averaged (conventional SPAM converges to another "
+          "limit, SPEC.md 5). Each extrapolated curve's largest distance from the mean, in units of max K/M:", "",
+          "| method | sizes | distance from the mean curve | K_max/M limit |", "|---|---|---|---|"]
+    for lab in ref["labels"]:
+        md.append(f"| {lab} | {', '.join(map(str, ref['sizes'][lab]))} | {ref['spread'][lab]:.2%} | "
+                  f"{ref['K_inf_members'][lab]:.5f} |")
+    md += ["", f"Reference uncertainty (largest distance): {ref['max_spread']:.2%}. K_inf = {ref['K_inf']:.5f} "
+           f"(spread {ref['K_inf_spread']:.2%}).", "",
+           "Errors: " + "; ".join(f"`{k}` = {v}" for k, v in METRICS.items()) + ". Wall time: the whole "
+           "`expansion.run` call (start-up, numba and LAMMPS set-up included) of the `bench` scene, which records "
+           "K and the energy to t/L = 0.75 and nothing else.", "",
+           "![Pareto](pareto.png)", ""]
+    for metric, title in (("err_hist", "history error"), ("err_kmax", "peak error")):
+        md += [f"## Cheapest run at each target, {title}", "",
+               "Measured points only; where no point reaches a target, the estimate from the power-law fit "
+               "is marked as such.", ""]
+        md += pareto_table(rows, metric, ref["max_spread"] if metric == "err_hist" else ref["K_inf_spread"])
+        md.append("")
+    md += ["## Every point", "", "| method | setting | n | steps | wall s | err_hist | err_kmax | t_max/L | status | reused |",
+           "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        md.append(f"| {METHOD_LABEL[r['method']]} | {r['setting']} | {r['n']} | {r['steps']} | {r['wall_s']:.3g} | "
+                  f"{r['err_hist']:.2%} | {r['err_kmax']:.2%} | {r['t_max_over_L']:.4f} | {r['status']} | "
+                  f"{'yes' if r['reused'] else 'no'} |")
+    tp_path = bench / "throughput.json"
+    if tp_path.exists():
+        md += [""] + throughput_md(json.loads(tp_path.read_text()))
+    else:
+        md += ["", "Throughput: not measured yet (`expansion bench --part throughput`)."]
+    notes = bench / "NOTES.md"
+    if notes.exists():
+        md += ["", notes.read_text().strip()]
+    _atomic(bench / "BENCH.md", lambda f: f.write("\n".join(md) + "\n"))
+    return bench / "BENCH.md"

@@ -1,0 +1,242 @@
+"""Throughput against baselines measured in the same run (issue 7, part 2).
+
+Particles, atom-steps per second on the sinusoid lattice from t = 0:
+
+* ``lmp`` - LAMMPS's own executable on the same deck (``in.spam``, table pair
+  style, 2 OpenMP threads): the loop time and its Pair share from the log;
+* ``library`` - the same deck through the Python module in one ``run`` (what
+  the driver adds to LAMMPS by itself);
+* ``spam`` / ``spam_m`` - a real run (``expansion.run``, samples of K and E
+  every tau/200 included); for SPAM_M the share inside the Python fix;
+* ``numba`` - :func:`expansion.baselines.lucy_md`, pair MD over a cell list,
+  one thread (half stencil) and two (full stencil).
+
+Grids, cell-steps per second (a step: one update of every zone) and
+cell-evaluations per second (one right-hand side or force evaluation per
+zone), on a short run of the Table I problem:
+
+* Euler with RK4 and with RKL2; baseline :func:`expansion.baselines.euler_rhs`;
+* Lagrange; baseline :func:`expansion.baselines.lagrange_forces` (its step is
+  two force evaluations plus O(n^2) gathers).
+
+Each project figure is divided by its best baseline. Where the project is
+more than 2x slower, ``profile`` gives the top functions of a cProfile run.
+"""
+from __future__ import annotations
+
+import cProfile
+import io
+import json
+import os
+import pstats
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .problem import Problem
+from .scene import Scene
+
+
+def _scene(t_end: float) -> Scene:
+    return Scene(name="throughput", stop="t-end", t_end=t_end, quantities=("K", "energy"))
+
+
+def parse_lammps_log(text: str) -> dict:
+    """Loop time, steps, atoms and the per-section seconds (avg column) of the last run in a LAMMPS log."""
+    loops = re.findall(r"Loop time of ([0-9.eE+-]+) on (\d+) procs for (\d+) steps with (\d+) atoms", text)
+    if not loops:
+        raise ValueError("no 'Loop time' line in the LAMMPS log")
+    t, procs, steps, atoms = loops[-1]
+    out = dict(loop_s=float(t), procs=int(procs), steps=int(steps), atoms=int(atoms), sections={})
+    tail = text[text.rfind("MPI task timing breakdown"):]
+    for m in re.finditer(r"^(\w+)\s*\|\s*([0-9.eE+-]+)\s*\|\s*([0-9.eE+-]+)\s*\|", tail, re.M):
+        out["sections"][m.group(1)] = float(m.group(3))
+    return out
+
+
+def lmp_executable() -> str:
+    exe = shutil.which("lmp", path=os.path.dirname(sys.executable)) or shutil.which("lmp")
+    if not exe:
+        raise FileNotFoundError("the lmp executable of the lammps wheel is not on the venv's path")
+    return exe
+
+
+def _deck_vars(n: int, d: str, steps: int, dt: float, threads: int) -> dict:
+    from .methods.lammps_run import DECKS, write_data
+    from .methods.spam import Params, deck_variables
+    problem = Problem(n)
+    x, L = problem.lattice()
+    data = f"{d}/lattice.data"
+    write_data(data, x, L, "throughput")
+    v = deck_variables(problem, Scene.table1(), Params(dt=dt, threads=threads), data)
+    v.update(decks=str(DECKS), thermo_every=10 * steps)
+    return v
+
+
+def lmp_binary(n: int, steps: int, dt: float = 0.05, threads: int = 2) -> dict:
+    """``lmp -in in.spam`` for ``steps`` steps: loop time and sections from its log."""
+    from .methods.lammps_run import DECKS
+    with tempfile.TemporaryDirectory() as d:
+        v = _deck_vars(n, d, steps, dt, threads)
+        v["t_end"] = repr(steps * dt)
+        cmd = [lmp_executable(), "-in", str(DECKS / "in.spam"), "-log", f"{d}/log.lammps", "-screen", "none", "-nocite"]
+        for k, val in v.items():
+            cmd += ["-var", k, str(val)]
+        env = dict(os.environ, OMP_NUM_THREADS=str(max(1, threads)))
+        subprocess.run(cmd, cwd=d, env=env, check=True, capture_output=True, text=True)
+        return parse_lammps_log(Path(d, "log.lammps").read_text())
+
+
+def library_run(n: int, steps: int, dt: float = 0.05, threads: int = 2) -> dict:
+    """The same deck through the Python module, one ``run`` of ``steps`` steps (wall time around it too)."""
+    from .methods.lammps_run import LammpsSession
+    with tempfile.TemporaryDirectory() as d:
+        v = _deck_vars(n, d, steps, dt, threads)
+        with LammpsSession("in.spam", v, d) as s:
+            t0 = time.perf_counter()
+            s.lmp.command(f"run {steps} pre no post yes")
+            wall = time.perf_counter() - t0
+        out = parse_lammps_log(Path(d, "log.lammps").read_text())
+    out["wall_s"] = wall
+    return out
+
+
+def particle_rows(sizes=(64, 128), steps: int = 400, dt: float = 0.05) -> list[dict]:
+    from . import baselines
+    from .api import run
+    rows = []
+    warm = Problem(16).lattice()[0]
+    baselines.lucy_md(warm, np.zeros_like(warm), Problem(16).box("particles"), 6.0, dt, 2)
+    baselines.lucy_md(warm, np.zeros_like(warm), Problem(16).box("particles"), 6.0, dt, 2, parallel=True)
+    run("spam_m", 16, scene=_scene(1.0), save=False)     # compile (or load) the fix's kernels
+    for n in sizes:
+        problem = Problem(n)
+        N, L = problem.N, problem.box("particles")
+        x, _ = problem.lattice()
+        b = lmp_binary(n, steps, dt)
+        lib = library_run(n, steps, dt)
+        recs = {m: run(m, n, scene=_scene(steps * dt), save=False).meta for m in ("spam", "spam_m")}
+        nb = {}
+        for par in (False, True):
+            t0 = time.perf_counter()
+            baselines.lucy_md(x, np.zeros_like(x), L, problem.h, dt, steps, parallel=par)
+            nb[par] = time.perf_counter() - t0
+        rate = lambda s, k=steps: N * k / s
+        base = dict(lmp=rate(b["loop_s"]), numba_1thread=rate(nb[False]), numba_2threads=rate(nb[True]))
+        best = max(base.values())
+        sp, sm = recs["spam"], recs["spam_m"]
+        rows.append(dict(n=n, N=N, steps=steps,
+                         lmp_atom_steps_per_s=base["lmp"], lmp_pair_share=b["sections"].get("Pair", 0) / b["loop_s"],
+                         library_atom_steps_per_s=rate(lib["loop_s"]), library_pair_share=lib["sections"].get("Pair", 0) / lib["loop_s"],
+                         numba_1thread_atom_steps_per_s=base["numba_1thread"], numba_2threads_atom_steps_per_s=base["numba_2threads"],
+                         spam_atom_steps_per_s=rate(sp["loop_s"], sp["steps"]),
+                         spam_m_atom_steps_per_s=rate(sm["loop_s"], sm["steps"]),
+                         spam_m_fix_share=sm["callback_s"] / sm["loop_s"],
+                         spam_m_split=sm["callback_split_s"], spam_m_loop_s=sm["loop_s"],
+                         best_baseline=max(base, key=base.get), best_baseline_atom_steps_per_s=best,
+                         spam_vs_lmp=base["lmp"] / rate(sp["loop_s"], sp["steps"]),
+                         spam_vs_best=best / rate(sp["loop_s"], sp["steps"]),
+                         spam_m_vs_best=best / rate(sm["loop_s"], sm["steps"])))
+    return rows
+
+
+def _time_calls(f, repeat: int) -> float:
+    f()
+    t0 = time.perf_counter()
+    for _ in range(repeat):
+        f()
+    return (time.perf_counter() - t0) / repeat
+
+
+def grid_rows(sizes=(96, 192), t_end_tau: float = 0.25) -> list[dict]:
+    from . import baselines
+    from .api import run
+    from .methods.euler import EulerSolver
+    from .methods.euler import Params as EP
+    from .methods.lagrange import LagrangeSolver
+    from .methods.lagrange import Params as LP
+    rows = []
+    for n in sizes:
+        problem = Problem(n)
+        cells = n * n
+        L = problem.box("grid")
+        # Euler: the state a quarter tau in, where the flow has started
+        es = EulerSolver(problem, EP(eta=0.05))
+        U = es.init()
+        for _ in range(20):
+            U, _ = es.advance(U, 0.5 * es.max_dt(U))
+        rep = max(3, int(2e6 // cells))
+        t_np = _time_calls(lambda: es.rhs(U), rep)
+        t_nb = _time_calls(lambda: baselines.euler_rhs(U, 0.05, True, True), rep)
+        for integ in ("rk4", "rkl2"):
+            m = run("euler", n, scene=_scene(t_end_tau * L), save=False, eta=0.05, integrator=integ).meta
+            rows.append(dict(method=f"euler-{integ}", n=n, cells=cells, steps=m["steps"], evaluations=m["evaluations"],
+                             loop_s=m["loop_s"], cell_steps_per_s=cells * m["steps"] / m["loop_s"],
+                             cell_evals_per_s=cells * m["evaluations"] / m["loop_s"],
+                             rhs_numpy_s=t_np, rhs_numba_s=t_nb,
+                             baseline_cell_evals_per_s=cells / t_nb,
+                             baseline_cell_steps_per_s=cells / (t_nb * m["evaluations"] / m["steps"]),
+                             eval_share=m["evaluations"] * t_np / m["loop_s"],
+                             ratio=(cells / t_nb) / (cells * m["evaluations"] / m["loop_s"])))
+        ls = LagrangeSolver(problem, LP())
+        s = ls.init()
+        for _ in range(20):
+            s, _ = ls.advance(s, ls.max_dt(s))
+        p = ls.p
+        args = (s["X"], s["u"], s["e"], ls.M, ls.L, p.c1, p.c2, p.active_hourglass)
+        t_np = _time_calls(lambda: ls.forces(s["X"], s["u"], s["e"]), max(3, rep // 4))
+        t_nb = _time_calls(lambda: baselines.lagrange_forces(*args), rep)
+        m = run("lagrange", n, scene=_scene(t_end_tau * L), save=False).meta
+        rows.append(dict(method="lagrange", n=n, cells=cells, steps=m["steps"], evaluations=m["evaluations"],
+                         loop_s=m["loop_s"], cell_steps_per_s=cells * m["steps"] / m["loop_s"],
+                         cell_evals_per_s=cells * m["evaluations"] / m["loop_s"],
+                         rhs_numpy_s=t_np, rhs_numba_s=t_nb, baseline_cell_evals_per_s=cells / t_nb,
+                         baseline_cell_steps_per_s=cells / (t_nb * m["evaluations"] / m["steps"]),
+                         eval_share=m["evaluations"] * t_np / m["loop_s"],
+                         ratio=(cells / t_nb) / (cells * m["evaluations"] / m["loop_s"])))
+    return rows
+
+
+def profile(method: str, n: int, t_end_tau: float = 0.25, top: int = 8, **params) -> list[dict]:
+    """The ``top`` functions by own time of a short run (cProfile): name, calls, seconds, share."""
+    from .api import run
+    L = Problem(n).box("grid" if method in ("euler", "lagrange") else "particles")
+    pr = cProfile.Profile()
+    pr.enable()
+    run(method, n, scene=_scene(t_end_tau * L), save=False, **params)
+    pr.disable()
+    st = pstats.Stats(pr, stream=io.StringIO())
+    total = sum(v[2] for v in st.stats.values())
+    items = sorted(st.stats.items(), key=lambda kv: kv[1][2], reverse=True)[:top]
+    return [dict(function=f"{Path(k[0]).name}:{k[1]}({k[2]})", calls=v[1], own_s=v[2], share=v[2] / total)
+            for k, v in items]
+
+
+def run_throughput(root="results", particle_sizes=(64, 128), grid_sizes=(96, 192), out=print) -> dict:
+    """Measure, write results/bench/throughput.json, return it."""
+    from .api import versions
+    from .bench_sweep import machine
+    from .record import _atomic, to_json
+    import numba
+    t0 = time.perf_counter()
+    out("throughput: particles (lmp, library, driver, numba) ...")
+    prow = particle_rows(particle_sizes)
+    out("throughput: grids (Euler RK4 / RKL2, Lagrange, numba) ...")
+    grow = grid_rows(grid_sizes)
+    out("throughput: profiles ...")
+    prof = {"euler-rkl2": profile("euler", max(grid_sizes), eta=0.05, integrator="rkl2"),
+            "lagrange": profile("lagrange", max(grid_sizes))}
+    res = dict(particles=prow, grids=grow, profiles=prof, machine=machine(), versions=dict(versions()),
+               numba_threads=numba.get_num_threads(), omp_threads_lammps=2,
+               load1_at_end=os.getloadavg()[0], wall_s=time.perf_counter() - t0)
+    bench = Path(root) / "bench"
+    bench.mkdir(parents=True, exist_ok=True)
+    _atomic(bench / "throughput.json", lambda f: f.write(to_json(res, indent=2) + "\n"))
+    out(f"throughput: {res['wall_s']:.0f} s -> {bench / 'throughput.json'}")
+    return res

@@ -1,0 +1,81 @@
+"""`expansion bench` end to end on tiny sizes: sweep, reuse, report, throughput, bad input."""
+import csv
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from expansion import bench_report, bench_sweep, throughput
+from expansion.api import run
+
+
+@pytest.fixture(scope="module")
+def tiny_reference():
+    scene = bench_sweep.bench_scene().with_(t_end_tau=0.8)
+    groups = {"Euler(0.05)": [run("euler", n, scene=scene, save=False, integrator="rkl2") for n in (8, 12, 16)],
+              "Lagrange": [run("lagrange", n, scene=scene, save=False) for n in (8, 12, 16)]}
+    return bench_sweep.build_reference(groups)
+
+
+POINTS = [dict(method="euler", n=8, params={"integrator": "rkl2"}, setting="eta 0.05 rkl2"),
+          dict(method="euler", n=12, params={"integrator": "rkl2"}, setting="eta 0.05 rkl2"),
+          dict(method="lagrange", n=12, params={}, setting="cfl 0.3")]
+
+
+def test_sweep_writes_points_with_provenance_and_reuses_them(tmp_path, tiny_reference):
+    rows, ref = bench_sweep.run_sweep(tmp_path, reference=tiny_reference, points=POINTS, out=lambda s: None)
+    assert [r["reused"] for r in rows] == [False] * 3
+    # the finer Euler run is closer to a reference extrapolated from 8, 12, 16
+    assert 0 < rows[1]["err_hist"] < rows[0]["err_hist"]
+    with open(tmp_path / "bench" / "bench.csv") as f:
+        stored = list(csv.DictReader(f))
+    assert len(stored) == 3 and all(r["numpy"] and r["cpu"] and r["threads"] == "1" for r in stored)
+    summary = json.loads((tmp_path / "bench" / "runs" / "euler-eta0.05rkl2-n8" / "summary.json").read_text())
+    assert summary["bench"]["threads"] == 1 and summary["versions"]["numpy"] and summary["wall_s"] > 0
+    again, _ = bench_sweep.run_sweep(tmp_path, reference=tiny_reference, points=POINTS, out=lambda s: None)
+    assert [r["reused"] for r in again] == [True] * 3
+    assert [r["err_hist"] for r in again] == [r["err_hist"] for r in rows]
+    path = bench_report.write_report(tmp_path)
+    text = path.read_text()
+    assert "Cheapest run at each target, history error" in text and "| winner |" in text
+    assert "Throughput: not measured yet" in text and (tmp_path / "bench" / "pareto.png").stat().st_size > 1000
+
+
+@pytest.mark.lammps
+def test_throughput_measures_every_baseline(tmp_path, tiny_reference):
+    bench_sweep.run_sweep(tmp_path, reference=tiny_reference, points=POINTS[:1], out=lambda s: None)
+    tp = throughput.run_throughput(tmp_path, particle_sizes=(16,), grid_sizes=(16,), out=lambda s: None)
+    p = tp["particles"][0]
+    for k in ("lmp", "library", "numba_1thread", "numba_2threads", "spam", "spam_m"):
+        assert p[f"{k}_atom_steps_per_s"] > 0
+    assert 0 < p["lmp_pair_share"] < 1 and 0 < p["spam_m_fix_share"] < 1
+    assert {g["method"] for g in tp["grids"]} == {"euler-rk4", "euler-rkl2", "lagrange"}
+    assert all(g["cell_steps_per_s"] > 0 and np.isfinite(g["ratio"]) for g in tp["grids"])
+    assert tp["profiles"]["lagrange"][0]["share"] > 0
+    text = bench_report.write_report(tmp_path).read_text()
+    assert "Throughput against baselines" in text and "lmp / SPAM" in text
+
+
+def test_lammps_log_parser_reads_loop_time_and_sections():
+    log = ("Loop time of 1.5 on 1 procs for 400 steps with 4096 atoms\n\nMPI task timing breakdown:\n"
+           "Section |  min time  |  avg time  |  max time  |%varavg| %total\n"
+           "---------------------------------------------------------------\n"
+           "Pair    | 1.2        | 1.2        | 1.2        |   0.0 | 80.00\n"
+           "Neigh   | 0.1        | 0.1        | 0.1        |   0.0 |  6.67\n")
+    out = throughput.parse_lammps_log(log)
+    assert out["loop_s"] == 1.5 and out["steps"] == 400 and out["atoms"] == 4096
+    assert out["sections"] == {"Pair": 1.2, "Neigh": 0.1}
+    with pytest.raises(ValueError, match="Loop time"):
+        throughput.parse_lammps_log("nothing here")
+
+
+def test_cli_bench_report_without_results_is_one_line(tmp_path):
+    out = subprocess.run([sys.executable, "-m", "expansion.cli", "bench", "--report-only", "--root", str(tmp_path)],
+                         capture_output=True, text=True)
+    assert out.returncode == 2 and out.stderr.count("\n") == 1 and "bench.csv is missing" in out.stderr
+    assert not (tmp_path / "bench").exists()
+    out = subprocess.run([sys.executable, "-m", "expansion.cli", "bench", "--part", "nonsense"],
+                         capture_output=True, text=True)
+    assert out.returncode == 2 and out.stderr.count("\n") == 1

@@ -1,0 +1,73 @@
+"""The throughput baselines do the project's arithmetic (else their speed says nothing)."""
+import numpy as np
+import pytest
+
+from expansion import baselines, kernels
+from expansion.methods import euler, lagrange
+from expansion.problem import Problem
+
+
+def _direct_forces(x, L, h):
+    d = x[:, None, :] - x[None, :, :]
+    d -= L * np.rint(d / L)
+    r = np.sqrt(np.sum(d * d, axis=-1))
+    np.fill_diagonal(r, 1.0)
+    g = -kernels.lucy_dwdr(r, h) / r
+    np.fill_diagonal(g, 0.0)
+    return np.sum(g[..., None] * d, axis=1), int(np.count_nonzero(np.triu(r < h, 1)))
+
+
+@pytest.mark.parametrize("n", [12, 20])
+def test_lucy_cell_list_forces_equal_the_direct_sum(n):
+    problem = Problem(n, jitter=0.3, seed=2)
+    x, L = problem.lattice()
+    ref, pairs = _direct_forces(x, L, problem.h)
+    f = np.zeros_like(x)
+    assert baselines.lucy_forces(x, L, problem.h, f) == pairs
+    assert np.max(np.abs(f - ref)) < 1e-12 * np.max(np.abs(ref))
+    g = np.zeros_like(x)
+    baselines.lucy_forces_parallel(x, L, problem.h, g)
+    assert np.max(np.abs(g - ref)) < 1e-12 * np.max(np.abs(ref))
+
+
+def test_lucy_md_conserves_energy_and_momentum():
+    problem = Problem(16)
+    x0, L = problem.lattice()
+    x, v = baselines.lucy_md(x0, np.zeros_like(x0), L, problem.h, 0.05, 200)
+    def energy(x, v):
+        d = x[:, None, :] - x[None, :, :]
+        d -= L * np.rint(d / L)
+        r = np.sqrt(np.sum(d * d, axis=-1))
+        return 0.5 * np.sum(v * v) + 0.5 * (np.sum(kernels.lucy_w(r, problem.h)) - len(x) * kernels.lucy_w(0.0, problem.h))
+    E0, E1 = energy(x0, np.zeros_like(x0)), energy(x, v)
+    assert 0.5 * np.sum(v * v) > 1e-3 * abs(E0)        # the lattice has started to move
+    assert abs(E1 - E0) < 1e-5 * abs(E0)
+    assert np.max(np.abs(v.sum(axis=0))) < 1e-10
+
+
+def _euler_state(n=16, steps=10):
+    s = euler.EulerSolver(Problem(n, jitter=0.0), euler.Params(eta=0.05))
+    U = s.init()
+    for _ in range(steps):
+        U, _ = s.advance(U, s.max_dt(U))
+    return s, U
+
+
+@pytest.mark.parametrize("hyp,par", [(True, True), (True, False), (False, True)])
+def test_euler_rhs_baseline_equals_the_solver(hyp, par):
+    s, U = _euler_state()
+    ref = s.rhs(U, hyperbolic=hyp, parabolic=par)
+    got = baselines.euler_rhs(U, 0.05, hyp, par)
+    assert np.max(np.abs(got - ref)) <= 1e-13 * np.max(np.abs(ref))
+
+
+@pytest.mark.parametrize("hourglass", [0.1, 0.0])
+def test_lagrange_forces_baseline_equals_the_solver(hourglass):
+    s = lagrange.LagrangeSolver(Problem(12, jitter=0.1, seed=4), lagrange.Params(hourglass=hourglass))
+    st = s.init()
+    for _ in range(15):
+        st, _ = s.advance(st, s.max_dt(st))
+    ref, _ = s.forces(st["X"], st["u"], st["e"])
+    p = s.p
+    got = baselines.lagrange_forces(st["X"], st["u"], st["e"], s.M, s.L, p.c1, p.c2, p.active_hourglass)
+    assert np.max(np.abs(got - ref)) <= 1e-12 * np.max(np.abs(ref))
