@@ -139,14 +139,17 @@ def throughput_md(tp: dict) -> list[str]:
         k = r["steps"]
         md.append(f"| {r['n']} | " + " | ".join(f"{1e3 * v / k:.2f}" for v in r["spam_m_split"].values())
                   + f" | {1e3 * r['spam_m_loop_s'] / k:.2f} |")
-    md += ["", "### Grids: cell-steps and cell-evaluations per second (a quarter tau of the Table I problem)", "",
-           "| method | n | steps | evaluations | cell-steps/s | cell-evals/s | evaluation, NumPy ms | numba ms "
-           "| evaluations' share of the loop | baseline cell-steps/s | baseline / project |", "|---" * 11 + "|"]
+    md += ["", "### Grids: cell-steps per second (a quarter tau of the Table I problem)", "",
+           "Whole loop with the compiled kernels (the default) and with their NumPy forms; the kernels alone "
+           "(evaluations x the time of one call) are the baseline.", "",
+           "| method | n | steps | evaluations | NumPy loop | compiled loop | kernels alone | compiled / NumPy "
+           "| kernels' share | loop / kernels | one evaluation, NumPy / compiled ms |", "|---" * 11 + "|"]
     for r in tp["grids"]:
-        md.append(f"| {r['method']} | {r['n']} | {r['steps']} | {r['evaluations']} | {_rate(r['cell_steps_per_s'])} | "
-                  f"{_rate(r['cell_evals_per_s'])} | {1e3 * r['rhs_numpy_s']:.3g} | {1e3 * r['rhs_numba_s']:.3g} | "
-                  f"{r['eval_share']:.0%} | {_rate(r['baseline_cell_steps_per_s'])} | {r['ratio']:.1f} |")
-    md += ["", "### Where the time goes (cProfile, own time, the largest grid)", ""]
+        md.append(f"| {r['method']} | {r['n']} | {r['steps']} | {r['evaluations']} | {_rate(r['numpy_cell_steps_per_s'])} | "
+                  f"{_rate(r['cell_steps_per_s'])} | {_rate(r['kernel_cell_steps_per_s'])} | "
+                  f"{r['speedup_vs_numpy']:.1f}x | {r['kernel_share']:.0%} | {r['ratio']:.2f} | "
+                  f"{r['numpy_eval_ms']:.3g} / {r['eval_ms']:.3g} |")
+    md += ["", "### Where the time goes (cProfile, own time; the largest grid, the largest particle size)", ""]
     for name, rows in tp["profiles"].items():
         md += [f"{name}:", "", "| function | calls | own s | share |", "|---|---|---|---|"]
         md += [f"| `{r['function']}` | {r['calls']} | {r['own_s']:.3f} | {r['share']:.0%} |" for r in rows]

@@ -11,16 +11,15 @@ Particles, atom-steps per second on the sinusoid lattice from t = 0:
 * ``numba`` - :func:`expansion.baselines.lucy_md`, pair MD over a cell list,
   one thread (half stencil) and two (full stencil).
 
-Grids, cell-steps per second (a step: one update of every zone) and
-cell-evaluations per second (one right-hand side or force evaluation per
-zone), on a short run of the Table I problem:
+Grids, cell-steps per second (a step: one update of every zone), on a
+quarter tau of the Table I problem: Euler with RK4 and with RKL2, and
+Lagrange, each run with its compiled kernels (the default) and with their
+NumPy forms, beside the kernels alone (``methods/compiled.py``: the same
+arithmetic in one fused loop; a run's evaluations times the time of one
+call), the floor for this arithmetic in a step-by-step code.
 
-* Euler with RK4 and with RKL2; baseline :func:`expansion.baselines.euler_rhs`;
-* Lagrange; baseline :func:`expansion.baselines.lagrange_forces` (its step is
-  two force evaluations plus O(n^2) gathers).
-
-Each project figure is divided by its best baseline. Where the project is
-more than 2x slower, ``profile`` gives the top functions of a cProfile run.
+Each project figure is divided by its best baseline. ``profile`` gives the
+top functions of a cProfile run, where the rest of the time goes.
 """
 from __future__ import annotations
 
@@ -154,52 +153,76 @@ def _time_calls(f, repeat: int) -> float:
     return (time.perf_counter() - t0) / repeat
 
 
+def _numpy_kernels(on: bool):
+    """Switch both grid solvers between their compiled kernels and their NumPy forms."""
+    from .methods import euler, lagrange
+    euler.COMPILED = lagrange.COMPILED = not on
+
+
 def grid_rows(sizes=(96, 192), t_end_tau: float = 0.25) -> list[dict]:
-    from . import baselines
+    """Per grid method and size: the whole loop with the compiled kernels and with the NumPy
+    forms, and the kernels alone (their evaluations times the time of one call)."""
     from .api import run
+    from .methods import compiled
     from .methods.euler import EulerSolver
     from .methods.euler import Params as EP
     from .methods.lagrange import LagrangeSolver
     from .methods.lagrange import Params as LP
     rows = []
+
+    def loops(method, L, **params):
+        out = {}
+        for numpy_form in (True, False):
+            _numpy_kernels(numpy_form)
+            try:
+                out[numpy_form] = run(method, n, scene=_scene(t_end_tau * L), save=False, **params).meta
+            finally:
+                _numpy_kernels(False)
+        return out[True], out[False]
+
+    def row(method, m_np, m, kernel_s):
+        return dict(method=method, n=n, cells=cells, steps=m["steps"], evaluations=m["evaluations"],
+                    loop_s=m["loop_s"], numpy_loop_s=m_np["loop_s"],
+                    cell_steps_per_s=cells * m["steps"] / m["loop_s"],
+                    numpy_cell_steps_per_s=cells * m_np["steps"] / m_np["loop_s"],
+                    kernel_s=kernel_s, kernel_cell_steps_per_s=cells * m["steps"] / kernel_s,
+                    kernel_share=kernel_s / m["loop_s"], speedup_vs_numpy=m_np["loop_s"] / m["loop_s"],
+                    ratio=m["loop_s"] / kernel_s)
+
     for n in sizes:
         problem = Problem(n)
         cells = n * n
         L = problem.box("grid")
-        # Euler: the state a quarter tau in, where the flow has started
         es = EulerSolver(problem, EP(eta=0.05))
         U = es.init()
-        for _ in range(20):
+        for _ in range(20):   # a state a little way in, where the flow has started
             U, _ = es.advance(U, 0.5 * es.max_dt(U))
         rep = max(3, int(2e6 // cells))
-        t_np = _time_calls(lambda: es.rhs(U), rep)
-        t_nb = _time_calls(lambda: baselines.euler_rhs(U, 0.05, True, True), rep)
-        for integ in ("rk4", "rkl2"):
-            m = run("euler", n, scene=_scene(t_end_tau * L), save=False, eta=0.05, integrator=integ).meta
-            rows.append(dict(method=f"euler-{integ}", n=n, cells=cells, steps=m["steps"], evaluations=m["evaluations"],
-                             loop_s=m["loop_s"], cell_steps_per_s=cells * m["steps"] / m["loop_s"],
-                             cell_evals_per_s=cells * m["evaluations"] / m["loop_s"],
-                             rhs_numpy_s=t_np, rhs_numba_s=t_nb,
-                             baseline_cell_evals_per_s=cells / t_nb,
-                             baseline_cell_steps_per_s=cells / (t_nb * m["evaluations"] / m["steps"]),
-                             eval_share=m["evaluations"] * t_np / m["loop_s"],
-                             ratio=(cells / t_nb) / (cells * m["evaluations"] / m["loop_s"])))
+        t = {(h, p): _time_calls(lambda: compiled.euler_rhs(U, 0.05, h, p), rep)
+             for h, p in ((True, True), (True, False), (False, True))}
+        t_np = {(h, p): _time_calls(lambda: es.rhs_numpy(U, h, p), rep)
+                for h, p in ((True, True), (True, False), (False, True))}
+        m_np, m = loops("euler", L, eta=0.05, integrator="rk4")
+        r = row("euler-rk4", m_np, m, m["evaluations"] * t[True, True])
+        r.update(eval_ms=1e3 * t[True, True], numpy_eval_ms=1e3 * t_np[True, True])
+        rows.append(r)
+        m_np, m = loops("euler", L, eta=0.05, integrator="rkl2")
+        hyp, par = 4 * m["steps"], m["evaluations"] - 4 * m["steps"]   # RK4 of the rest, RKL2 stages
+        r = row("euler-rkl2", m_np, m, hyp * t[True, False] + par * t[False, True])
+        r.update(eval_ms=1e3 * t[True, True], numpy_eval_ms=1e3 * t_np[True, True])
+        rows.append(r)
         ls = LagrangeSolver(problem, LP())
         s = ls.init()
         for _ in range(20):
             s, _ = ls.advance(s, ls.max_dt(s))
         p = ls.p
-        args = (s["X"], s["u"], s["e"], ls.M, ls.L, p.c1, p.c2, p.active_hourglass)
-        t_np = _time_calls(lambda: ls.forces(s["X"], s["u"], s["e"]), max(3, rep // 4))
-        t_nb = _time_calls(lambda: baselines.lagrange_forces(*args), rep)
-        m = run("lagrange", n, scene=_scene(t_end_tau * L), save=False).meta
-        rows.append(dict(method="lagrange", n=n, cells=cells, steps=m["steps"], evaluations=m["evaluations"],
-                         loop_s=m["loop_s"], cell_steps_per_s=cells * m["steps"] / m["loop_s"],
-                         cell_evals_per_s=cells * m["evaluations"] / m["loop_s"],
-                         rhs_numpy_s=t_np, rhs_numba_s=t_nb, baseline_cell_evals_per_s=cells / t_nb,
-                         baseline_cell_steps_per_s=cells / (t_nb * m["evaluations"] / m["steps"]),
-                         eval_share=m["evaluations"] * t_np / m["loop_s"],
-                         ratio=(cells / t_nb) / (cells * m["evaluations"] / m["loop_s"])))
+        tk = _time_calls(lambda: compiled.lagrange_forces(s["X"], s["u"], s["e"], ls.M, ls.L, p.c1, p.c2,
+                                                          p.active_hourglass), rep)
+        tk_np = _time_calls(lambda: ls.forces_numpy(s["X"], s["u"], s["e"]), max(3, rep // 4))
+        m_np, m = loops("lagrange", L)
+        r = row("lagrange", m_np, m, m["evaluations"] * tk)
+        r.update(eval_ms=1e3 * tk, numpy_eval_ms=1e3 * tk_np)
+        rows.append(r)
     return rows
 
 
@@ -231,7 +254,8 @@ def run_throughput(root="results", particle_sizes=(64, 128), grid_sizes=(96, 192
     grow = grid_rows(grid_sizes)
     out("throughput: profiles ...")
     prof = {"euler-rkl2": profile("euler", max(grid_sizes), eta=0.05, integrator="rkl2"),
-            "lagrange": profile("lagrange", max(grid_sizes))}
+            "lagrange": profile("lagrange", max(grid_sizes)),
+            "spam_m": profile("spam_m", max(particle_sizes), t_end_tau=0.1)}
     res = dict(particles=prow, grids=grow, profiles=prof, machine=machine(), versions=dict(versions()),
                numba_threads=numba.get_num_threads(), omp_threads_lammps=2,
                load1_at_end=os.getloadavg()[0], wall_s=time.perf_counter() - t0)

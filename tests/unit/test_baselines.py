@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from expansion import baselines, kernels
-from expansion.methods import euler, lagrange
+from expansion.methods import compiled, euler, lagrange
 from expansion.problem import Problem
 
 
@@ -46,7 +46,7 @@ def test_lucy_md_conserves_energy_and_momentum():
 
 
 def _euler_state(n=16, steps=10):
-    s = euler.EulerSolver(Problem(n, jitter=0.0), euler.Params(eta=0.05))
+    s = euler.EulerSolver(Problem(n), euler.Params(eta=0.05))
     U = s.init()
     for _ in range(steps):
         U, _ = s.advance(U, s.max_dt(U))
@@ -54,20 +54,36 @@ def _euler_state(n=16, steps=10):
 
 
 @pytest.mark.parametrize("hyp,par", [(True, True), (True, False), (False, True)])
-def test_euler_rhs_baseline_equals_the_solver(hyp, par):
+def test_compiled_euler_rhs_equals_the_numpy_form(hyp, par):
     s, U = _euler_state()
-    ref = s.rhs(U, hyperbolic=hyp, parabolic=par)
-    got = baselines.euler_rhs(U, 0.05, hyp, par)
+    ref = s.rhs_numpy(U, hyperbolic=hyp, parabolic=par)
+    got = compiled.euler_rhs(U, 0.05, hyp, par)
     assert np.max(np.abs(got - ref)) <= 1e-13 * np.max(np.abs(ref))
 
 
-@pytest.mark.parametrize("hourglass", [0.1, 0.0])
-def test_lagrange_forces_baseline_equals_the_solver(hourglass):
-    s = lagrange.LagrangeSolver(Problem(12, jitter=0.1, seed=4), lagrange.Params(hourglass=hourglass))
+@pytest.mark.parametrize("params", [{}, {"hourglass": 0.0}, {"viscosity": "none"}, {"controls": False}])
+def test_compiled_lagrange_forces_equal_the_numpy_form(params):
+    s = lagrange.LagrangeSolver(Problem(12, jitter=0.1, seed=4), lagrange.Params(**params))
     st = s.init()
     for _ in range(15):
         st, _ = s.advance(st, s.max_dt(st))
-    ref, _ = s.forces(st["X"], st["u"], st["e"])
-    p = s.p
-    got = baselines.lagrange_forces(st["X"], st["u"], st["e"], s.M, s.L, p.c1, p.c2, p.active_hourglass)
+    ref, aux_ref = s.forces_numpy(st["X"], st["u"], st["e"])
+    got, aux = s.forces(st["X"], st["u"], st["e"])
     assert np.max(np.abs(got - ref)) <= 1e-12 * np.max(np.abs(ref))
+    assert set(aux) == set(aux_ref)
+    for k in aux:
+        scale = max(np.max(np.abs(aux_ref[k])), 1e-300)
+        assert np.max(np.abs(aux[k] - aux_ref[k])) <= 1e-12 * scale, k
+
+
+@pytest.mark.parametrize("method,params", [("euler", {"integrator": "rkl2"}), ("euler", {}), ("lagrange", {})])
+def test_runs_with_compiled_kernels_equal_the_numpy_runs(method, params, monkeypatch):
+    from expansion.api import run
+    from expansion.scene import Scene
+    scene = Scene.table1().with_(t_end=12.0)
+    fast = run(method, 24, scene=scene, save=False, **params)
+    monkeypatch.setattr(euler, "COMPILED", False)
+    monkeypatch.setattr(lagrange, "COMPILED", False)
+    slow = run(method, 24, scene=scene, save=False, **params)
+    assert len(fast.t) == len(slow.t) and fast.meta["steps"] == slow.meta["steps"]
+    assert np.max(np.abs(fast["K"] - slow["K"])) <= 1e-11 * np.max(slow["K"])

@@ -27,6 +27,9 @@ differences vanish at every centre, so neither pressure nor viscosity acts on
 it. ``K_cb`` reports the kinetic energy in that mode (the zone-wise
 combination (v_00 - v_10 - v_01 + v_11)/4).
 
+The right-hand side runs as a compiled kernel (``methods/compiled.py``, the
+same arithmetic as ``rhs_numpy`` to round-off, 3 to 4 times faster).
+
 Time integration: ``rk4`` (classical, dt from the sound-speed CFL limit and
 the diffusive limit) or ``rkl2`` (Strang split: RKL2 super-time-stepping of
 the viscous and conductive terms, Meyer, Balsara & Aslam 2014, around an RK4
@@ -43,8 +46,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import diagnostics as dg
+from . import compiled
 from .grid import run_grid
 
+COMPILED = True    # False: the NumPy right-hand side (same numbers to 1e-13; for tests and the bench)
 INTEGRATORS = ("rk4", "rkl2")
 RK4_REAL = 2.785   # RK4's stability interval on the negative real axis
 RK4_IMAG = 2.828   # ... and on the imaginary axis
@@ -144,6 +149,13 @@ class EulerSolver:
 
     # -- right-hand sides -----------------------------------------------------
     def rhs(self, U, hyperbolic=True, parabolic=True):
+        """dU/dt: the compiled kernel (``COMPILED``, the default) or :meth:`rhs_numpy`."""
+        if COMPILED:
+            return compiled.euler_rhs(U, self.eta, hyperbolic, parabolic)
+        return self.rhs_numpy(U, hyperbolic, parabolic)
+
+    def rhs_numpy(self, U, hyperbolic=True, parabolic=True):
+        """The right-hand side in NumPy: the definition (module docstring) and the kernel's test oracle."""
         rho_c, mx, my, E = U
         rho_n = centre_to_node(rho_c)
         vx, vy = mx / rho_n, my / rho_n

@@ -39,6 +39,10 @@ Dissipation, each switchable (``--viscosity``, ``--hourglass``, ``--no-controls`
   Chosen over subzonal pressures because it is a few lines, vanishes for
   linear flow on any quadrilateral, and heats compatibly (sum f . u <= 0).
 
+The forces run as a compiled kernel (``methods/compiled.py``; the zone
+viscosity stays in NumPy), the same arithmetic as ``forces_numpy`` to round-off
+and about 8 times faster.
+
 The hourglass energy E_hg = sum_z M_z |q_hg|^2 / 2 (the kinetic energy in those
 modes: for a pure mode of amplitude U on a square zone it is M U^2/2) is
 recorded beside K. Zones whose area turns non-positive are counted
@@ -53,7 +57,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import diagnostics as dg
+from . import compiled
 from .grid import run_grid
+
+COMPILED = True    # False: the NumPy forces everywhere (same numbers to 1e-12; for tests and the bench)
 
 VISCOSITIES = ("edge", "zone", "none")
 GAMMA = 2.0
@@ -172,7 +179,19 @@ class LagrangeSolver:
 
     # -- forces -------------------------------------------------------------------
     def forces(self, X, u, e):
-        """Corner forces f (4, n, n, 2), and per-zone rho, c, q, hourglass rate, areas."""
+        """Corner forces f (4, n, n, 2), and per zone A, rho, q, the hourglass rate qhg,
+        the shortest height ell and dA/dt: the compiled kernel for the edge viscosity or
+        none (``COMPILED``, the default), else :meth:`forces_numpy`."""
+        p = self.p
+        if COMPILED and p.active_viscosity in ("edge", "none"):
+            c1, c2 = (p.c1, p.c2) if p.active_viscosity == "edge" else (0.0, 0.0)
+            f, A, rho, q, qhg, ell, dAdt = compiled.lagrange_forces(X, u, e, self.M, self.L, c1, c2,
+                                                                    float(p.active_hourglass))
+            return f, dict(A=A, rho=rho, q=q, qhg=qhg, ell=ell, dAdt=dAdt)
+        return self.forces_numpy(X, u, e)
+
+    def forces_numpy(self, X, u, e):
+        """``forces`` in NumPy: the definition (module docstring) and the kernel's test oracle."""
         p = self.p
         C = self.mesh.corners(X)
         A, B = area_and_gradient(C)
@@ -211,7 +230,9 @@ class LagrangeSolver:
         if p.active_hourglass > 0:
             coef = 4.0 * p.active_hourglass * rho * c * np.sqrt(np.abs(A))
             f -= (coef[..., None] * qhg)[None] * gam[..., None]
-        return f, dict(C=C, A=A, B=B, rho=rho, c=c, q=np.maximum(q, q_edge), qhg=qhg, U=U)
+        edges = np.stack([np.sqrt(np.sum((C[(k + 1) % 4] - C[k]) ** 2, axis=-1)) for k in range(4)])
+        return f, dict(A=A, rho=rho, q=np.maximum(q, q_edge), qhg=qhg,
+                       ell=np.abs(A) / np.max(edges, axis=0), dAdt=np.sum(B * U, axis=(0, -1)))
 
     def forces_at(self, s):
         """``forces`` of state ``s``, computed once: the time-step limit, the step's
@@ -226,13 +247,10 @@ class LagrangeSolver:
 
         """
         _, aux = self.forces_at(s)
-        C, A, B = aux["C"], aux["A"], aux["B"]
-        edges = np.stack([np.sqrt(np.sum((C[(k + 1) % 4] - C[k]) ** 2, axis=-1)) for k in range(4)])
-        ell = np.abs(A) / np.max(edges, axis=0)              # the zone's shortest height
         c2 = GAMMA * (GAMMA - 1.0) * np.maximum(s["e"], 0.0)
         cs = np.sqrt(c2 + 2.0 * np.abs(aux["q"]) / np.abs(aux["rho"]))
-        dt = self.p.cfl * np.min(ell / np.maximum(cs, 1e-300))
-        rate = np.max(np.abs(np.sum(B * aux["U"], axis=(0, -1)) / A))
+        dt = self.p.cfl * np.min(aux["ell"] / np.maximum(cs, 1e-300))   # ell: the zone's shortest height
+        rate = np.max(np.abs(aux["dAdt"] / aux["A"]))
         if rate > 0:
             dt = min(dt, self.p.max_dvol / rate)
         return float(dt)
