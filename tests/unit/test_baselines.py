@@ -87,3 +87,15 @@ def test_runs_with_compiled_kernels_equal_the_numpy_runs(method, params, monkeyp
     slow = run(method, 24, scene=scene, save=False, **params)
     assert len(fast.t) == len(slow.t) and fast.meta["steps"] == slow.meta["steps"]
     assert np.max(np.abs(fast["K"] - slow["K"])) <= 1e-11 * np.max(slow["K"])
+
+
+def test_compiled_step_helpers_equal_their_numpy_forms():
+    rng = np.random.default_rng(5)
+    f, u = rng.normal(size=(4, 9, 9, 2)), rng.normal(size=(9, 9, 2))
+    mesh = lagrange.Mesh(9, 9.0)
+    np.testing.assert_allclose(compiled.gather_corners(f), mesh.gather(f), rtol=0, atol=1e-14)
+    np.testing.assert_allclose(compiled.corner_work(f, u), np.sum(f * mesh.corner_values(u), axis=(0, -1)),
+                               rtol=0, atol=1e-13)
+    Y = [rng.normal(size=(4, 7, 7)) for _ in range(5)]
+    want = 0.7 * Y[0] + 0.2 * Y[1] + (1.0 - 0.7 - 0.2) * Y[2] + 0.3 * Y[3] + -0.1 * Y[4]
+    np.testing.assert_allclose(compiled.rkl2_stage(*Y, 0.7, 0.2, 0.3, -0.1), want, rtol=0, atol=1e-14)

@@ -196,3 +196,44 @@ def lagrange_forces(X, u, e, M, L, c1, c2, kappa):
                     f[k, i, j, 0] -= coef * qx * gam[k]
                     f[k, i, j, 1] -= coef * qy * gam[k]
     return f, Az, rhoz, qz, qhg, ell, dAdt
+
+
+@nb.njit(cache=True)
+def rkl2_stage(Yp, Yp2, U, F, L0, mu, nu, mut_dt, gt_dt):
+    """mu Yp + nu Yp2 + (1 - mu - nu) U + mut_dt F + gt_dt L0, one pass (``euler._rkl2``'s stage)."""
+    out = np.empty_like(U)
+    a = 1.0 - mu - nu
+    Yf, Y2f, Uf, Ff, Lf, of = Yp.ravel(), Yp2.ravel(), U.ravel(), F.ravel(), L0.ravel(), out.ravel()
+    for i in range(Uf.size):
+        of[i] = mu * Yf[i] + nu * Y2f[i] + a * Uf[i] + mut_dt * Ff[i] + gt_dt * Lf[i]
+    return out
+
+
+@nb.njit(cache=True)
+def gather_corners(f):
+    """Corner values f (4, n, n, d) summed onto their nodes (``lagrange.Mesh.gather``, same order)."""
+    n, d = f.shape[1], f.shape[3]
+    out = np.empty((n, n, d))
+    for i in range(n):
+        im = (i - 1) % n
+        for j in range(n):
+            jm = (j - 1) % n
+            for k in range(d):
+                out[i, j, k] = f[0, i, j, k] + f[1, im, j, k] + f[2, im, jm, k] + f[3, i, jm, k]
+    return out
+
+
+@nb.njit(cache=True)
+def corner_work(f, u):
+    """Per zone, sum over its corners of f_k . u(node of corner k): the compatible energy update's work."""
+    n = u.shape[0]
+    out = np.empty((n, n))
+    for i in range(n):
+        ip = (i + 1) % n
+        for j in range(n):
+            jp = (j + 1) % n
+            out[i, j] = (f[0, i, j, 0] * u[i, j, 0] + f[0, i, j, 1] * u[i, j, 1]
+                         + f[1, i, j, 0] * u[ip, j, 0] + f[1, i, j, 1] * u[ip, j, 1]
+                         + f[2, i, j, 0] * u[ip, jp, 0] + f[2, i, j, 1] * u[ip, jp, 1]
+                         + f[3, i, j, 0] * u[i, jp, 0] + f[3, i, j, 1] * u[i, jp, 1])
+    return out

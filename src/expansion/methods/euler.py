@@ -282,7 +282,10 @@ def _rkl2(f, U, dt, dt_fe):
         nu = -(j - 1.0) / j * b[j] / b[j - 2]
         mut = mu * w1
         gt = -(1.0 - b[j - 1]) * mut
-        Y = mu * Y_prev + nu * Y_prev2 + (1.0 - mu - nu) * U + mut * dt * f(Y_prev) + gt * dt * L0
+        if COMPILED:
+            Y = compiled.rkl2_stage(Y_prev, Y_prev2, U, f(Y_prev), L0, mu, nu, mut * dt, gt * dt)
+        else:
+            Y = mu * Y_prev + nu * Y_prev2 + (1.0 - mu - nu) * U + mut * dt * f(Y_prev) + gt * dt * L0
         Y_prev2, Y_prev = Y_prev, Y
     return Y_prev, s
 

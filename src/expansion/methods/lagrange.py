@@ -255,21 +255,28 @@ class LagrangeSolver:
             dt = min(dt, self.p.max_dvol / rate)
         return float(dt)
 
+    def _gather(self, f):
+        return compiled.gather_corners(f) if COMPILED else self.mesh.gather(f)
+
+    def _work(self, f, u):
+        """Per zone, sum_k f_k . u_k over its corners."""
+        return compiled.corner_work(f, u) if COMPILED else np.sum(f * self.mesh.corner_values(u), axis=(0, -1))
+
     def advance(self, s, dt):
         X, u, e = s["X"], s["u"], s["e"]
         M, m = self.M, self.m[..., None]
         f, _ = self.forces_at(s)
-        F = self.mesh.gather(f)
+        F = self._gather(f)
         # predictor: half step with the forces at t^n
         uh = u + 0.5 * dt * F / m
         Xh = X + 0.5 * dt * u
-        eh = e - 0.5 * dt * np.sum(f * self.mesh.corner_values(u), axis=(0, -1)) / M
+        eh = e - 0.5 * dt * self._work(f, u) / M
         fh, _ = self.forces(Xh, uh, eh)
-        Fh = self.mesh.gather(fh)
+        Fh = self._gather(fh)
         u1 = u + dt * Fh / m
         ubar = 0.5 * (u + u1)
         X1 = X + dt * ubar
-        e1 = e - dt * np.sum(fh * self.mesh.corner_values(ubar), axis=(0, -1)) / M
+        e1 = e - dt * self._work(fh, ubar) / M
         return dict(X=X1, u=u1, e=e1), 2
 
     # -- diagnostics ---------------------------------------------------------------
