@@ -107,7 +107,7 @@ def plot(rows: list[dict], ref: dict, path: Path) -> None:
         ax.set_title(METRICS[metric], fontsize=8)
         ax.grid(True, which="both", alpha=0.2)
     axes[0].set_ylabel("wall time per run, s")
-    axes[0].legend(fontsize=6.5, ncol=2, loc="upper right")
+    axes[0].legend(fontsize=6.5, ncol=2, loc="lower left")
     fig.suptitle("Run time against error, sinusoidal expansion to t/L = 0.75 (expansion bench)")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
@@ -120,7 +120,7 @@ def _rate(v):
 
 def throughput_md(tp: dict) -> list[str]:
     md = ["## Throughput against baselines in the same run", "",
-          f"Measured in {tp['wall_s']:.0f} s; LAMMPS with 2 OpenMP threads (table pair style), numba "
+          f"Measured in {tp['wall_s']:.0f} s, each figure the best of {tp.get('repeat', 1)} repeats (grid loops {max(1, tp.get('repeat', 1) - 1)}); LAMMPS with 2 OpenMP threads (table pair style), numba "
           f"{tp['numba_threads']} threads, NumPy one thread; load average {tp['load1_at_end']:.2f} at the end.", "",
           "### Particles: atom-steps per second (from t = 0, 400 steps of dt = 0.05)", "",
           "| n | N | lmp binary | its Pair share | Python module, one run | numba 1 thread | numba 2 threads "
@@ -149,12 +149,40 @@ def throughput_md(tp: dict) -> list[str]:
                   f"{_rate(r['cell_steps_per_s'])} | {_rate(r['kernel_cell_steps_per_s'])} | "
                   f"{r['speedup_vs_numpy']:.1f}x | {r['kernel_share']:.0%} | {r['ratio']:.2f} | "
                   f"{r['numpy_eval_ms']:.3g} / {r['eval_ms']:.3g} |")
+    md += ["", "### More than 2x from the best baseline", ""] + gaps(tp)
     md += ["", "### Where the time goes (cProfile, own time; the largest grid, the largest particle size)", ""]
     for name, rows in tp["profiles"].items():
         md += [f"{name}:", "", "| function | calls | own s | share |", "|---|---|---|---|"]
         md += [f"| `{r['function']}` | {r['calls']} | {r['own_s']:.3f} | {r['share']:.0%} |" for r in rows]
         md.append("")
     return md
+
+
+def gaps(tp: dict) -> list[str]:
+    """One line per case where the project is more than 2x from its best baseline: where the time goes."""
+    out = []
+    for r in tp["particles"]:
+        k = r["steps"]
+        split = r["spam_m_split"]
+        if r["spam_vs_best"] > 2:
+            out.append(f"- SPAM at n = {r['n']}: {r['spam_vs_best']:.1f}x from {r['best_baseline']}. The Python "
+                       f"module alone runs at {r['library_atom_steps_per_s'] / r['lmp_atom_steps_per_s']:.2f} of lmp's "
+                       "rate, so the gap is the samples (the hydrodynamic K every tau/200); fewer samples close it.")
+        if r["spam_m_vs_best"] > 2:
+            out.append(
+                f"- SPAM_M at n = {r['n']}: {r['spam_m_vs_best']:.1f}x from {r['best_baseline']}. "
+                f"{r['spam_m_fix_share']:.0%} of its step is the Python fix: per step {1e3 * split['density'] / k:.2f} ms "
+                f"density pass, {1e3 * split['rates'] / k:.2f} ms rates pass (forces, viscosity, XSPH, de/dt), "
+                f"{1e3 * split['moves'] / k:.2f} ms moving arrays between LAMMPS and NumPy, {1e3 * split['list'] / k:.2f} ms "
+                "neighbour lists. It does two pair passes where SPAM does one, each with more arithmetic per pair, "
+                "so about 2x is inherent; the rest would close by doing the passes in C++ inside LAMMPS (a pair style "
+                "with Monaghan's viscosity and an XSPH fix, which the SPH package does not have) or by fusing the two "
+                "passes over a cell-sorted particle order in the numba code.")
+    for r in tp["grids"]:
+        if r["ratio"] > 2:
+            out.append(f"- {r['method']} at n = {r['n']}: its loop takes {r['ratio']:.1f}x the kernels alone; the "
+                       "rest is NumPy work between kernel calls (see the profile below).")
+    return out or ["None: every figure is within 2x of its best baseline."]
 
 
 def write_report(root="results") -> Path:
@@ -207,8 +235,5 @@ def write_report(root="results") -> Path:
         md += [""] + throughput_md(json.loads(tp_path.read_text()))
     else:
         md += ["", "Throughput: not measured yet (`expansion bench --part throughput`)."]
-    notes = bench / "NOTES.md"
-    if notes.exists():
-        md += ["", notes.read_text().strip()]
     _atomic(bench / "BENCH.md", lambda f: f.write("\n".join(md) + "\n"))
     return bench / "BENCH.md"

@@ -126,7 +126,8 @@ def build_parser() -> _Parser:
     bn.add_argument("--root", default="results", help="results folder [results]")
     bn.add_argument("--part", choices=("all", "sweep", "throughput"), default="all", help="what to measure [all]")
     bn.add_argument("--quick", action="store_true",
-                    help="only the points that take seconds (N <= 32^2, V <= 48^2) and small throughput sizes")
+                    help="only the points that take seconds (N <= 32^2, V <= 48^2), a rougher reference from "
+                    "the quick Table I rows (N <= 64^2, V <= 48^2), and small throughput sizes")
     bn.add_argument("--force", action="store_true", help="rerun sweep points whose results exist")
     bn.add_argument("--report-only", action="store_true", help="rewrite BENCH.md and pareto.png from the files")
     return p

@@ -18,6 +18,8 @@ NumPy forms, beside the kernels alone (``methods/compiled.py``: the same
 arithmetic in one fused loop; a run's evaluations times the time of one
 call), the floor for this arithmetic in a step-by-step code.
 
+Every figure is the best of several repeats (particles 3, grid loops 2;
+kernel calls are averaged over many), as the machine is shared.
 Each project figure is divided by its best baseline. ``profile`` gives the
 top functions of a cProfile run, where the rest of the time goes.
 """
@@ -106,7 +108,12 @@ def library_run(n: int, steps: int, dt: float = 0.05, threads: int = 2) -> dict:
     return out
 
 
-def particle_rows(sizes=(64, 128), steps: int = 400, dt: float = 0.05) -> list[dict]:
+def _best(measure, repeat: int) -> dict:
+    """The fastest (least ``loop_s``) of ``repeat`` measurements: the machine is shared and noisy."""
+    return min((measure() for _ in range(max(1, repeat))), key=lambda m: m["loop_s"])
+
+
+def particle_rows(sizes=(64, 128), steps: int = 400, dt: float = 0.05, repeat: int = 3) -> list[dict]:
     from . import baselines
     from .api import run
     rows = []
@@ -118,14 +125,17 @@ def particle_rows(sizes=(64, 128), steps: int = 400, dt: float = 0.05) -> list[d
         problem = Problem(n)
         N, L = problem.N, problem.box("particles")
         x, _ = problem.lattice()
-        b = lmp_binary(n, steps, dt)
-        lib = library_run(n, steps, dt)
-        recs = {m: run(m, n, scene=_scene(steps * dt), save=False).meta for m in ("spam", "spam_m")}
+        b = _best(lambda: lmp_binary(n, steps, dt), repeat)
+        lib = _best(lambda: library_run(n, steps, dt), repeat)
+        recs = {m: _best(lambda: run(m, n, scene=_scene(steps * dt), save=False).meta, repeat)
+                for m in ("spam", "spam_m")}
         nb = {}
         for par in (False, True):
-            t0 = time.perf_counter()
-            baselines.lucy_md(x, np.zeros_like(x), L, problem.h, dt, steps, parallel=par)
-            nb[par] = time.perf_counter() - t0
+            def md():
+                t0 = time.perf_counter()
+                baselines.lucy_md(x, np.zeros_like(x), L, problem.h, dt, steps, parallel=par)
+                return dict(loop_s=time.perf_counter() - t0)
+            nb[par] = _best(md, repeat)["loop_s"]
         rate = lambda s, k=steps: N * k / s
         base = dict(lmp=rate(b["loop_s"]), numba_1thread=rate(nb[False]), numba_2threads=rate(nb[True]))
         best = max(base.values())
@@ -159,7 +169,7 @@ def _numpy_kernels(on: bool):
     euler.COMPILED = lagrange.COMPILED = not on
 
 
-def grid_rows(sizes=(96, 192), t_end_tau: float = 0.25) -> list[dict]:
+def grid_rows(sizes=(96, 192), t_end_tau: float = 0.25, repeat: int = 2) -> list[dict]:
     """Per grid method and size: the whole loop with the compiled kernels and with the NumPy
     forms, and the kernels alone (their evaluations times the time of one call)."""
     from .api import run
@@ -175,7 +185,8 @@ def grid_rows(sizes=(96, 192), t_end_tau: float = 0.25) -> list[dict]:
         for numpy_form in (True, False):
             _numpy_kernels(numpy_form)
             try:
-                out[numpy_form] = run(method, n, scene=_scene(t_end_tau * L), save=False, **params).meta
+                out[numpy_form] = _best(lambda: run(method, n, scene=_scene(t_end_tau * L), save=False, **params).meta,
+                                        repeat)
             finally:
                 _numpy_kernels(False)
         return out[True], out[False]
@@ -241,7 +252,8 @@ def profile(method: str, n: int, t_end_tau: float = 0.25, top: int = 8, **params
             for k, v in items]
 
 
-def run_throughput(root="results", particle_sizes=(64, 128), grid_sizes=(96, 192), out=print) -> dict:
+def run_throughput(root="results", particle_sizes=(64, 128), grid_sizes=(96, 192), repeat: int = 3,
+                   out=print) -> dict:
     """Measure, write results/bench/throughput.json, return it."""
     from .api import versions
     from .bench_sweep import machine
@@ -249,15 +261,15 @@ def run_throughput(root="results", particle_sizes=(64, 128), grid_sizes=(96, 192
     import numba
     t0 = time.perf_counter()
     out("throughput: particles (lmp, library, driver, numba) ...")
-    prow = particle_rows(particle_sizes)
+    prow = particle_rows(particle_sizes, repeat=repeat)
     out("throughput: grids (Euler RK4 / RKL2, Lagrange, numba) ...")
-    grow = grid_rows(grid_sizes)
+    grow = grid_rows(grid_sizes, repeat=max(1, repeat - 1))
     out("throughput: profiles ...")
     prof = {"euler-rkl2": profile("euler", max(grid_sizes), eta=0.05, integrator="rkl2"),
             "lagrange": profile("lagrange", max(grid_sizes)),
             "spam_m": profile("spam_m", max(particle_sizes), t_end_tau=0.1)}
     res = dict(particles=prow, grids=grow, profiles=prof, machine=machine(), versions=dict(versions()),
-               numba_threads=numba.get_num_threads(), omp_threads_lammps=2,
+               numba_threads=numba.get_num_threads(), omp_threads_lammps=2, repeat=repeat,
                load1_at_end=os.getloadavg()[0], wall_s=time.perf_counter() - t0)
     bench = Path(root) / "bench"
     bench.mkdir(parents=True, exist_ok=True)

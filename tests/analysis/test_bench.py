@@ -46,7 +46,7 @@ def test_sweep_writes_points_with_provenance_and_reuses_them(tmp_path, tiny_refe
 @pytest.mark.lammps
 def test_throughput_measures_every_baseline(tmp_path, tiny_reference):
     bench_sweep.run_sweep(tmp_path, reference=tiny_reference, points=POINTS[:1], out=lambda s: None)
-    tp = throughput.run_throughput(tmp_path, particle_sizes=(16,), grid_sizes=(16,), out=lambda s: None)
+    tp = throughput.run_throughput(tmp_path, particle_sizes=(16,), grid_sizes=(16,), repeat=1, out=lambda s: None)
     p = tp["particles"][0]
     for k in ("lmp", "library", "numba_1thread", "numba_2threads", "spam", "spam_m"):
         assert p[f"{k}_atom_steps_per_s"] > 0
