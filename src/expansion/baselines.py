@@ -90,7 +90,12 @@ def lucy_forces(x, L, h, f):
 
 @nb.njit(cache=True, parallel=True)
 def lucy_forces_parallel(x, L, h, f):
-    """As :func:`lucy_forces`, each particle summing its own force over all 9 cells (prange)."""
+    """As :func:`lucy_forces`, each particle summing its own force over all 9 cells (prange).
+
+    The pair arithmetic is written out again rather than shared with ``_pair``:
+    through a shared tuple-returning helper the serial loop ran 15% (inlined)
+    to 6x slower, and a baseline must be as fast as it can be.
+    """
     nc = max(3, int(L // h))
     head, nxt = cell_list(x, L, nc)
     coef = 12.0 * (5.0 / (math.pi * h * h)) / (h * h)

@@ -205,7 +205,9 @@ def write_report(root="results") -> Path:
           "SPAM_M 2 (numba), grids 1 (NumPy). Points ran one at a time"
           + (f"; load average at their start {min(loads):.2f} to {max(loads):.2f}." if loads else "."), "",
           "## Reference continuum history", "",
-          f"K/M against t/L, the Table I runs at the three largest sizes of {', '.join(ref['labels'])} "
+          ("**Quick reference**: from the rows of `expansion table1 --quick` (N <= 64^2, V <= 48^2), "
+           "much rougher than the full one; for trying the tool, not for conclusions. " if ref.get("quick") else "")
+          + f"K/M against t/L, the Table I runs at the (up to) three largest sizes of {', '.join(ref['labels'])} "
           "extrapolated linearly in 1/L point by point, then averaged (conventional SPAM converges to another "
           "limit, SPEC.md 5). Each extrapolated curve's largest distance from the mean, in units of max K/M:", "",
           "| method | sizes | distance from the mean curve | K_max/M limit |", "|---|---|---|---|"]

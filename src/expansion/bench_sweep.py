@@ -265,7 +265,7 @@ def run_sweep(root: str | os.PathLike = "results", quick: bool = False, force: b
     w.writerows(rows)
     _atomic(bench / "bench.csv", lambda f: f.write(buf.getvalue()))
     ref_json = {k: v for k, v in ref.items() if k not in ("s", "k", "members")}
-    ref_json.update(window=WINDOW, ds=DS, labels=list(ref["members"]))
+    ref_json.update(window=WINDOW, ds=DS, labels=list(ref["members"]), quick=quick and reference is None)
     _atomic(bench / "reference.json", lambda f: f.write(json.dumps(ref_json, indent=2) + "\n"))
     np.savez(bench / "reference_history.npz", s=ref["s"], k=ref["k"],
              **{f"member_{lab}": c for lab, c in ref["members"].items()})
