@@ -44,8 +44,7 @@ def test_sweep_writes_points_with_provenance_and_reuses_them(tmp_path, tiny_refe
 
 
 @pytest.mark.lammps
-def test_throughput_measures_every_baseline(tmp_path, tiny_reference):
-    bench_sweep.run_sweep(tmp_path, reference=tiny_reference, points=POINTS[:1], out=lambda s: None)
+def test_throughput_measures_every_baseline(tmp_path):
     tp = throughput.run_throughput(tmp_path, particle_sizes=(16,), grid_sizes=(16,), repeat=1, out=lambda s: None)
     p = tp["particles"][0]
     for k in ("lmp", "library", "numba_1thread", "numba_2threads", "spam", "spam_m"):
@@ -56,6 +55,7 @@ def test_throughput_measures_every_baseline(tmp_path, tiny_reference):
     assert tp["profiles"]["lagrange"][0]["share"] > 0
     text = bench_report.write_report(tmp_path).read_text()
     assert "Throughput against baselines" in text and "lmp / SPAM" in text
+    assert "Sweep: not run yet" in text       # a throughput-only report is still a report
 
 
 def test_lammps_log_parser_reads_loop_time_and_sections():
