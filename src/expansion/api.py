@@ -81,6 +81,20 @@ def versions() -> dict:
     return out
 
 
+@functools.lru_cache(maxsize=1)
+def machine() -> dict:
+    """CPU model, cores and host name, for the provenance of every run."""
+    model = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return dict(cpu=model, cores=os.cpu_count(), node=platform.node())
+
+
 def check_writable(out: Path) -> None:
     """Fail before the run if ``out``'s parent cannot hold the results."""
     parent = out.parent
@@ -135,6 +149,7 @@ def run(method: str, n: int, scene: Scene | None = None, out: str | os.PathLike 
                                      scene=_scene_key(scene)))
         if not resume:
             checkpoint.clear()
+    load = os.getloadavg()[0]
     start = time.perf_counter()
     try:
         kw = dict(checkpoint=checkpoint) if checkpoint is not None else {}
@@ -157,7 +172,8 @@ def run(method: str, n: int, scene: Scene | None = None, out: str | os.PathLike 
             energy_drift=dg.relative_drift(E) if E is not None else None,
             wall_s=wall, **record.meta,
             params=dataclasses.asdict(p), scene_settings=dataclasses.asdict(scene),
-            versions=dict(versions()), command=" ".join(sys.argv), out=str(out) if save else None,
+            versions=dict(versions()), machine=dict(machine()), load1_at_start=load,
+            command=" ".join(sys.argv), out=str(out) if save else None,
         )
         if "S" in record.columns and len(record.t) > 1:
             import math

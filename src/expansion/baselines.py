@@ -21,32 +21,24 @@ import math
 import numba as nb
 import numpy as np
 
+from .kernels import _cells
+
 # -- SPAM: Lucy pair forces over a cell list ------------------------------------------------
 
 
-@nb.njit(cache=True)
-def cell_list(x, L, nc):
-    """Linked cells: head[c] the first particle of cell c, nxt[i] the next one (-1 ends)."""
-    N = x.shape[0]
-    head = -np.ones(nc * nc, np.int64)
-    nxt = np.empty(N, np.int64)
-    s = nc / L
-    for i in range(N):
-        cx = int(math.floor((x[i, 0] + 0.5 * L) * s)) % nc
-        cy = int(math.floor((x[i, 1] + 0.5 * L) * s)) % nc
-        c = cx * nc + cy
-        nxt[i] = head[c]
-        head[c] = i
-    return head, nxt
-
-
-@nb.njit(cache=True)
-def _pair(x, i, j, L, h, coef, f):
+@nb.njit(cache=True, inline="always")
+def _separation(x, i, j, L):
+    """x_i - x_j by the minimum image, and its square length."""
     dx = x[i, 0] - x[j, 0]
     dy = x[i, 1] - x[j, 1]
     dx -= L * np.rint(dx / L)
     dy -= L * np.rint(dy / L)
-    r2 = dx * dx + dy * dy
+    return dx, dy, dx * dx + dy * dy
+
+
+@nb.njit(cache=True)
+def _pair(x, i, j, L, h, coef, f):
+    dx, dy, r2 = _separation(x, i, j, L)
     if r2 < h * h:
         u = 1.0 - math.sqrt(r2) / h
         g = coef * u * u
@@ -62,10 +54,13 @@ def _pair(x, i, j, L, h, coef, f):
 def lucy_forces(x, L, h, f):
     """Forces on every particle (into f, zeroed here) from pairs closer than h; returns the pair count.
 
-    Half stencil: a cell with itself (later particles only) and with 4 of its 8 neighbours.
+    Half stencil: a cell with itself (later particles only) and with 4 of its 8 neighbours,
+    over the project's linked cells (``kernels._cells``, side >= h), which must be at least 3
+    per side for the stencil to visit each pair once.
     """
-    nc = max(3, int(L // h))
-    head, nxt = cell_list(x, L, nc)
+    nc, head, nxt, _, _ = _cells(x, L, h)
+    if nc < 3:
+        raise ValueError("the box must be at least 3 h wide")
     coef = 12.0 * (5.0 / (math.pi * h * h)) / (h * h)
     f[:] = 0.0
     pairs = 0
@@ -91,30 +86,21 @@ def lucy_forces(x, L, h, f):
 @nb.njit(cache=True, parallel=True)
 def lucy_forces_parallel(x, L, h, f):
     """As :func:`lucy_forces`, each particle summing its own force over all 9 cells (prange).
-
-    The pair arithmetic is written out again rather than shared with ``_pair``:
-    through a shared tuple-returning helper the serial loop ran 15% (inlined)
-    to 6x slower, and a baseline must be as fast as it can be.
     """
-    nc = max(3, int(L // h))
-    head, nxt = cell_list(x, L, nc)
+    nc, head, nxt, cx, cy = _cells(x, L, h)
+    if nc < 3:
+        raise ValueError("the box must be at least 3 h wide")
     coef = 12.0 * (5.0 / (math.pi * h * h)) / (h * h)
     N = x.shape[0]
     for i in nb.prange(N):
-        cx = int(math.floor((x[i, 0] + 0.5 * L) * nc / L)) % nc
-        cy = int(math.floor((x[i, 1] + 0.5 * L) * nc / L)) % nc
         fx = 0.0
         fy = 0.0
         for ox in (-1, 0, 1):
             for oy in (-1, 0, 1):
-                j = head[((cx + ox) % nc) * nc + (cy + oy) % nc]
+                j = head[((cx[i] + ox) % nc) * nc + (cy[i] + oy) % nc]
                 while j >= 0:
                     if j != i:
-                        dx = x[i, 0] - x[j, 0]
-                        dy = x[i, 1] - x[j, 1]
-                        dx -= L * np.rint(dx / L)
-                        dy -= L * np.rint(dy / L)
-                        r2 = dx * dx + dy * dy
+                        dx, dy, r2 = _separation(x, i, j, L)
                         if r2 < h * h:
                             u = 1.0 - math.sqrt(r2) / h
                             g = coef * u * u
@@ -146,5 +132,8 @@ def _verlet(x, v, L, h, dt, steps, parallel):
 
 
 def lucy_md(x, v, L, h, dt, steps, parallel=False):
-    """``steps`` velocity-Verlet steps of unit-mass Lucy pair MD; returns (x, v) (copies)."""
+    """``steps`` velocity-Verlet steps of unit-mass Lucy pair MD; returns (x, v) (copies).
+    The box must be at least 3 h wide."""
+    if L < 3 * h:
+        raise ValueError(f"the baseline's half stencil needs a box of at least 3 h = {3 * h:g}, got L = {L:g}")
     return _verlet(np.array(x, float), np.array(v, float), float(L), float(h), float(dt), int(steps), parallel)

@@ -65,15 +65,11 @@ def _read_table(path: Path):
 
 def pair_speed(style: str, threads: int, n: int, steps: int = 200, dt: float = 0.05) -> float:
     """Atom-steps per second of SPAM's deck at size n (LAMMPS's loop alone, after 20 warm-up steps)."""
-    from .methods.lammps_run import LammpsSession, write_data
-    from .methods.spam import Params, deck_variables
+    from .methods.lammps_run import LammpsSession
+    from .throughput import lattice_deck
     problem = Problem(n)
-    x, L = problem.lattice()
     with tempfile.TemporaryDirectory() as d:
-        data = f"{d}/lattice.data"
-        write_data(data, x, L, "bench")
-        params = Params(dt=dt, pair_style=style, threads=threads)
-        with LammpsSession("in.spam", deck_variables(problem, Scene.table1(), params, data), d) as s:
+        with LammpsSession("in.spam", lattice_deck(n, d, steps + 20, dt, threads, style), d) as s:
             s.run(20)
             t0 = time.perf_counter()
             s.run(steps)

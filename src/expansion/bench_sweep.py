@@ -24,8 +24,8 @@ Each point runs the ``bench`` scene (K and energy to t = WINDOW L, nothing
 else) one at a time, so its wall time is not shared with another run, into
 ``results/bench/runs/<point>/``; a finished point with the same parameters is
 reused (``--force`` reruns). Wall time is the whole call a user makes
-(start-up included); each point records the machine, versions, threads and the
-load average when it started.
+(start-up included); each point's summary, like every run's, records the
+machine, versions, threads and the load average when it started.
 """
 from __future__ import annotations
 
@@ -34,7 +34,6 @@ import io
 import json
 import math
 import os
-import platform
 import time
 from pathlib import Path
 
@@ -79,28 +78,6 @@ def bench_scene():
     return Scene(name="bench", stop="t-end", t_end_tau=WINDOW, quantities=("K", "energy"))
 
 
-def _threads(method: str, params: dict) -> int:
-    if method == "spam":
-        from .methods.spam import Params
-        return params.get("threads", Params.threads)
-    if method == "spam_m":
-        import numba
-        return numba.get_num_threads()
-    return 1   # NumPy elementwise: one thread
-
-
-def machine() -> dict:
-    model = platform.processor() or platform.machine()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                model = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return dict(cpu=model, cores=os.cpu_count(), node=platform.node())
-
-
 def run_point(pt: dict, root: Path, force: bool = False):
     """(Record, reused) of one sweep point."""
     from .api import finished, run
@@ -110,12 +87,7 @@ def run_point(pt: dict, root: Path, force: bool = False):
         rec = finished(folder, pt["method"], scene, **pt["params"])
         if rec is not None:
             return rec, True
-    load = os.getloadavg()[0]
-    rec = run(pt["method"], pt["n"], scene=scene, out=folder, **pt["params"])
-    rec.meta.update(bench=dict(threads=_threads(pt["method"], pt["params"]), load1_at_start=load,
-                               machine=machine(), setting=pt["setting"]))
-    rec.save(folder)          # the same files, now with the bench provenance
-    return rec, False
+    return run(pt["method"], pt["n"], scene=scene, out=folder, **pt["params"]), False
 
 
 # -- the reference -----------------------------------------------------------------------
@@ -243,14 +215,14 @@ def run_sweep(root: str | os.PathLike = "results", quick: bool = False, force: b
     for i, pt in enumerate(pts, 1):
         rec, reused = run_point(pt, root, force)
         m = rec.meta
-        b = m.get("bench", {})
+        mach = m.get("machine", {})
         v = m.get("versions", {})
         row = dict(method=pt["method"], setting=pt["setting"], n=pt["n"], N=m["N"], dt=m.get("dt"),
                    steps=m.get("steps"), evaluations=m.get("evaluations"), wall_s=m["wall_s"], loop_s=m.get("loop_s"),
                    **errors(rec, ref), K_max_over_M=m["K_max"] / m["M"] if m.get("K_max") is not None else None,
                    t_max_over_L=m["t_max"] / m["L"] if m.get("t_max") is not None else None,
-                   status=m["status"], reused=reused, threads=b.get("threads"), load1_at_start=b.get("load1_at_start"),
-                   cpu=b.get("machine", {}).get("cpu"), cores=b.get("machine", {}).get("cores"),
+                   status=m["status"], reused=reused, threads=m.get("threads"), load1_at_start=m.get("load1_at_start"),
+                   cpu=mach.get("cpu"), cores=mach.get("cores"),
                    expansion=v.get("expansion"), lammps=v.get("lammps"), numpy=v.get("numpy"), numba=v.get("numba"),
                    python=v.get("python"), folder=str(point_folder(root, pt)))
         rows.append(row)

@@ -68,14 +68,16 @@ def lmp_executable() -> str:
     return exe
 
 
-def _deck_vars(n: int, d: str, steps: int, dt: float, threads: int) -> dict:
+def lattice_deck(n: int, d: str, steps: int, dt: float = 0.05, threads: int = 2, pair_style: str = "table") -> dict:
+    """The ``in.spam`` variables for the size-n lattice, written to folder ``d``, with no thermo
+    output during a ``steps``-step run: the setting of every SPAM speed measurement."""
     from .methods.lammps_run import DECKS, write_data
     from .methods.spam import Params, deck_variables
     problem = Problem(n)
     x, L = problem.lattice()
     data = f"{d}/lattice.data"
     write_data(data, x, L, "throughput")
-    v = deck_variables(problem, Scene.table1(), Params(dt=dt, threads=threads), data)
+    v = deck_variables(problem, Scene.table1(), Params(dt=dt, threads=threads, pair_style=pair_style), data)
     v.update(decks=str(DECKS), thermo_every=10 * steps)
     return v
 
@@ -84,7 +86,7 @@ def lmp_binary(n: int, steps: int, dt: float = 0.05, threads: int = 2) -> dict:
     """``lmp -in in.spam`` for ``steps`` steps: loop time and sections from its log."""
     from .methods.lammps_run import DECKS
     with tempfile.TemporaryDirectory() as d:
-        v = _deck_vars(n, d, steps, dt, threads)
+        v = lattice_deck(n, d, steps, dt, threads)
         v["t_end"] = repr(steps * dt)
         cmd = [lmp_executable(), "-in", str(DECKS / "in.spam"), "-log", f"{d}/log.lammps", "-screen", "none", "-nocite"]
         for k, val in v.items():
@@ -98,7 +100,7 @@ def library_run(n: int, steps: int, dt: float = 0.05, threads: int = 2) -> dict:
     """The same deck through the Python module, one ``run`` of ``steps`` steps (wall time around it too)."""
     from .methods.lammps_run import LammpsSession
     with tempfile.TemporaryDirectory() as d:
-        v = _deck_vars(n, d, steps, dt, threads)
+        v = lattice_deck(n, d, steps, dt, threads)
         with LammpsSession("in.spam", v, d) as s:
             t0 = time.perf_counter()
             s.lmp.command(f"run {steps} pre no post yes")
@@ -240,7 +242,8 @@ def grid_rows(sizes=(96, 192), t_end_tau: float = 0.25, repeat: int = 2) -> list
 def profile(method: str, n: int, t_end_tau: float = 0.25, top: int = 8, **params) -> list[dict]:
     """The ``top`` functions by own time of a short run (cProfile): name, calls, seconds, share."""
     from .api import run
-    L = Problem(n).box("grid" if method in ("euler", "lagrange") else "particles")
+    from .methods import get
+    L = Problem(n).box(get(method).layout)
     pr = cProfile.Profile()
     pr.enable()
     run(method, n, scene=_scene(t_end_tau * L), save=False, **params)
@@ -255,8 +258,7 @@ def profile(method: str, n: int, t_end_tau: float = 0.25, top: int = 8, **params
 def run_throughput(root="results", particle_sizes=(64, 128), grid_sizes=(96, 192), repeat: int = 3,
                    out=print) -> dict:
     """Measure, write results/bench/throughput.json, return it."""
-    from .api import versions
-    from .bench_sweep import machine
+    from .api import machine, versions
     from .record import _atomic, to_json
     import numba
     t0 = time.perf_counter()

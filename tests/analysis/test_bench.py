@@ -33,7 +33,8 @@ def test_sweep_writes_points_with_provenance_and_reuses_them(tmp_path, tiny_refe
         stored = list(csv.DictReader(f))
     assert len(stored) == 3 and all(r["numpy"] and r["cpu"] and r["threads"] == "1" for r in stored)
     summary = json.loads((tmp_path / "bench" / "runs" / "euler-eta0.05rkl2-n8" / "summary.json").read_text())
-    assert summary["bench"]["threads"] == 1 and summary["versions"]["numpy"] and summary["wall_s"] > 0
+    assert summary["threads"] == 1 and summary["versions"]["numpy"] and summary["wall_s"] > 0
+    assert summary["machine"]["cores"] and summary["load1_at_start"] >= 0
     again, _ = bench_sweep.run_sweep(tmp_path, reference=tiny_reference, points=POINTS, out=lambda s: None)
     assert [r["reused"] for r in again] == [True] * 3
     assert [r["err_hist"] for r in again] == [r["err_hist"] for r in rows]

@@ -30,6 +30,12 @@ def test_lucy_cell_list_forces_equal_the_direct_sum(n):
     assert np.max(np.abs(g - ref)) < 1e-12 * np.max(np.abs(ref))
 
 
+def test_lucy_baseline_refuses_a_box_its_half_stencil_cannot_cover():
+    x, L = Problem(8).lattice()          # L = 15.2 < 3 h
+    with pytest.raises(ValueError, match="3 h"):
+        baselines.lucy_md(x, np.zeros_like(x), L, 6.0, 0.05, 1)
+
+
 def test_lucy_md_conserves_energy_and_momentum():
     problem = Problem(16)
     x0, L = problem.lattice()

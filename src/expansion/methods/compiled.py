@@ -3,7 +3,7 @@
 ``euler.EulerSolver.rhs_numpy`` and ``lagrange.LagrangeSolver.forces_numpy``
 are the readable definitions and the test oracles; these loops compute the
 same numbers (to round-off: tests hold them to 1e-13 and 1e-12 of the largest
-value) without NumPy's temporaries, 3 to 8 times faster (``expansion bench``).
+value) without NumPy's temporaries, 2.3 to 16 times faster per call (``expansion bench``).
 
 * :func:`euler_rhs` - Euler's right-hand side in three fused periodic loops
   (nodes -> centres -> nodes), additions in the NumPy code's order.

@@ -28,7 +28,8 @@ it. ``K_cb`` reports the kinetic energy in that mode (the zone-wise
 combination (v_00 - v_10 - v_01 + v_11)/4).
 
 The right-hand side runs as a compiled kernel (``methods/compiled.py``, the
-same arithmetic as ``rhs_numpy`` to round-off, 3 to 4 times faster).
+same arithmetic as ``rhs_numpy`` to round-off, 2.3 to 3.3 times faster per call
+as measured by ``expansion bench``).
 
 Time integration: ``rk4`` (classical, dt from the sound-speed CFL limit and
 the diffusive limit) or ``rkl2`` (Strang split: RKL2 super-time-stepping of

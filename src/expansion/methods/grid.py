@@ -100,5 +100,5 @@ def run_grid(solver, scene, L: float, progress=None, max_steps: int = 50_000_000
     columns = {k: np.asarray(v, dtype=float) for k, v in cols.items()}
     meta = dict(status=status, message=message, steps=steps, evaluations=evals, t_end=t,
                 dt=float(np.median(dts)) if dts else None, dt_min=float(min(dts)) if dts else None,
-                loop_s=time.perf_counter() - start)
+                loop_s=time.perf_counter() - start, threads=1)
     return Record(columns, meta, snaps)

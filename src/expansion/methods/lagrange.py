@@ -41,7 +41,7 @@ Dissipation, each switchable (``--viscosity``, ``--hourglass``, ``--no-controls`
 
 The forces run as a compiled kernel (``methods/compiled.py``; the zone
 viscosity stays in NumPy), the same arithmetic as ``forces_numpy`` to round-off
-and about 8 times faster.
+and 13 to 16 times faster per call (``expansion bench``).
 
 The hourglass energy E_hg = sum_z M_z |q_hg|^2 / 2 (the kinetic energy in those
 modes: for a pure mode of amplitude U on a square zone it is M U^2/2) is

@@ -91,5 +91,7 @@ def run(problem, scene, params: Params, workdir, progress=None, checkpoint=None)
     write_data(data, x, L, f"{problem.name} lattice, n = {problem.n}, L = {L:g} (expansion)")
     resumed, variables = resume_from(checkpoint, deck_variables(problem, scene, params, data))
     session = LammpsSession("in.spam", variables, workdir)
-    return run_lammps_method(session, problem, scene, params, L, progress=progress,
-                             checkpoint=checkpoint, resumed=resumed)
+    record = run_lammps_method(session, problem, scene, params, L, progress=progress,
+                               checkpoint=checkpoint, resumed=resumed)
+    record.meta["threads"] = max(1, params.threads)   # OpenMP threads (0: the plain styles, one)
+    return record

@@ -180,6 +180,7 @@ def run(problem, scene, params: Params, workdir, progress=None, checkpoint=None)
     record = run_lammps_method(session, problem, scene, params, L, progress=progress,
                                internal_energy=lambda s: s.gather_scalar("d_e"), checkpoint=checkpoint, resumed=resumed)
     fix = holder["fix"]
-    record.meta.update(callback_s=fix.seconds, verlet_builds=fix.verlet.builds,
+    import numba
+    record.meta.update(threads=numba.get_num_threads(), callback_s=fix.seconds, verlet_builds=fix.verlet.builds,
                        callback_split_s={**fix.split, "moves": fix.seconds - sum(fix.split.values())})
     return record
