@@ -72,7 +72,8 @@ def test_compiled_euler_rhs_equals_the_numpy_form(hyp, par):
     assert np.max(np.abs(got - ref)) <= 1e-13 * np.max(np.abs(ref))
 
 
-@pytest.mark.parametrize("params", [{}, {"hourglass": 0.0}, {"viscosity": "none"}, {"controls": False}])
+@pytest.mark.parametrize("params", [{}, {"hourglass": 0.0}, {"viscosity": "none"}, {"controls": False},
+                                    {"limiter": "none"}, {"viscosity": "zone"}, {"viscosity": "zone", "limiter": "none"}])
 def test_compiled_lagrange_forces_equal_the_numpy_form(params):
     s = lagrange.LagrangeSolver(Problem(12, jitter=0.1, seed=4), lagrange.Params(**params))
     st = s.init()

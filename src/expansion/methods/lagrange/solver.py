@@ -132,6 +132,7 @@ class LagrangeSolver:
         self.observers = dict(K=self._K, energy=self._energy, momentum=self._momentum, mass=self._mass,
                               entropy=self._entropy, health=self._health, dissipation=self._dissipation)
         self.accounts = False   # keep the dissipation accounts (run() turns it on when the scene asks)
+        self._workspaces = {}   # the compiled forces' arrays: "state" (forces_at) and "half" (the predictor's)
 
     def init(self):
         C = self.mesh.corners(self.X0)
@@ -141,14 +142,18 @@ class LagrangeSolver:
                     W_q=np.float64(0.0), W_hg=np.float64(0.0))
 
     # -- forces -------------------------------------------------------------------
-    def forces(self, X, u, e, parts: bool = False):
+    def forces(self, X, u, e, parts: bool = False, slot: str = "half"):
         """Corner forces f (4, n, n, 2) and per-zone quantities (see :meth:`forces_numpy`): the
         compiled kernel (``params.compiled``, the default) or the NumPy definition. ``parts``: also
-        the viscous and hourglass shares of f (``f_q``, ``f_hg``), for the dissipation accounts."""
+        the viscous and hourglass shares of f (``f_q``, ``f_hg``), for the dissipation accounts.
+        The compiled results live in the workspace ``slot`` and are valid until its next call."""
         p = self.p
         if not p.compiled:
             return self.forces_numpy(X, u, e, parts)
-        f, f_q, f_hg, A, rho, q, qhg, ell, dAdt, aspect = compiled.lagrange_forces(
+        ws = self._workspaces.get(slot)
+        if ws is None:
+            ws = self._workspaces[slot] = compiled.Workspace(self.n)
+        f, f_q, f_hg, A, rho, q, qhg, ell, dAdt, aspect = ws.forces(
             X, u, e, self.M, self.L, VISCOSITIES.index(p.active_viscosity), p.c1, p.c2, p.c_lin, p.c_quad,
             float(p.active_hourglass), p.limiter == "christensen", parts)
         aux = dict(A=A, rho=rho, q=q, qhg=qhg, ell=ell, dAdt=dAdt, aspect=aspect)
@@ -214,7 +219,7 @@ class LagrangeSolver:
         """``forces`` of state ``s``, computed once: the time-step limit, the step's
         predictor and the diagnostics all need the forces of the same state."""
         if self._cached is None or self._cached[0] is not s:
-            self._cached = (s, self.forces(s["X"], s["u"], s["e"]))
+            self._cached = (s, self.forces(s["X"], s["u"], s["e"], slot="state"))
         return self._cached[1]
 
     # -- time step ----------------------------------------------------------------
@@ -223,6 +228,9 @@ class LagrangeSolver:
 
         """
         _, aux = self.forces_at(s)
+        if self.p.compiled:
+            return float(compiled.stable_dt(s["e"], aux["q"], aux["rho"], aux["ell"], aux["dAdt"], aux["A"],
+                                            self.p.cfl, self.p.max_dvol))
         c2 = GAMMA * (GAMMA - 1.0) * np.maximum(s["e"], 0.0)
         cs = np.sqrt(c2 + 2.0 * np.abs(aux["q"]) / np.abs(aux["rho"]))
         dt = self.p.cfl * np.min(aux["ell"] / np.maximum(cs, 1e-300))   # ell: the zone's shortest height
@@ -244,17 +252,22 @@ class LagrangeSolver:
         X, u, e = s["X"], s["u"], s["e"]
         M, m = self.M, self.m[..., None]
         f, _ = self.forces_at(s)
-        F = self._gather(f)
-        # predictor: half step with the forces at t^n
-        uh = u + 0.5 * dt * F / m
-        Xh = X + 0.5 * dt * u
-        eh = e - 0.5 * dt * self._work(f, u) / M
-        fh, aux = self.forces(Xh, uh, eh, parts=self.accounts)
-        Fh = self._gather(fh)
-        u1 = u + dt * Fh / m
-        ubar = 0.5 * (u + u1)
-        X1 = X + dt * ubar
-        e1 = e - dt * self._work(fh, ubar) / M
+        if self.p.compiled:      # the same arithmetic, in two compiled passes
+            Xh, uh, eh = compiled.predictor(X, u, e, f, m, M, dt)
+            fh, aux = self.forces(Xh, uh, eh, parts=self.accounts)
+            X1, u1, e1, ubar = compiled.corrector(X, u, e, fh, m, M, dt)
+        else:
+            F = self._gather(f)
+            # predictor: half step with the forces at t^n
+            uh = u + 0.5 * dt * F / m
+            Xh = X + 0.5 * dt * u
+            eh = e - 0.5 * dt * self._work(f, u) / M
+            fh, aux = self.forces(Xh, uh, eh, parts=self.accounts)
+            Fh = self._gather(fh)
+            u1 = u + dt * Fh / m
+            ubar = 0.5 * (u + u1)
+            X1 = X + dt * ubar
+            e1 = e - dt * self._work(fh, ubar) / M
         out = dict(X=X1, u=u1, e=e1, W_q=s["W_q"], W_hg=s["W_hg"])
         if self.accounts:   # the work the controls did: heat in the zones, taken from the flow
             out["W_q"] = s["W_q"] - dt * float(np.sum(self._work(aux["f_q"], ubar)))
