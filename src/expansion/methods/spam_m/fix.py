@@ -2,7 +2,8 @@
 Python fix on the same LAMMPS run as SPAM (SPEC.md 3, SPAM_M).
 
 LAMMPS integrates dv/dt with velocity Verlet (``fix nve``); its pair style is
-``zero`` and every force comes from ``fix external`` (``pair_external.lmp``),
+``none`` (LAMMPS builds no neighbour list; ``comm_modify cutoff`` sets the ghost
+shell) and every force comes from ``fix external`` (``pair_external.lmp``),
 whose callback this module supplies. The callback runs at ``post_force`` of
 step n+1, when LAMMPS holds x* = x^n + dt v^{n+1/2} and v^{n+1/2}. It
 
@@ -63,7 +64,8 @@ class Params:
     xsph_eps: float = option(1.0, "XSPH coefficient epsilon of the motion correction", low=0.0)
     motion: str = option("xsph", "motion equation: XSPH, the smoothed velocity <v>, or dr/dt = v",
                          choices=tuple(MOTIONS))
-    skin: float = option(1.0, "Verlet-list skin (the list reaches h + skin)", low=0.0, low_open=True)
+    skin: float = option(2.0, "Verlet-list skin (the list reaches h + skin; the README's measurement)",
+                         low=0.0, low_open=True)
     threads: int = option(2, "numba threads of the fix's pair loops", low=1, run_only=True)
     max_drift: float = option(0.02, "stop as unstable when the total energy drifts by more than this",
                               low=0.0, low_open=True)
