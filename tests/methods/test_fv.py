@@ -14,6 +14,7 @@ SETTINGS = [
     {"flattening": False},
     {"limiter": 1},
     {"solver": "compressible_rk"},
+    {"tracing": "pyro"},                                  # pyro's own characteristic tracing
 ]
 
 
@@ -46,3 +47,34 @@ def test_reaches_its_first_minimum_with_the_other_methods_options():
     rec = expansion.run("fv", 24, scene=Scene.table1(), save=False)
     m = rec.meta
     assert m["status"] == "ok" and m["t_min"] > m["t_max"] > 0 and m["K_min"] < m["K_max"]
+
+
+@pytest.mark.parametrize("idir", [1, 2])
+def test_compiled_tracing_equals_pyros_own(idir):
+    # the drop-in for pyro.compressible.interface.states: the same face states, both directions,
+    # on a state with flow in both directions and a non-zero geometric source term
+    import pyro.compressible.interface as ifc
+    from expansion.methods.fv import tracing
+    rng = np.random.default_rng(3)
+    ng, n = 4, 20
+    qv = rng.uniform(0.2, 2.0, size=(n + 2 * ng, n + 2 * ng, 4))
+    qv[..., 1:3] = rng.normal(size=(n + 2 * ng, n + 2 * ng, 2))
+    dqv = 0.1 * rng.normal(size=qv.shape)
+    dx = rng.uniform(0.9, 1.1, size=qv.shape[:2])
+    dloga = 0.01 * rng.normal(size=qv.shape[:2])
+    args = (idir, ng, dx, dloga, 0.3, 0, 1, 2, 3, 4, 0, 2.0, qv, dqv)
+    for want, got in zip(ifc.states(*args), tracing.states(*args)):
+        assert np.max(np.abs(got - want)) <= 1e-13 * np.max(np.abs(want))
+
+
+def test_compiled_tracing_runs_like_pyros_own():
+    # a whole run with the drop-in and one with pyro's own: the same steps and K(t) to round-off,
+    # and pyro's function is back in place after the run
+    import pyro.compressible.interface as ifc
+    own = ifc.states
+    scene = Scene.table1().with_(t_end=10.0)
+    fast = expansion.run("fv", 24, scene=scene, save=False)
+    slow = expansion.run("fv", 24, scene=scene, save=False, tracing="pyro")
+    assert fast.meta["steps"] == slow.meta["steps"] and fast.meta["tracing"] == "compiled"
+    assert np.max(np.abs(fast["K"] - slow["K"])) <= 1e-12 * np.max(slow["K"])
+    assert ifc.states is own

@@ -26,7 +26,8 @@ LOCAL_OK = {  # (module, imported) -> why the import waits for its function
     ("expansion.plotting", "matplotlib.pyplot"): "the same, after selecting the Agg backend",
     ("expansion.plotting", "matplotlib.collections"): "the same",
     ("expansion.methods.lammps.runner", "lammps"): "liblammps.so needs libmpi.so.12 loaded with RTLD_GLOBAL first",
-    ("expansion.methods.fv", "pyro"): "0.44 s to import (it loads matplotlib); only fv runs need it",
+    ("expansion.methods.fv.solver", "pyro"): "0.44 s to import (it loads matplotlib); only fv runs need it",
+    ("expansion.methods.fv.tracing", "pyro"): "the same: the drop-in is put in place only while fv runs",
     ("expansion.studies.bench.speed", "expansion.analysis.dumps"): "MDAnalysis takes a second to import; the CLI "
     "loads this module for every command",
 }

@@ -19,6 +19,11 @@ Choices:
 * The time step is pyro's CFL limit (cfl 0.8 of dx / max(|u| + c)), without its start-up ramp;
   steps are shortened to land on the scene's sample times, or, with ``sample_every_tau = None``,
   every step is recorded (the reference ladder: the CFL alone sets the steps at every level).
+* The default solver's characteristic tracing (``pyro.compressible.interface.states``) runs as
+  a compiled drop-in of the same equations (``tracing.py`` beside this file; ``--tracing pyro``
+  for pyro's own): pyro's allocates a dozen small arrays per cell and took half of every step.
+  Tests hold the drop-in to 1e-13 of pyro's function and whole runs to 1e-12 of K; the other
+  solvers do not call it.
 * pyro writes its full parameter file, ``inputs.auto``, into the working folder; it is kept
   beside the results as ``pyro-inputs.auto`` (the run's settings in pyro's own words).
 
@@ -37,10 +42,12 @@ import numpy as np
 
 from expansion.core.params import check, option
 from expansion.core.problem import GAMMA
+from expansion.methods.fv import tracing
 from expansion.methods.grid_driver import ConservedTotals, run_grid
 
 SOLVERS = ("compressible", "compressible_rk", "compressible_fv4")
 RIEMANN = ("HLLC", "CGF")
+TRACINGS = ("compiled", "pyro")
 ARTIFACT = "pyro-inputs.auto"
 
 
@@ -57,6 +64,9 @@ class Params:
     cfl: float = option(0.8, "fraction of the CFL time step", low=0.0, high=1.0, low_open=True)
     rho_floor: float = option(1e-3, "density of the gas that stands in for vacuum (free expansion)",
                               low=0.0, low_open=True)
+    tracing: str = option("compiled", "the CTU solver's characteristic tracing: compiled (expansion's drop-in, "
+                          "the same equations, 20 times faster) or pyro (pyro's own)", choices=TRACINGS,
+                          run_only=True)
 
     def __post_init__(self):
         check(self)
@@ -146,7 +156,8 @@ class FVSolver(ConservedTotals):
         self._load(U)
         self.sim.dt = dt
         try:
-            self.sim.evolve()
+            with tracing.use() if self.p.tracing == "compiled" else contextlib.nullcontext():
+                self.sim.evolve()
         except AssertionError as exc:   # pyro asserts rho > 0 and e > 0 on the state it starts from
             self.refused = f"pyro refused the state: {exc}"
             return np.full_like(U, np.nan), 1
@@ -199,7 +210,8 @@ def run(problem, scene, params: Params, workdir, progress=None, checkpoint=None)
     record = run_grid(solver, scene, solver.L, progress=progress, checkpoint=checkpoint)
     record.meta.update(artifacts=[ARTIFACT] if os.path.exists(os.path.join(workdir, ARTIFACT)) else [],
                        scheme=f"pyro {params.solver}, {params.riemann}, limiter {params.limiter}, "
-                       f"flattening {'on' if params.flattening else 'off'}, cfl {params.cfl:g}")
+                       f"flattening {'on' if params.flattening else 'off'}, cfl {params.cfl:g}",
+                       tracing=params.tracing if params.solver == "compressible" else None)
     if problem.name == "free-expansion":
         record.meta["vacuum"] = f"density floor {params.rho_floor:g} (e = rho/2 there)"
     return record
