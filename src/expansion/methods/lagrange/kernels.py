@@ -9,13 +9,15 @@ rest of ``LagrangeSolver.advance`` and ``max_dt``. Tests hold them to 1e-12 of t
 whole runs to 1e-11 of K.
 
 The zone loop stays one long function on purpose: splitting it into calls per force term costs
-numba's loop fusion and about a third of the step (measured on the previous version). Speed, measured
-at 192^2 (bench-free, one kernel call): the outputs live in a :class:`Workspace` (fresh arrays cost
-1100 page faults per call, 18 -> 12 ms); the zone loop is compiled with the fast-math flags that
-reorder and contract arithmetic but keep NaN and inf semantics (12 -> 8 ms; all flags, 6.7 ms, would
-let a NaN turn into a number); the rest of the step is compiled too (the NumPy temporaries cost 5 of
-the step's 45 ms). Two threads (a parallel zone loop) gave 1.1-1.3 times with both cores free, so the
-kernels stay serial and Table I runs two rows side by side instead.
+numba's loop fusion and about a third of the step (measured on the previous version). Speed, one
+kernel call at 192^2 with the edge viscosity and its limiter: the outputs live in a
+:class:`Workspace` (fresh arrays cost 1100 page faults per call: 18-21 -> 12 ms); the zone loops are
+compiled with the fast-math flags that reorder and contract arithmetic but keep NaN and inf
+semantics (``FAST``; 12.6 -> 7.9 ms; all flags, 6.7 ms, would let a NaN turn into a number); the zone
+loop keeps its corners in scalars, so they stay in registers (8.5 -> 5.5 ms); the rest of the step is
+compiled too (its NumPy temporaries cost 5 of the step's 45 ms). Two threads (a parallel zone loop)
+gave 1.1-1.3 times with both cores free, so the kernels stay serial and Table I runs two grid rows
+side by side instead.
 """
 from __future__ import annotations
 
