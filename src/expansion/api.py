@@ -49,6 +49,12 @@ DEFINITIONS = dict(
     energy_drift="max_t |E(t) - E(0)| / |E(0)| of the total (kinetic + internal) energy")
 
 
+def checkpoint_file(out: str | os.PathLike) -> Path:
+    """The checkpoint of the run whose results folder is ``out``: ``.<name>.checkpoint.npz`` beside it."""
+    out = Path(out)
+    return out.parent / f".{out.name}.checkpoint.npz"
+
+
 def default_out(method: str, n: int, scene: Scene, root: str | os.PathLike = "results", problem: dict | None = None,
                 **params) -> Path:
     """``results/<scene>/<tag>-n<N>``: the one name of a run's folder (:meth:`Method.tag`), with any
@@ -83,8 +89,7 @@ class Plan:
 
     def checkpoint_path(self, workdir: Path) -> Path:
         """Beside the results folder; an unsaved run keeps its checkpoints in its working folder."""
-        return self.out.parent / f".{self.out.name}.checkpoint.npz" if self.out is not None \
-            else workdir / ".run.checkpoint.npz"
+        return checkpoint_file(self.out) if self.out is not None else workdir / ".run.checkpoint.npz"
 
 
 def plan(method: str, n: int, scene: Scene | None = None, out: str | os.PathLike | None = None,

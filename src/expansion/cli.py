@@ -186,7 +186,8 @@ def _add_reference(sub) -> None:
                         "K/M against t/L and the extrema to the continuum with the observed order, and write "
                         "results/reference/continuum.csv and .json (--install: also into the package, where the bench, "
                         "Table I and the tests read it). --show prints the shipped reference instead. The 1024^2 level "
-                        "takes hours on two cores; run it in the background.")
+                        "takes hours on one core; run it in the background. Each level checkpoints every L/32, and "
+                        "a level interrupted earlier continues from its checkpoint.")
     rf.add_argument("--root", default="results", help="results folder [results]")
     rf.add_argument("--levels", default="64,128,256,512,1024", help="grid sizes of the ladder [64,128,256,512,1024]")
     rf.add_argument("--install", action="store_true", help="also write the result into the package (core/data)")

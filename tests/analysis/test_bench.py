@@ -7,7 +7,7 @@ import sys
 import numpy as np
 import pytest
 
-from expansion.api import run
+from expansion.api import checkpoint_file, run
 from expansion.core.scene import Scene
 from expansion.studies import reference_study
 from expansion.studies.bench import advise as advise_mod
@@ -93,3 +93,27 @@ def test_cli_bench_report_without_results_is_one_line(tmp_path):
     out = subprocess.run([sys.executable, "-m", "expansion.cli", "bench", "--part", "nonsense"],
                          capture_output=True, text=True)
     assert out.returncode == 2 and out.stderr.count("\n") == 1
+
+
+def test_an_interrupted_reference_level_continues_from_its_checkpoint(tmp_path):
+    # a level stopped part-way (Ctrl-C here) must not start again, nor lose its checkpoint:
+    # `expansion reference` resumes it, and the grid loop is deterministic, so the resumed
+    # history is the uninterrupted one bit for bit
+    n = 8
+    folder = reference_study.level_folder(tmp_path, n)
+
+    def stop_halfway(t, total):
+        if t >= 0.5 * n:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run("fv", n, scene=Scene.reference().with_(checkpoint_every=n / reference_study.CHECKPOINTS), out=folder,
+            progress=stop_halfway)
+    ck = checkpoint_file(folder)
+    assert ck.exists() and not folder.exists()
+    said = []
+    (rec,) = reference_study.run_ladder(tmp_path, levels=(n,), out=said.append)
+    assert any("resuming fv n = 8 from its checkpoint" in s for s in said)
+    whole = run("fv", n, scene=Scene.reference(), save=False)
+    assert np.array_equal(rec.t, whole.t) and np.array_equal(rec["K"], whole["K"])
+    assert not ck.exists()

@@ -61,15 +61,24 @@ def level_folder(root: Path, n: int) -> Path:
     return api.default_out("fv", n, Scene.reference(), root)
 
 
+CHECKPOINTS = 32     # checkpoints per level (every L/32 time units: minutes apart at 1024^2)
+
+
 def run_ladder(root: Path, levels=LADDER, stale: bool = False, out=print) -> list:
-    """The ladder's Records, run where missing (finest last: the costliest), reused where finished."""
+    """The ladder's Records, run where missing (finest last: the costliest), reused where finished.
+    A level interrupted earlier (by this command or by ``expansion run fv --scene reference``)
+    continues from its checkpoint instead of starting again: at 1024^2 that is hours of work. A
+    checkpoint of other settings is refused with a message, never removed."""
     recs = []
     for n in sorted(levels):
         folder = level_folder(root, n)
         rec = api.finished(folder, "fv", Scene.reference(), stale=stale)
         if rec is None:
-            out(f"reference: running fv n = {n} (the largest level takes hours here)")
-            rec = api.run("fv", n, scene=Scene.reference().with_(checkpoint_every=float(n)), out=folder)
+            resume = api.checkpoint_file(folder).exists()
+            out(f"reference: {'resuming' if resume else 'running'} fv n = {n}"
+                f"{' from its checkpoint' if resume else ''} (the largest level takes hours here)")
+            rec = api.run("fv", n, scene=Scene.reference().with_(checkpoint_every=n / CHECKPOINTS), out=folder,
+                          resume=resume)
         recs.append(rec)
         out(f"reference: fv n = {n}: {rec.meta['steps']} steps, {rec.meta['wall_s']:.0f} s")
     return recs
