@@ -239,9 +239,6 @@ class LagrangeSolver:
             dt = min(dt, self.p.max_dvol / rate)
         return float(dt)
 
-    def _gather(self, f):
-        return compiled.gather_corners(f) if self.p.compiled else self.mesh.gather(f)
-
     def _work(self, f, u):
         """Per zone, sum_k f_k . u_k over its corners."""
         return compiled.corner_work(f, u) if self.p.compiled else np.sum(f * self.mesh.corner_values(u), axis=(0, -1))
@@ -257,13 +254,13 @@ class LagrangeSolver:
             fh, aux = self.forces(Xh, uh, eh, parts=self.accounts)
             X1, u1, e1, ubar = compiled.corrector(X, u, e, fh, m, M, dt)
         else:
-            F = self._gather(f)
+            F = self.mesh.gather(f)
             # predictor: half step with the forces at t^n
             uh = u + 0.5 * dt * F / m
             Xh = X + 0.5 * dt * u
             eh = e - 0.5 * dt * self._work(f, u) / M
             fh, aux = self.forces(Xh, uh, eh, parts=self.accounts)
-            Fh = self._gather(fh)
+            Fh = self.mesh.gather(fh)
             u1 = u + dt * Fh / m
             ubar = 0.5 * (u + u1)
             X1 = X + dt * ubar
