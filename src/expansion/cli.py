@@ -172,7 +172,8 @@ def _add_bench(sub) -> None:
                         "Writes results/bench/bench.csv, throughput.json, pareto.png and BENCH.md. Finished points "
                         "of the same code are reused.")
     bn.add_argument("--root", default="results", help="results folder [results]")
-    bn.add_argument("--part", choices=("all", "sweep", "throughput", "viscosity", "speed", "mdanalysis", "busy", "defaults"), default="all", help="what to measure [all]")
+    bn.add_argument("--part", choices=("all", "sweep", "throughput", "viscosity", "speed", "mdanalysis", "busy", "defaults", "cfl"), default="all",
+                    help="what to measure [all]; defaults: the particle time step and cadence; cfl: Lagrange's CFL number")
     bn.add_argument("--quick", action="store_true",
                     help="only the points that take seconds (N <= 32^2, V <= 48^2) and small throughput sizes")
     bn.add_argument("--force", action="store_true", help="rerun sweep points whose results exist")

@@ -95,3 +95,20 @@ def test_the_time_step_rule_picks_the_largest_dt_that_passes_at_every_size():
     assert chosen(rows) == {"a": 0.2, "b": 0.05}      # the ratio is already shift / allowed: the rule is <= 1
     rows[1]["status"] = "unstable"
     assert chosen(rows)["a"] == 0.05
+
+
+def test_the_cfl_rule_keeps_a_stable_step_above_the_chosen_one():
+    from expansion.studies.bench.defaults import chosen_cfl
+    rows = [dict(n=n, cfl=c, status=s, worst_ratio=r)
+            for n, c, s, r in [(48, 0.15, "ok", 0.0), (48, 0.3, "ok", 0.1), (48, 0.6, "ok", 0.5), (48, 0.8, "ok", 0.9),
+                               (96, 0.15, "ok", 0.0), (96, 0.3, "ok", 0.2), (96, 0.6, "ok", 0.7), (96, 0.8, "ok", 0.95),
+                               (48, 1.2, "ok", 0.9), (96, 1.2, "unstable", None)]]
+    assert chosen_cfl(rows) == 0.6                    # 0.8 passes, but the next one tried fails at 96
+    rows[-1].update(status="ok", worst_ratio=1.5)      # 1.2 runs but misses the rule: 0.8 has a stable step above it
+    assert chosen_cfl(rows) == 0.8
+    rows[6]["worst_ratio"] = 1.01                      # 0.6 misses at 96: not chosen even though 0.8 passes
+    assert chosen_cfl(rows) == 0.8
+    for r in rows:
+        if r["cfl"] == 0.3:
+            r["status"] = "unstable"
+    assert chosen_cfl(rows) == 0.8

@@ -20,7 +20,11 @@ J. Comput. Phys. 146, 227, 1998):
   energy is conserved to round-off, and the scheme is second order;
 * dt = cfl * min_z l_z / sqrt(c^2 + 2 q/rho) (the viscous sound speed; l the
   shortest zone height), also limited so no zone changes its area by more
-  than ``max_dvol`` per step.
+  than ``max_dvol`` per step. cfl = 0.6 by the particle time step's rule
+  (``expansion bench --part cfl``: every extremum's shift from cfl 0.15 at most
+  a tenth of its distance from the continuum at 48^2, 96^2 and 192^2, worst
+  0.49 of that at 96^2; cfl 1.2 fails at 192^2, 0.8 runs): half the steps of
+  the earlier 0.3.
 
 Dissipation, each switchable (``--viscosity``, ``--hourglass``, ``--no-controls``):
 
@@ -89,7 +93,7 @@ class Params:
     c_quad: float = option(2.0, "zone viscosity: quadratic coefficient", low=0.0)
     limiter: str = option("christensen", "viscosity limiter: christensen (off where the velocity field is "
                           "smooth, on in shocks) or none", choices=LIMITERS)
-    cfl: float = option(0.3, "fraction of the shortest zone height crossed by sound per step",
+    cfl: float = option(0.6, "fraction of the shortest zone height crossed by sound per step",
                         low=0.0, high=4.0, low_open=True)
     max_dvol: float = option(0.05, "largest relative area change of a zone per step", low=0.0, high=0.999,
                              low_open=True)

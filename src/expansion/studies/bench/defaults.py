@@ -149,6 +149,47 @@ def particle_defaults(sizes=(64, 128, 256), dts=(0.05, 0.1, 0.2, 0.3), cadences=
     return rows
 
 
+def grid_defaults(method: str = "lagrange", sizes=(48, 96, 192), cfls=(0.15, 0.3, 0.45, 0.6, 0.8, 1.2),
+                  root="results", out=print) -> list[dict]:
+    """A grid method's CFL number by the particle time step's rule: each extremum's shift from the
+    smallest ``cfls`` run at most a tenth of that run's distance from the continuum. The grid runs
+    are deterministic, so there is no chaos floor; one Table I run per size and cfl (reused like the
+    particle runs). Returns one row per (n, cfl), with the largest zone aspect ratio and the inverted
+    zones where the method reports them."""
+    rows = []
+    for n in sizes:
+        base = res = None
+        for cfl in sorted(cfls):
+            rec = _table1_run(method, n, root, cfl=cfl)
+            m = rec.meta
+            ext = first_extrema(rec.t, rec["K"])
+            if base is None:
+                base, res = ext, _resolution_error(method, n, ext, m["L"], m["M"])
+            shift = _shift(ext, base)
+            row = dict(method=method, n=n, cfl=cfl, steps=m["steps"], wall_s=m["wall_s"], status=m["status"],
+                       aspect=m.get("aspect_max"), inverted=m.get("inverted_max"),
+                       commit=(m.get("code") or {}).get("commit"))
+            for k in KEYS4:
+                row.update({f"err_{k}": shift[k], f"res_{k}": res[k]})
+            ratios = [shift[k] / (0.1 * res[k]) for k in KEYS4 if math.isfinite(shift[k]) and res[k] > 0]
+            row["worst_ratio"] = max(ratios) if ratios and m["status"] == "ok" else math.inf
+            rows.append(row)
+            out(f"defaults: {method} n = {n} cfl = {cfl}: {m['steps']} steps, {m['wall_s']:.1f} s, {m['status']}; "
+                f"worst shift / allowed: {row['worst_ratio']:.3g}")
+    return rows
+
+
+def chosen_cfl(rows: list[dict], limit: float = 1.0) -> float | None:
+    """The largest cfl that meets the rule at every size while the next larger one tried still runs
+    (so the default is not at the edge of what is stable)."""
+    cfls = sorted({r["cfl"] for r in rows})
+    runs = lambda c: all(r["status"] == "ok" for r in rows if r["cfl"] == c)
+    meets = lambda c: runs(c) and all(r["worst_ratio"] is not None and r["worst_ratio"] <= limit
+                                      for r in rows if r["cfl"] == c)
+    good = [c for i, c in enumerate(cfls) if meets(c) and i + 1 < len(cfls) and runs(cfls[i + 1])]
+    return max(good) if good else None
+
+
 def _table1_run(method, n, root, problem=None, **params):
     """A Table I run in its folder (the Table I scene; a perturbed problem gets a folder of its own).
     Finished runs of other code versions are reused (the rows say which commit ran them): these

@@ -16,7 +16,7 @@ from expansion.studies.bench.viscosity import run_viscosity
 def run_bench(root: str = "results", part: str = "all", quick: bool = False, force: bool = False,
               report_only: bool = False):
     """Run the requested parts (``sweep``, ``throughput``, ``viscosity``, ``speed``, ``mdanalysis`` (the
-    last of speed's measurements alone), ``busy``, ``defaults`` or ``all``)
+    last of speed's measurements alone), ``busy``, ``defaults`` (the particle time step and cadence), ``cfl`` (Lagrange's CFL number) or ``all``)
     and write BENCH.md; its path."""
     if not report_only:
         if part in ("all", "speed"):   # each measurement saved as it finishes: a later failure keeps it
@@ -30,6 +30,9 @@ def run_bench(root: str = "results", part: str = "all", quick: bool = False, for
         if part in ("all", "defaults"):
             rows = defaults.particle_defaults(root=root)
             save_speed(root, dict(defaults=rows, defaults_chosen=defaults.chosen(rows)))
+        if part in ("all", "cfl"):
+            rows = defaults.grid_defaults(root=root)
+            save_speed(root, dict(cfl=rows, cfl_chosen=defaults.chosen_cfl(rows)))
         if part in ("all", "sweep"):
             run_sweep(root=root, quick=quick, force=force)
         if part in ("all", "throughput"):

@@ -16,6 +16,7 @@ import expansion.plotting as plotting
 from expansion.core.errors import InputError
 
 from expansion.core.record import atomic_write
+from expansion.studies.bench.viscosity import dash_or
 from expansion.studies.bench.sweep import (EARLY, METHOD_LABEL, METRICS, TARGETS, WINDOW, cheapest, load_reference,
                                            pareto_front, read_csv, uncertainty)
 
@@ -188,6 +189,8 @@ def write_report(root="results") -> Path:
     speed = json.loads(sp_path.read_text()) if sp_path.exists() else {}
     if "defaults" in speed:
         md += defaults_md(speed)
+    if "cfl" in speed:
+        md += cfl_md(speed)
     md += throughput_md(json.loads(tp_path.read_text())) if tp_path.exists() else \
         ["Throughput: not measured yet (`expansion bench --part throughput`).", ""]
     md += speed_md(speed)
@@ -213,6 +216,25 @@ def defaults_md(speed: dict) -> list[str]:
                   + f" | {r['worst_ratio']:.2f} |")
     md += ["", "Largest dt meeting the rule at every size at tau/200: " + ", ".join(f"{m} {v}" for m, v in chosen.items())
            + ".", ""]
+    return md
+
+
+def cfl_md(speed: dict) -> list[str]:
+    """Lagrange's CFL number (``--part cfl``): the same rule as the particle time step."""
+    rows = speed["cfl"]
+    md = ["## Lagrange's CFL number", "",
+          "Each extremum's shift from the smallest cfl's run against a tenth of that run's distance from the "
+          "continuum; 'worst' is the largest ratio over the four extrema (the rule holds at 1 or below; a run "
+          "that failed is inf).", "",
+          "| n | cfl | steps | wall s | status | t_max shift | K_max shift | t_min shift | K_min shift | worst | "
+          "worst aspect | inverted |", "|---" * 12 + "|"]
+    for r in rows:
+        md.append(f"| {r['n']} | {r['cfl']} | {r['steps']} | {r['wall_s']:.1f} | {r['status']} | "
+                  + " | ".join(dash_or(r[f'err_{k}'], '{:.1e}') for k in ("t_max", "K_max", "t_min", "K_min"))
+                  + f" | {dash_or(r['worst_ratio'], '{:.3g}') if r['status'] == 'ok' else 'inf'} | "
+                  f"{dash_or(r.get('aspect'), '{:.3g}')} | {dash_or(r.get('inverted'), '{}')} |")
+    md += ["", f"Largest cfl meeting the rule at every size, with the next larger one still running: "
+           f"{speed.get('cfl_chosen')}.", ""]
     return md
 
 

@@ -71,8 +71,8 @@ def sweep_points(quick: bool = False) -> list[dict]:
     add("euler", (12, 24, 48, 96), "eta 0.05 rk4", eta=0.05, integrator="rk4")
     add("euler", (12, 24, 48, 96, 192), "eta 0.05 rkl2", eta=0.05)
     add("euler", (12, 24, 48, 96, 192), "eta 0.10 rkl2", eta=0.10)
-    add("lagrange", (12, 24, 48, 96, 192), "cfl 0.3")
-    add("lagrange", (24, 48, 96, 192), "cfl 0.6", cfl=0.6)
+    add("lagrange", (12, 24, 48, 96, 192), "cfl 0.6")
+    add("lagrange", (24, 48, 96, 192), "cfl 0.3", cfl=0.3)
     add("lagrange", (48, 96, 192), "no limiter", limiter="none")
     add("fv", (12, 24, 48, 96, 192), "cfl 0.8")
     return pts

@@ -56,13 +56,14 @@ def measure(root: Path, sizes=SIZES, settings=SETTINGS, out=print) -> list[dict]
                        inverted_max=m.get("inverted_max"), aspect_max=m.get("aspect_max"), wall_s=m["wall_s"],
                        message=m.get("message", ""))
             rows.append(row)
-            out(f"{label:18s} n = {n:3d}: K_max/M {_f(k)}, error {_f(row['err_K_max'], '{:+.2%}')}, "
-                f"W_q(t_max)/M {_f(row['W_q_tmax_M'])}, inverted {row['inverted_max']}, aspect {_f(row['aspect_max'])}, "
+            out(f"{label:18s} n = {n:3d}: K_max/M {dash_or(k)}, error {dash_or(row['err_K_max'], '{:+.2%}')}, "
+                f"W_q(t_max)/M {dash_or(row['W_q_tmax_M'])}, inverted {row['inverted_max']}, aspect {dash_or(row['aspect_max'])}, "
                 f"{row['wall_s']:.1f} s, {m['status']}")
     return rows
 
 
-def _f(v, fmt="{:.4g}"):
+def dash_or(v, fmt="{:.4g}"):
+    """v formatted, or - for a missing or non-finite value."""
     return "-" if v is None or (isinstance(v, float) and not math.isfinite(v)) else fmt.format(v)
 
 
@@ -77,10 +78,10 @@ def write(rows: list[dict], root: Path) -> Path:
           "| setting | V | t_max | K_max | t_min | K_min | K_max/M | vs continuum | W_q(t_max)/M | W_hg(t_max)/M | "
           "W_q(t_min)/M | inverted | worst aspect | wall s | status |", "|---" * 15 + "|"]
     for r in rows:
-        md.append(f"| {r['setting']} | {r['n']}^2 | {_f(r['t_max'])} | {_f(r['K_max'])} | {_f(r['t_min'])} | "
-                  f"{_f(r['K_min'])} | {_f(r['K_max_M'])} | {_f(r['err_K_max'], '{:+.2%}')} | {_f(r['W_q_tmax_M'], '{:.3g}')} | "
-                  f"{_f(r['W_hg_tmax_M'], '{:.2g}')} | {_f(r['W_q_tmin_M'], '{:.3g}')} | {r['inverted_max']} | "
-                  f"{_f(r['aspect_max'], '{:.3g}')} | {r['wall_s']:.1f} | {r['status']} |")
+        md.append(f"| {r['setting']} | {r['n']}^2 | {dash_or(r['t_max'])} | {dash_or(r['K_max'])} | {dash_or(r['t_min'])} | "
+                  f"{dash_or(r['K_min'])} | {dash_or(r['K_max_M'])} | {dash_or(r['err_K_max'], '{:+.2%}')} | {dash_or(r['W_q_tmax_M'], '{:.3g}')} | "
+                  f"{dash_or(r['W_hg_tmax_M'], '{:.2g}')} | {dash_or(r['W_q_tmin_M'], '{:.3g}')} | {r['inverted_max']} | "
+                  f"{dash_or(r['aspect_max'], '{:.3g}')} | {r['wall_s']:.1f} | {r['status']} |")
     return atomic_write(bench / "VISCOSITY.md", lambda f: f.write("\n".join(md) + "\n"))
 
 
