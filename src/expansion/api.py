@@ -21,6 +21,8 @@ import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 import expansion.plotting as plotting
 from expansion.core import diagnostics as dg
 from expansion.core import folders, provenance
@@ -195,11 +197,15 @@ def execute(pl: Plan, progress=None) -> Record:
     return record
 
 
+def _checkpoint_key(pl: Plan) -> dict:
+    """What a checkpoint must match to be continued: the method, n, parameters and scene."""
+    return dict(method=pl.method.name, n=pl.problem.n, params=_params_key(pl.params), scene=_scene_key(pl.scene))
+
+
 def _checkpoint(pl: Plan, workdir: Path) -> Checkpoint | None:
     if pl.scene.checkpoint_every is None and not pl.resume:
         return None
-    ck = Checkpoint(pl.checkpoint_path(workdir), dict(method=pl.method.name, n=pl.problem.n, params=_params_key(pl.params),
-                                             scene=_scene_key(pl.scene)), writer=pl.writer)
+    ck = Checkpoint(pl.checkpoint_path(workdir), _checkpoint_key(pl), writer=pl.writer)
     if pl.resume and not ck.path.exists():
         warnings.warn(f"--resume: no checkpoint at {ck.path}; starting from t = 0", ExpansionWarning)
     if not pl.resume:
@@ -296,6 +302,28 @@ def finished(folder: str | os.PathLike, method: str, scene: Scene, stale: bool =
             or not (same_code or stale):
         return None
     return Record.load(folder)
+
+
+def checkpointed(folder: str | os.PathLike, method: str, n: int, scene: Scene, problem: dict | None = None,
+                 **params) -> Record | None:
+    """The history so far of an unfinished run whose results folder is ``folder``: the time series its
+    checkpoint holds (every sample up to the checkpoint's time) as a Record whose meta has the
+    method, n, L, M, params, ``status`` 'partial', the checkpoint's ``t_end`` and ``steps``; None if
+    there is no checkpoint. Reads only (the run may still be going: its checkpoints are replaced by
+    a rename). InputError if the checkpoint is of other settings. Each step depends on the past
+    alone and a resumed run repeats the uninterrupted one step for step (tests), so these samples
+    are the ones the finished run will hold."""
+    pl = plan(method, n, scene, save=False, problem=problem, **params)
+    ck = Checkpoint(checkpoint_file(folder), _checkpoint_key(pl), writer=False)
+    got = ck.load()
+    if got is None:
+        return None
+    _, loop, cols, _ = got
+    m, prob = pl.method, pl.problem
+    meta = dict(method=m.name, n=prob.n, N=prob.N, L=prob.box(m.layout), M=prob.mass(m.layout),
+                params=dataclasses.asdict(pl.params), scene=scene.name, status="partial",
+                t_end=float(loop["t"]), steps=int(loop["steps"]), checkpoint=str(ck.path))
+    return Record({k: np.asarray(v, dtype=float) for k, v in cols.items()}, meta)
 
 
 def layout(method: str) -> str:

@@ -193,6 +193,10 @@ def _add_reference(sub) -> None:
     rf.add_argument("--levels", default="64,128,256,512,1024", help="grid sizes of the ladder [64,128,256,512,1024]")
     rf.add_argument("--install", action="store_true", help="also write the result into the package (core/data)")
     rf.add_argument("--reuse-stale", action="store_true", help="reuse finished levels of other code versions")
+    rf.add_argument("--partial", action="store_true",
+                    help="do not run unfinished levels: each contributes the history its checkpoint holds so far "
+                    "(the extrema that history covers; the curve comes from the finished levels), e.g. while the "
+                    "1024^2 level runs in the background")
     rf.add_argument("--show", action="store_true", help="print the shipped reference's extrema and provenance")
     rf.add_argument("--json", action="store_true", help="with --show: one JSON object")
     sub.add_parser("warmup", help="compile every numba kernel into the on-disk cache (make setup runs it)",
@@ -286,7 +290,7 @@ def cmd_reference(args) -> int:
         levels = tuple(int(v) for v in args.levels.split(","))
     except ValueError:
         raise InputError(f"--levels must be comma-separated integers, got {args.levels!r}") from None
-    reference_study.run_reference(args.root, levels, install=args.install, stale=args.reuse_stale)
+    reference_study.run_reference(args.root, levels, install=args.install, stale=args.reuse_stale, partial=args.partial)
     return EXIT_OK
 
 

@@ -112,8 +112,16 @@ def test_an_interrupted_reference_level_continues_from_its_checkpoint(tmp_path):
     ck = checkpoint_file(folder)
     assert ck.exists() and not folder.exists()
     said = []
+    # --partial reads what the checkpoint holds and runs nothing: the first samples of the same history
+    (part,) = reference_study.run_ladder(tmp_path, levels=(n,), partial=True, out=said.append)
+    assert part.meta["status"] == "partial" and 0.3 * n < part.meta["t_end"] < n and ck.exists()
+    assert part.t[-1] == pytest.approx(part.meta["t_end"], rel=1e-9) and any("unfinished" in s for s in said)
     (rec,) = reference_study.run_ladder(tmp_path, levels=(n,), out=said.append)
     assert any("resuming fv n = 8 from its checkpoint" in s for s in said)
     whole = run("fv", n, scene=Scene.reference(), save=False)
     assert np.array_equal(rec.t, whole.t) and np.array_equal(rec["K"], whole["K"])
+    m = len(part.t)
+    assert np.array_equal(part.t, whole.t[:m]) and np.array_equal(part["K"], whole["K"][:m])
     assert not ck.exists()
+    assert reference_study.run_ladder(tmp_path, levels=(16,), partial=True, out=said.append) == []
+    assert "neither finished nor a checkpoint" in said[-1]

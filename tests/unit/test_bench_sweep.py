@@ -112,3 +112,54 @@ def test_the_cfl_rule_keeps_a_stable_step_above_the_chosen_one():
         if r["cfl"] == 0.3:
             r["status"] = "unstable"
     assert chosen_cfl(rows) == 0.8
+
+
+def test_without_a_coarser_order_the_uncertainty_is_the_whole_correction():
+    # The finest triple converges at order 1, the coarser one erratically (order ~0.1): the coarser
+    # pair extrapolated with the finest triple's own order reproduces the estimate exactly, so it
+    # cannot be the uncertainty; the correction itself is.
+    v = [0.33248, 0.33613, 0.33687, 0.33756, 0.337905]
+    r = rs.extrapolate(v)
+    assert r["order"] == pytest.approx(1.0, abs=0.01) and not 0.3 <= r["order_prev"] <= 6.0
+    assert r["asymptotic"] and r["err"] == pytest.approx(abs(r["value"] - v[-1]), rel=1e-12)
+    assert r["err"] > 1e-4
+    three = rs.extrapolate(v[-3:])                              # three levels: no coarser triple at all
+    assert three["err"] == pytest.approx(abs(three["value"] - v[-1]), rel=1e-12)
+    steady = rs.extrapolate([1 + 2.0 ** -k for k in range(4)])  # a steady order 1 in four levels: exact
+    assert steady["value"] == pytest.approx(1.0, abs=1e-12) and steady["err"] < 1e-12
+
+
+def _partial(rec, s_end):
+    """The first part of a level's history, as an unfinished level's checkpoint holds it."""
+    keep = rec.t / rec.meta["L"] <= s_end
+    return Record({k: v[keep] for k, v in rec.columns.items()},
+                  dict(rec.meta, status="partial", t_end=float(rec.t[keep][-1]), steps=int(keep.sum())))
+
+
+def test_an_unfinished_finest_level_gives_the_extrema_its_history_covers():
+    full = [_level(n, extra=30.0) for n in (16, 32, 64, 128)]
+    alone = rs.build(full)
+    ref = rs.build(full + [_partial(_level(256, extra=30.0), 0.95)])   # the maximum (s = 0.8) is confirmed by 0.93
+    assert ref["levels"] == [16, 32, 64, 128] and [p["n"] for p in ref["partial"]] == [256]
+    assert np.array_equal(ref["k"], alone["k"]) and np.array_equal(ref["k_err"], alone["k_err"])   # the curve: finished levels
+    e = ref["extrema"]["K_max_M"]
+    assert e["sizes"] == [16, 32, 64, 128, 256] and e["levels"][-1] != alone["extrema"]["K_max_M"]["levels"][-1]
+    s = np.linspace(0, 1, 200001)
+    assert abs(e["value"] - np.max(F(s))) <= e["err"] + 1e-12
+    early = rs.build(full + [_partial(_level(256, extra=30.0), 0.9)])  # not yet confirmed: the finished levels alone
+    assert early["extrema"]["K_max_M"]["sizes"] == [16, 32, 64, 128]
+    assert early["extrema"]["K_max_M"]["value"] == alone["extrema"]["K_max_M"]["value"]
+    with pytest.raises(rs.InputError, match="finest"):
+        rs.build([full[0], _partial(full[1], 0.95)] + full[2:])
+    with pytest.raises(rs.InputError, match="three finished"):
+        rs.build(full[:2] + [_partial(full[2], 0.95)])
+
+
+def test_an_unfinished_level_gives_an_extremum_only_with_its_whole_fit_window():
+    s = np.linspace(0, 1, 4001)
+    k = 0.1 * np.exp(-((s - 0.5) / 0.03) ** 2) + 0.01                   # K has fallen 5% by s = 0.507
+    rec = Record({"t": s * 100.0, "K": k * 7.0}, dict(L=100.0, M=7.0, n=100))
+    whole = rs.level_extrema(rec)["t_max_L"]
+    assert whole == pytest.approx(0.5, abs=1e-3)
+    assert rs.level_extrema(_partial(rec, 0.5 + rs.FIT_WINDOW - 0.01))["t_max_L"] is None
+    assert rs.level_extrema(_partial(rec, 0.5 + rs.FIT_WINDOW + 0.01))["t_max_L"] == whole

@@ -12,7 +12,11 @@ Courant numbers. Then:
    k_inf = k(n) + (k(n) - k(n/2)) / (2^p - 1).
 3. The uncertainty is the spread of the estimates, not a formula: at each s, the largest distance
    of k_inf from the same extrapolation done one level coarser and from the finest pair
-   extrapolated with the order of the coarser triple (at least the round-off floor).
+   extrapolated with the order of the coarser triple (at least the round-off floor). Where the
+   coarser triple gives no order in the asymptotic range (0.3-6), or there are only three levels,
+   there is no second estimate (the coarser pair with the finest triple's own order reproduces
+   k_inf exactly), and the uncertainty is the whole correction k_inf - k(n). A quantity whose
+   finest triple has no order in the range is not extrapolated: the finest value, +- its last change.
 4. The extrema: each level's first maximum and minimum by a least-squares quartic over
    |s - s_ext| <= 0.06: both are flat, and K(t) of a shock-capturing run carries step-scale wiggles
    there (relative 1e-6) that move the three-sample or local-cubic extremum by up to 2e-4 of t;
@@ -22,6 +26,12 @@ Courant numbers. Then:
 5. The early history (s <= EARLY = 0.3, before the shocks form) converges at second order; after the
    shocks the levels converge at order 0.5 to 1, so the uncertainty of the whole history is larger;
    both are reported.
+6. ``--partial``: a level that has not finished (the 1024^2 one runs for hours) is not run; the
+   history its checkpoint holds so far stands in for it. Each step depends only on the past, and a
+   resumed run repeats the uninterrupted one step for step (tests), so those samples are final. Such a
+   level gives an extremum once its history confirms it and covers the fit window past it (the
+   first maximum at s ~ 0.34 by s = 0.40); the curve and the other extrema come from the finished
+   levels, and the result names the levels behind each number.
 
 The result is two small files, ``continuum.csv`` (s, K/M, its uncertainty) and ``continuum.json``
 (extrema with uncertainties, orders, levels, wall times, library, settings, code), written to
@@ -32,6 +42,7 @@ from __future__ import annotations
 
 import csv
 import io
+import itertools
 import json
 import math
 import time
@@ -64,15 +75,26 @@ def level_folder(root: Path, n: int) -> Path:
 CHECKPOINTS = 32     # checkpoints per level (every L/32 time units: minutes apart at 1024^2)
 
 
-def run_ladder(root: Path, levels=LADDER, stale: bool = False, out=print) -> list:
+def run_ladder(root: Path, levels=LADDER, stale: bool = False, partial: bool = False, out=print) -> list:
     """The ladder's Records, run where missing (finest last: the costliest), reused where finished.
     A level interrupted earlier (by this command or by ``expansion run fv --scene reference``)
     continues from its checkpoint instead of starting again: at 1024^2 that is hours of work. A
-    checkpoint of other settings is refused with a message, never removed."""
+    checkpoint of other settings is refused with a message, never removed. ``partial``: an
+    unfinished level is not run; the history its checkpoint holds so far stands in for it (status
+    'partial'; a level with no checkpoint is left out)."""
     recs = []
     for n in sorted(levels):
         folder = level_folder(root, n)
         rec = api.finished(folder, "fv", Scene.reference(), stale=stale)
+        if rec is None and partial:
+            rec = api.checkpointed(folder, "fv", n, Scene.reference())
+            if rec is None:
+                out(f"reference: fv n = {n} has neither finished nor a checkpoint; left out")
+                continue
+            out(f"reference: fv n = {n} unfinished: its checkpoint's history to t/L = "
+                f"{rec.meta['t_end'] / rec.meta['L']:.4f} ({rec.meta['steps']} steps) gives the extrema it covers")
+            recs.append(rec)
+            continue
         if rec is None:
             resume = api.checkpoint_file(folder).exists()
             out(f"reference: {'resuming' if resume else 'running'} fv n = {n}"
@@ -113,27 +135,47 @@ def extrapolate(values: list, floor: float = 0.0, orders: tuple | None = None) -
         return dict(value=v[-1], err=np.maximum(np.abs(v[-1] - v[-2]), floor), order=p, order_prev=p_prev,
                     asymptotic=False)
     est = richardson(v[-2], v[-1], p)
-    q = p_prev if math.isfinite(p_prev) and 0.3 <= p_prev <= 6.0 else p
-    alts = [richardson(v[-3], v[-2], q)]                 # one level coarser, with its own order
-    if q != p:
-        alts.append(richardson(v[-2], v[-1], q))         # the finest pair with the coarser order
+    if math.isfinite(p_prev) and 0.3 <= p_prev <= 6.0:
+        alts = [richardson(v[-3], v[-2], p_prev),        # one level coarser, with its own order
+                richardson(v[-2], v[-1], p_prev)]        # the finest pair with the coarser order
+    else:
+        # No coarser order to compare with (three levels, or a coarser triple outside the range). The
+        # coarser pair with p itself is no second estimate: p is defined by those three values, so it
+        # gives est exactly. The finest level stands in: the correction is its own uncertainty.
+        alts = [v[-1]]
     err = np.maximum.reduce([np.abs(a - est) for a in alts] + [np.full_like(est, floor)])
     return dict(value=est, err=err, order=p, order_prev=p_prev, asymptotic=True)
 
 
+def is_partial(rec) -> bool:
+    """A level still running or interrupted: its checkpoint's history (:func:`run_ladder`)."""
+    return rec.meta.get("status") == "partial"
+
+
 def level_extrema(rec) -> dict:
-    """t_max/L, K_max/M, t_min/L, K_min/M by the quartic over +-FIT_WINDOW in s (module docstring)."""
+    """t_max/L, K_max/M, t_min/L, K_min/M by the quartic over +-FIT_WINDOW in s (module docstring).
+    A partial level gives an extremum only once its history is confirmed and covers the whole fit
+    window past it; the others are None."""
     m = rec.meta
-    e = dg.refined_extrema(rec.t / m["L"], rec["K"] / m["M"], window=FIT_WINDOW, degree=FIT_DEGREE)
+    s = rec.t / m["L"]
+    e = dg.refined_extrema(s, rec["K"] / m["M"], window=FIT_WINDOW, degree=FIT_DEGREE)
+    for kind in ("max", "min"):
+        if is_partial(rec) and e[f"t_{kind}"] is not None and s[-1] < e[f"t_{kind}"] + FIT_WINDOW:
+            e[f"t_{kind}"] = e[f"K_{kind}"] = None
     return dict(t_max_L=e["t_max"], K_max_M=e["K_max"], t_min_L=e["t_min"], K_min_M=e["K_min"])
 
 
 def build(recs: list) -> dict:
-    """The continuum curve and extrema from the ladder's Records (coarse to fine)."""
-    if len(recs) < 3:
-        raise InputError("the reference needs at least three levels of the ladder")
+    """The continuum curve and extrema from the ladder's Records (coarse to fine, doubling). The
+    curve comes from the finished levels; each extremum from every level that gives it, partial
+    ones included, up to the first that does not (the levels must stay a doubling sequence)."""
+    full = [r for r in recs if not is_partial(r)]
+    if len(full) < 3:
+        raise InputError("the reference needs at least three finished levels of the ladder")
+    if any(is_partial(r) for r in recs[:len(full)]):
+        raise InputError("only the finest levels of the ladder may be unfinished")
     s = np.arange(0.0, S_END + 0.5 * DS, DS)
-    curves = [on_grid(r, s) for r in recs]
+    curves = [on_grid(r, s) for r in full]
     if any(np.any(np.isnan(c)) for c in curves):
         raise InputError("a reference level ends before t = L")
     inside = s <= WINDOW
@@ -144,13 +186,14 @@ def build(recs: list) -> dict:
     ext = [level_extrema(r) for r in recs]
     extrema = {}
     for key in KEYS_L:
-        vals = [e[key] for e in ext]
-        if any(v is None for v in vals[-3:]):
-            extrema[key] = dict(value=None, err=None, order=None, levels=vals)
+        vals = list(itertools.takewhile(lambda v: v is not None, [e[key] for e in ext]))
+        sizes = [r.meta["n"] for r in recs[:len(vals)]]
+        if len(vals) < 3:
+            extrema[key] = dict(value=None, err=None, order=None, levels=vals, sizes=sizes)
             continue
-        r = extrapolate([v for v in vals if v is not None])
+        r = extrapolate(vals)
         extrema[key] = dict(value=float(r["value"]), err=float(r["err"]), order=r["order"],
-                            order_prev=r["order_prev"], asymptotic=r["asymptotic"], levels=vals)
+                            order_prev=r["order_prev"], asymptotic=r["asymptotic"], levels=vals, sizes=sizes)
     scale = float(np.max(k))
     early = s <= EARLY
     early_fit = extrapolate([c[early] for c in curves], floor=1e-12)
@@ -158,21 +201,25 @@ def build(recs: list) -> dict:
                 history_asymptotic=curve["asymptotic"],
                 history_err=float(np.max(k_err[inside]) / scale), early_order=early_fit["order"],
                 early_err=float(np.max(early_fit["err"]) / scale), extrema=extrema,
-                levels=[r.meta["n"] for r in recs], wall_s=[r.meta.get("wall_s") for r in recs],
-                steps=[r.meta.get("steps") for r in recs], curves=curves)
+                levels=[r.meta["n"] for r in full], wall_s=[r.meta.get("wall_s") for r in full],
+                steps=[r.meta.get("steps") for r in full], curves=curves,
+                partial=[dict(n=r.meta["n"], t_end_L=r.meta["t_end"] / r.meta["L"], steps=r.meta["steps"])
+                         for r in recs if is_partial(r)])
 
 
 def provenance_of(ref: dict, recs: list) -> dict:
-    m = recs[-1].meta
+    full = [r for r in recs if not is_partial(r)]
+    m = full[-1].meta
     return dict(description="K/M against s = t/L of the inviscid continuum (SPEC.md 7), Richardson-extrapolated "
                 "from fv levels; see expansion.studies.reference_study", library=dict(pyro=m["versions"].get("pyro")),
                 scheme=m.get("scheme"), params=m["params"], scene=m["scene_settings"], levels=ref["levels"],
+                partial_levels=ref["partial"],
                 steps=ref["steps"], wall_s=ref["wall_s"], history_order=ref["history_order"],
                 history_order_prev=ref["history_order_prev"], history_err=ref["history_err"],
                 early=EARLY, early_order=ref["early_order"], early_err=ref["early_err"],
                 extrema={k: {kk: vv for kk, vv in v.items()} for k, v in ref["extrema"].items()},
                 ds=DS, window=WINDOW, fit_window=FIT_WINDOW, fit_degree=FIT_DEGREE,
-                code=dict(runs=[r.meta.get("code") for r in recs], built_by=dict(provenance.git(), hash=provenance.code_hash())),
+                code=dict(runs=[r.meta.get("code") for r in full], built_by=dict(provenance.git(), hash=provenance.code_hash())),
                 machine=m.get("machine"), created=time.strftime("%Y-%m-%d %H:%M:%S"))
 
 
@@ -201,10 +248,12 @@ def _clean(obj):
     return obj
 
 
-def run_reference(root: str = "results", levels=LADDER, install: bool = False, stale: bool = False, out=print) -> dict:
-    """Run (or reuse) the ladder, build the continuum, write it (and, with ``install``, ship it)."""
+def run_reference(root: str = "results", levels=LADDER, install: bool = False, stale: bool = False,
+                  partial: bool = False, out=print) -> dict:
+    """Run (or reuse) the ladder, build the continuum, write it (and, with ``install``, ship it);
+    ``partial``: unfinished levels give what their checkpoints hold instead of being run."""
     root = Path(root)
-    recs = run_ladder(root, levels, stale=stale, out=out)
+    recs = run_ladder(root, levels, stale=stale, partial=partial, out=out)
     ref = build(recs)
     meta = provenance_of(ref, recs)
     paths = write(ref, meta, root / "reference")
@@ -215,7 +264,7 @@ def run_reference(root: str = "results", levels=LADDER, install: bool = False, s
     for key, e in ref["extrema"].items():
         if e["value"] is not None:
             out(f"  {key} = {e['value']:.6g} +- {e['err']:.2g} ({e['err'] / abs(e['value']):.2%}), observed order "
-                f"{e['order']:.2f}")
+                f"{e['order']:.2f} (levels {', '.join(map(str, e['sizes']))})")
     out(f"  history to t/L = {WINDOW}: observed order {ref['history_order']:.2f}, uncertainty {ref['history_err']:.3%} "
         f"of max K/M; to t/L = {EARLY}: order {ref['early_order']:.2f}, {ref['early_err']:.3%}")
     return ref
@@ -231,13 +280,17 @@ def show(as_json: bool = False, folder=None) -> str:
     flat = {k: ext[k]["value"] for k in KEYS_L}
     flat.update({f"{k}_err": ext[k]["err"] for k in KEYS_L})
     flat.update(history_err=meta["history_err"], early_err=meta["early_err"], levels=meta["levels"], library=meta["library"], scheme=meta["scheme"],
-                orders={k: ext[k]["order"] for k in KEYS_L}, history_order=meta["history_order"], created=meta["created"])
+                orders={k: ext[k]["order"] for k in KEYS_L}, history_order=meta["history_order"], created=meta["created"],
+                sizes={k: ext[k].get("sizes", meta["levels"]) for k in KEYS_L}, partial_levels=meta.get("partial_levels", []))
     if as_json:
         return json.dumps(_clean(flat))
     lines = [f"continuum reference ({meta['scheme']}, pyro {meta['library'].get('pyro')}; levels {meta['levels']}):"]
+    for p in meta.get("partial_levels", []):
+        lines.append(f"  and n = {p['n']} unfinished, to t/L = {p['t_end_L']:.4f} ({p['steps']} steps): the extrema it covers")
     for k in KEYS_L:
         v, e = ext[k]["value"], ext[k]["err"]
-        lines.append(f"  {k:8s} = {v:.6g} +- {e:.2g} ({e / abs(v):.2%}), observed order {ext[k]['order']:.2f}")
+        lines.append(f"  {k:8s} = {v:.6g} +- {e:.2g} ({e / abs(v):.2%}), observed order {ext[k]['order']:.2f}, "
+                     f"levels {', '.join(map(str, ext[k].get('sizes', meta['levels'])))}")
     lines.append(f"  history: K/M(t/L) to +- {meta['history_err']:.3%} of its maximum up to t/L = {meta['window']} "
                  f"(observed order {meta['history_order']:.2f}); before the shocks, to t/L = {meta['early']}: +- "
                  f"{meta['early_err']:.3%} (order {meta['early_order']:.2f})")
