@@ -177,6 +177,9 @@ def _add_bench(sub) -> None:
     bn.add_argument("--quick", action="store_true",
                     help="only the points that take seconds (N <= 32^2, V <= 48^2) and small throughput sizes")
     bn.add_argument("--force", action="store_true", help="rerun sweep points whose results exist")
+    bn.add_argument("--reuse-stale", action="store_true",
+                    help="reuse finished sweep points of other code versions (their errors are computed again, "
+                    "against the current reference; each row names the commit that ran it)")
     bn.add_argument("--report-only", action="store_true", help="rewrite BENCH.md and pareto.png from the files")
 
 
@@ -295,7 +298,9 @@ def cmd_reference(args) -> int:
 
 
 def cmd_bench(args) -> int:
-    print(f"report: {run_bench(args.root, part=args.part, quick=args.quick, force=args.force, report_only=args.report_only)}")
+    report = run_bench(args.root, part=args.part, quick=args.quick, force=args.force, report_only=args.report_only,
+                       stale=args.reuse_stale)
+    print(f"report: {report}")
     return EXIT_OK
 
 

@@ -7,7 +7,9 @@ import sys
 import numpy as np
 import pytest
 
+import expansion.api as api
 from expansion.api import checkpoint_file, run
+from expansion.core import provenance
 from expansion.core.scene import Scene
 from expansion.studies import reference_study
 from expansion.studies.bench import advise as advise_mod
@@ -46,6 +48,13 @@ def test_sweep_writes_points_with_provenance_and_reuses_them(tmp_path, tiny_refe
     again, _ = bench_sweep.run_sweep(tmp_path, reference_data=tiny_reference, points=POINTS, out=lambda s: None)
     assert [r["reused"] for r in again] == [True] * 3
     assert [r["err_hist"] for r in again] == [r["err_hist"] for r in rows]
+    # after a code change the points are stale: rerun by default, reused (and scored again) with stale
+    monkeypatch.setattr(provenance, "code_hash", lambda: "another version")
+    assert api.finished(bench_sweep.point_folder(tmp_path, POINTS[0]), "euler", bench_sweep.bench_scene()) is None
+    old, _ = bench_sweep.run_sweep(tmp_path, reference_data=tiny_reference, points=POINTS, stale=True, out=lambda s: None)
+    assert [r["reused"] for r in old] == [True] * 3 and all(r["commit"] for r in old)
+    assert [r["err_hist"] for r in old] == [r["err_hist"] for r in rows]
+    monkeypatch.undo()
     monkeypatch.setattr(bench_report, "load_reference", lambda: tiny_reference)
     text = bench_report.write_report(tmp_path).read_text()
     assert "Cheapest run at each target: history error" in text and "| winner |" in text

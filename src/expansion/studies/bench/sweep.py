@@ -87,12 +87,13 @@ def point_folder(root: Path, pt: dict) -> Path:
     return Path(root) / "bench" / "runs" / api.default_out(pt["method"], pt["n"], bench_scene(), ".", **pt["params"]).name
 
 
-def run_point(pt: dict, root: Path, force: bool = False):
-    """(Record, reused) of one sweep point."""
+def run_point(pt: dict, root: Path, force: bool = False, stale: bool = False):
+    """(Record, reused) of one sweep point; ``stale``: reuse a finished run of other code too (its
+    row names the commit that ran it)."""
     folder = point_folder(root, pt)
     scene = bench_scene()
     if not force:
-        rec = api.finished(folder, pt["method"], scene, **pt["params"])
+        rec = api.finished(folder, pt["method"], scene, stale=stale, **pt["params"])
         if rec is not None:
             return rec, True
     return api.run(pt["method"], pt["n"], scene=scene, out=folder, **pt["params"]), False
@@ -173,7 +174,7 @@ def pareto_front(rows: list[dict], metric: str = "err_hist") -> list[dict]:
 
 CSV_FIELDS = ["method", "setting", "flags", "n", "N", "dt", "steps", "evaluations", "wall_s", "loop_s", *METRICS,
               "K_max_over_M", "t_max_over_L", "status", "reused", "threads", "load1_at_start", "cpu", "cores",
-              "expansion", "lammps", "pyro", "numpy", "numba", "python", "code", "folder"]
+              "expansion", "lammps", "pyro", "numpy", "numba", "python", "code", "commit", "folder"]
 
 
 def _row(pt: dict, rec, reused: bool, ref: dict, root: Path) -> dict:
@@ -187,12 +188,15 @@ def _row(pt: dict, rec, reused: bool, ref: dict, root: Path) -> dict:
                 threads=m.get("threads"), load1_at_start=m.get("load1_at_start"), cpu=mach.get("cpu"),
                 cores=mach.get("cores"), expansion=v.get("expansion"), lammps=v.get("lammps"), pyro=v.get("pyro"),
                 numpy=v.get("numpy"), numba=v.get("numba"), python=v.get("python"),
-                code=(m.get("code") or {}).get("hash"), folder=str(point_folder(root, pt)))
+                code=(m.get("code") or {}).get("hash"), commit=(m.get("code") or {}).get("commit"),
+                folder=str(point_folder(root, pt)))
 
 
 def run_sweep(root: str | os.PathLike = "results", quick: bool = False, force: bool = False,
-              reference_data: dict | None = None, points: list[dict] | None = None, out=print) -> tuple[list[dict], dict]:
-    """Run (or reuse) the sweep; write bench.csv; return (rows, reference)."""
+              reference_data: dict | None = None, points: list[dict] | None = None, stale: bool = False,
+              out=print) -> tuple[list[dict], dict]:
+    """Run (or reuse) the sweep; write bench.csv; return (rows, reference). Every row's errors are
+    computed here, against the reference of now, reused runs included; ``stale``: see :func:`run_point`."""
     root = Path(root)
     ref = reference_data if reference_data is not None else load_reference()
     out(f"reference: the continuum from fv levels {ref['levels']}; its uncertainty: history "
@@ -202,7 +206,7 @@ def run_sweep(root: str | os.PathLike = "results", quick: bool = False, force: b
     rows = []
     start = time.perf_counter()
     for i, pt in enumerate(pts, 1):
-        rec, reused = run_point(pt, root, force)
+        rec, reused = run_point(pt, root, force, stale)
         row = _row(pt, rec, reused, ref, root)
         rows.append(row)
         out(f"[{i}/{len(pts)}] {METHOD_LABEL[pt['method']]} {pt['setting']} n = {pt['n']}: "
