@@ -292,6 +292,7 @@ def sweep_md(bench: Path, csv_path: Path) -> list[str]:
         raise InputError(f"{csv_path} holds no points")
     ref = load_reference()
     bands = {m: uncertainty(ref, m) for m in METRICS}
+    levels = ", ".join(map(str, ref["levels"]))
     plot(rows, bands, bench / "pareto.png", metrics=("err_early", "err_hist", "err_kmax", "err_tmax"))
     first = rows[0]
     loads = [r["load1_at_start"] for r in rows if math.isfinite(r["load1_at_start"])]
@@ -302,13 +303,15 @@ def sweep_md(bench: Path, csv_path: Path) -> list[str]:
           + (f"; load average at their start {min(loads):.2f} to {max(loads):.2f}." if loads else "."), "",
           "## The reference", "",
           f"The inviscid continuum (SPEC.md 7) from `expansion reference`: {ref['scheme']} on levels "
-          f"{', '.join(map(str, ref['levels']))}, Richardson-extrapolated with the observed order; it does not come "
+          f"{levels} (an extremum also from finer levels still running, where their history covers it: the table "
+          "names the levels), Richardson-extrapolated with the observed order; it does not come "
           "from the methods it measures. Its own uncertainty (the spread of the extrapolations):", "",
-          "| quantity | reference | its uncertainty |", "|---|---|---|",
-          f"| history K/M(t/L), t/L <= {WINDOW} | - | {ref['history_err']:.3%} of max K/M |",
-          f"| early history, t/L <= {EARLY} | - | {ref['early_err']:.3%} of max K/M |"]
+          "| quantity | reference | its uncertainty | levels |", "|---|---|---|---|",
+          f"| history K/M(t/L), t/L <= {WINDOW} | - | {ref['history_err']:.3%} of max K/M | {levels} |",
+          f"| early history, t/L <= {EARLY} | - | {ref['early_err']:.3%} of max K/M | {levels} |"]
     for metric, key in (("err_tmax", "t_max_L"), ("err_kmax", "K_max_M"), ("err_tmin", "t_min_L"), ("err_kmin", "K_min_M")):
-        md.append(f"| {key} | {ref['extrema'][key]:.6g} | {bands[metric]:.3%} |")
+        sizes = ", ".join(map(str, ref.get("sizes", {}).get(key, ref["levels"])))
+        md.append(f"| {key} | {ref['extrema'][key]:.6g} | {bands[metric]:.3%} | {sizes} |")
     md += ["", "Errors: " + "; ".join(f"`{k}`: {v}" for k, v in TITLES.items()) + ". Wall time: the whole "
            "`expansion.run` call (start-up, numba and LAMMPS set-up included) of the `bench` scene, which records K "
            "alone to t/L = 0.95.", "", "![Pareto](pareto.png)", ""]

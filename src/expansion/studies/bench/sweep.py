@@ -110,7 +110,8 @@ def load_reference(folder=None) -> dict:
     meta = c["meta"]
     return dict(s=c["s"], k=c["k"], k_err=c["k_err"], extrema={k: v["value"] for k, v in meta["extrema"].items()},
                 extrema_err={k: v["err"] for k, v in meta["extrema"].items()}, history_err=meta["history_err"],
-                early_err=meta["early_err"], levels=meta["levels"], scheme=meta.get("scheme"))
+                early_err=meta["early_err"], levels=meta["levels"], scheme=meta.get("scheme"),
+                sizes={k: v.get("sizes", meta["levels"]) for k, v in meta["extrema"].items()})
 
 
 def uncertainty(ref: dict, metric: str) -> float:
