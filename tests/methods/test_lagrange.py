@@ -164,3 +164,13 @@ def test_dissipation_accounts_only_dissipate_and_the_limiter_spares_the_expansio
     assert on["W_q"][-1] < 0.6 * off["W_q"][-1]
     none = expansion.run("lagrange", 24, scene=scene.with_(t_end=4.0), save=False, viscosity="none", hourglass=0.0)
     assert np.all(none["W_q"] == 0) and np.all(none["W_hg"] == 0)
+
+
+def test_the_default_cfl_is_the_viscositys_own_and_is_recorded():
+    CFL_EDGE, CFL_ZONE, Params = lagrange.CFL_EDGE, lagrange.CFL_ZONE, lagrange.Params
+    assert Params().step_cfl == CFL_EDGE and Params(viscosity="none").step_cfl == CFL_EDGE
+    assert Params(viscosity="zone").step_cfl == CFL_ZONE < CFL_EDGE          # zone goes unstable above 0.3
+    assert Params(viscosity="zone", controls=False).step_cfl == CFL_EDGE     # controls off: no zone viscosity
+    assert Params(viscosity="zone", cfl=0.45).step_cfl == 0.45               # a given cfl is the user's
+    rec = expansion.run("lagrange", 12, scene=Scene.table1().with_(t_end=2.0), save=False, viscosity="zone")
+    assert rec.meta["cfl"] == CFL_ZONE and rec.meta["params"]["cfl"] == 0.0

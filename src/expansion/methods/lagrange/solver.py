@@ -20,11 +20,13 @@ J. Comput. Phys. 146, 227, 1998):
   energy is conserved to round-off, and the scheme is second order;
 * dt = cfl * min_z l_z / sqrt(c^2 + 2 q/rho) (the viscous sound speed; l the
   shortest zone height), also limited so no zone changes its area by more
-  than ``max_dvol`` per step. cfl = 0.6 by the particle time step's rule
-  (``expansion bench --part cfl``: every extremum's shift from cfl 0.15 at most
-  a tenth of its distance from the continuum at 48^2, 96^2 and 192^2, worst
-  0.49 of that at 96^2; cfl 1.2 fails at 192^2, 0.8 runs): half the steps of
-  the earlier 0.3.
+  than ``max_dvol`` per step. cfl = 0.6 with the edge viscosity (and none), by
+  the particle time step's rule (``expansion bench --part cfl``: every
+  extremum's shift from cfl 0.15 at most a tenth of its distance from the
+  continuum at 48^2, 96^2 and 192^2, worst 0.49 of that at 96^2; cfl 1.2 fails
+  at 192^2, 0.8 runs): half the steps of the earlier 0.3. The zone viscosity
+  keeps 0.3: at 96^2 it goes unstable (negative e near t = 60) from cfl 0.4
+  on, with or without its limiter, and runs to its first minimum at 0.3.
 
 Dissipation, each switchable (``--viscosity``, ``--hourglass``, ``--no-controls``):
 
@@ -76,6 +78,8 @@ from expansion.methods.lagrange import kernels as compiled
 from expansion.core.mesh import Mesh, area_and_gradient, hourglass_vectors
 
 VISCOSITIES = ("none", "edge", "zone")   # the kernel's viscosity modes 0, 1, 2
+CFL_EDGE = 0.6    # by the time-step rule (module docstring); 1.2 fails at 192^2
+CFL_ZONE = 0.3    # the zone viscosity goes unstable at 96^2 from cfl 0.4 on (0.3 runs to the minimum)
 LIMITERS = ("christensen", "none")
 
 
@@ -93,8 +97,8 @@ class Params:
     c_quad: float = option(2.0, "zone viscosity: quadratic coefficient", low=0.0)
     limiter: str = option("christensen", "viscosity limiter: christensen (off where the velocity field is "
                           "smooth, on in shocks) or none", choices=LIMITERS)
-    cfl: float = option(0.6, "fraction of the shortest zone height crossed by sound per step",
-                        low=0.0, high=4.0, low_open=True)
+    cfl: float = option(0.0, "fraction of the shortest zone height crossed by sound per step (0: the viscosity's "
+                        f"own, {CFL_EDGE:g} for edge and none, {CFL_ZONE:g} for zone)", low=0.0, high=4.0)
     max_dvol: float = option(0.05, "largest relative area change of a zone per step", low=0.0, high=0.999,
                              low_open=True)
     rho_floor: float = option(1e-3, "density of the gas that stands in for vacuum (free expansion)",
@@ -103,6 +107,11 @@ class Params:
 
     def __post_init__(self):
         check(self)
+
+    @property
+    def step_cfl(self) -> float:
+        """The CFL number in use: ``cfl``, or with cfl = 0 the active viscosity's default."""
+        return self.cfl if self.cfl > 0 else (CFL_ZONE if self.active_viscosity == "zone" else CFL_EDGE)
 
     @property
     def active_viscosity(self) -> str:
@@ -234,10 +243,10 @@ class LagrangeSolver:
         _, aux = self.forces_at(s)
         if self.p.compiled:
             return float(compiled.stable_dt(s["e"], aux["q"], aux["rho"], aux["ell"], aux["dAdt"], aux["A"],
-                                            self.p.cfl, self.p.max_dvol))
+                                            self.p.step_cfl, self.p.max_dvol))
         c2 = GAMMA * (GAMMA - 1.0) * np.maximum(s["e"], 0.0)
         cs = np.sqrt(c2 + 2.0 * np.abs(aux["q"]) / np.abs(aux["rho"]))
-        dt = self.p.cfl * np.min(aux["ell"] / np.maximum(cs, 1e-300))   # ell: the zone's shortest height
+        dt = self.p.step_cfl * np.min(aux["ell"] / np.maximum(cs, 1e-300))   # ell: the zone's shortest height
         rate = np.max(np.abs(aux["dAdt"] / aux["A"]))
         if rate > 0:
             dt = min(dt, self.p.max_dvol / rate)
@@ -336,7 +345,7 @@ def run(problem, scene, params: Params, workdir=None, progress=None, checkpoint=
     if problem.name == "free-expansion":
         record.meta["vacuum"] = f"density floor {params.rho_floor:g} (e = rho/2 there)"
     record.meta.update(viscosity=params.active_viscosity, hourglass=params.active_hourglass,
-                       limiter=params.limiter if params.active_viscosity != "none" else None)
+                       limiter=params.limiter if params.active_viscosity != "none" else None, cfl=params.step_cfl)
     if "aspect_max" in record.columns and len(record.t):
         record.meta["aspect_max"] = float(np.max(record["aspect_max"]))
     if "inverted" in record.columns:
