@@ -200,6 +200,11 @@ def write_report(root="results") -> Path:
     return bench / "BENCH.md"
 
 
+def _shift_cells(row: dict) -> str:
+    """The four extrema's shifts of a defaults row, as table cells."""
+    return " | ".join(dash_or(row[f"err_{k}"], "{:.1e}") for k in ("t_max", "K_max", "t_min", "K_min"))
+
+
 def defaults_md(speed: dict) -> list[str]:
     """The particle time step and cadence table (``--part defaults``) and the rule's verdict."""
     rows, chosen = speed["defaults"], speed.get("defaults_chosen", {})
@@ -212,8 +217,7 @@ def defaults_md(speed: dict) -> list[str]:
           "K_min shift | worst |", "|---" * 12 + "|"]
     for r in rows:
         md.append(f"| {r['method']} | {r['n']} | {r['dt']} | {r['cadence']} | {r['steps']} | {r['wall_s']:.1f} | "
-                  f"{r['drift']:.2g} | " + " | ".join(f"{r[f'err_{k}']:.1e}" for k in ("t_max", "K_max", "t_min", "K_min"))
-                  + f" | {r['worst_ratio']:.2f} |")
+                  f"{r['drift']:.2g} | {_shift_cells(r)} | {r['worst_ratio']:.2f} |")
     md += ["", "Largest dt meeting the rule at every size at tau/200: " + ", ".join(f"{m} {v}" for m, v in chosen.items())
            + ".", ""]
     return md
@@ -229,9 +233,8 @@ def cfl_md(speed: dict) -> list[str]:
           "| n | cfl | steps | wall s | status | t_max shift | K_max shift | t_min shift | K_min shift | worst | "
           "worst aspect | inverted |", "|---" * 12 + "|"]
     for r in rows:
-        md.append(f"| {r['n']} | {r['cfl']} | {r['steps']} | {r['wall_s']:.1f} | {r['status']} | "
-                  + " | ".join(dash_or(r[f'err_{k}'], '{:.1e}') for k in ("t_max", "K_max", "t_min", "K_min"))
-                  + f" | {dash_or(r['worst_ratio'], '{:.3g}') if r['status'] == 'ok' else 'inf'} | "
+        md.append(f"| {r['n']} | {r['cfl']} | {r['steps']} | {r['wall_s']:.1f} | {r['status']} | {_shift_cells(r)} | "
+                  f"{dash_or(r['worst_ratio'], '{:.3g}') if r['status'] == 'ok' else 'inf'} | "
                   f"{dash_or(r.get('aspect'), '{:.3g}')} | {dash_or(r.get('inverted'), '{}')} |")
     md += ["", f"Largest cfl meeting the rule at every size, with the next larger one still running: "
            f"{speed.get('cfl_chosen')}.", ""]
