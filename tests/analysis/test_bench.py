@@ -75,9 +75,12 @@ def test_throughput_measures_every_baseline(tmp_path):
     assert 0 < p["lmp_pair_share"] < 1 and 0 < p["spam_m_fix_share"] < 1
     assert {g["method"] for g in tp["grids"]} == {"euler-rk4", "euler-rkl2", "lagrange"}
     assert all(g["cell_steps_per_s"] > 0 and np.isfinite(g["ratio"]) for g in tp["grids"])
-    assert tp["profiles"]["lagrange"][0]["share"] > 0
+    assert tp["profiles"]["lagrange"][0]["share"] > 0 and tp["profiles"]["fv"][0]["share"] > 0
+    (f,) = tp["fv"]
+    assert f["n"] == 16 and f["fv_steps"] == f["fv_pyro_steps"] > 0 and f["fv_cell_steps_per_s"] > 0
+    assert f["fv_over_euler_rate"] == pytest.approx(f["fv_cell_steps_per_s"] / f["euler_cell_steps_per_s"])
     text = bench_report.write_report(tmp_path).read_text()
-    assert "Throughput against baselines" in text and "lmp / SPAM" in text
+    assert "Throughput against baselines" in text and "lmp / SPAM" in text and "fv (pyro-hydro) against Euler" in text
     assert "Sweep: not run yet" in text       # a throughput-only report is still a report
 
 

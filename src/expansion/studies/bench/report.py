@@ -141,6 +141,18 @@ def throughput_md(tp: dict) -> list[str]:
                   f"{_rate(r['cell_steps_per_s'])} | {_rate(r['kernel_cell_steps_per_s'])} | "
                   f"{r['speedup_vs_numpy']:.1f}x | {r['kernel_share']:.0%} | {r['ratio']:.2f} | "
                   f"{r['numpy_eval_ms']:.3g} / {r['eval_ms']:.3g} |")
+    if tp.get("fv"):
+        md += ["", "### fv (pyro-hydro) against Euler(0.05), the same n, the same run", "",
+               "Whole loop to a quarter tau of the Table I scene. Cell-steps per second compare the work per "
+               "step; each method takes its own steps (fv's CFL 0.8, Euler's RK4 limit with RKL2 for the "
+               "viscous terms, both shortened to land on the sample times), so the wall time per unit of "
+               "simulated time is the cost a run sees.", "",
+               "| n | fv steps | fv cell-steps/s | with pyro's own tracing | Euler steps | Euler cell-steps/s | "
+               "fv / Euler, cell-steps/s | fv / Euler, wall per unit time | compiled tracing speed-up |",
+               "|---" * 9 + "|"]
+        md += [f"| {r['n']} | {r['fv_steps']} | {_rate(r['fv_cell_steps_per_s'])} | {_rate(r['fv_pyro_cell_steps_per_s'])} | "
+               f"{r['euler_steps']} | {_rate(r['euler_cell_steps_per_s'])} | {r['fv_over_euler_rate']:.2f} | "
+               f"{r['fv_over_euler_time']:.2f} | {r['tracing_speedup']:.1f}x |" for r in tp["fv"]]
     md += ["", "### More than 2x from the best baseline", ""] + gaps(tp)
     md += ["", "### Where the time goes (cProfile, own time; the largest grid, the largest particle size)", ""]
     for name, rows in tp["profiles"].items():

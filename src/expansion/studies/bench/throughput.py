@@ -229,6 +229,31 @@ def grid_rows(sizes=(96, 192), t_end_tau: float = 0.25, repeat: int = 2) -> list
     return rows
 
 
+def fv_rows(sizes=(96, 192), t_end_tau: float = 0.25, repeat: int = 2) -> list[dict]:
+    """fv (pyro-hydro) against the project's Euler (RKL2, eta 0.05) at the same n in the same run:
+    cell-steps per second of the whole loop, and wall time per unit of simulated time (each method
+    takes its own steps, shortened to land on the scene's sample times), with fv's compiled tracing
+    and with pyro's own."""
+    rows = []
+    for params in ({}, dict(tracing="pyro")):   # load the compiled kernels before anything is timed
+        run("fv", 8, scene=_scene(2.0), save=False, **params)
+    run("euler", 8, scene=_scene(2.0), save=False)
+    for n in sizes:
+        L, cells = Problem(n).box("grid"), n * n
+        scene = _scene(t_end_tau * L)
+        m = {name: _best(lambda: run(method, n, scene=scene, save=False, **params).meta, repeat)
+             for name, method, params in (("fv", "fv", {}), ("fv_pyro", "fv", dict(tracing="pyro")),
+                                          ("euler", "euler", dict(eta=0.05)))}
+        rate = {k: cells * v["steps"] / v["loop_s"] for k, v in m.items()}
+        per_t = {k: v["loop_s"] / (t_end_tau * L) for k, v in m.items()}
+        rows.append(dict(n=n, cells=cells, t_end=t_end_tau * L, **{f"{k}_steps": v["steps"] for k, v in m.items()},
+                         **{f"{k}_loop_s": v["loop_s"] for k, v in m.items()},
+                         **{f"{k}_cell_steps_per_s": r for k, r in rate.items()},
+                         fv_over_euler_rate=rate["fv"] / rate["euler"], fv_over_euler_time=per_t["fv"] / per_t["euler"],
+                         tracing_speedup=m["fv_pyro"]["loop_s"] / m["fv"]["loop_s"]))
+    return rows
+
+
 def profile(method: str, n: int, t_end_tau: float = 0.25, top: int = 8, **params) -> list[dict]:
     """The ``top`` functions by own time of a short run (cProfile): name, calls, seconds, share."""
     L = Problem(n).box(get(method).layout)
@@ -251,11 +276,13 @@ def run_throughput(root="results", particle_sizes=(64, 128), grid_sizes=(96, 192
     prow = particle_rows(particle_sizes, repeat=repeat)
     out("throughput: grids (Euler RK4 / RKL2, Lagrange, numba) ...")
     grow = grid_rows(grid_sizes, repeat=max(1, repeat - 1))
+    out("throughput: fv against Euler ...")
+    frow = fv_rows(grid_sizes, repeat=max(1, repeat - 1))
     out("throughput: profiles ...")
     prof = {"euler-rkl2": profile("euler", max(grid_sizes), eta=0.05, integrator="rkl2"),
-            "lagrange": profile("lagrange", max(grid_sizes)),
+            "lagrange": profile("lagrange", max(grid_sizes)), "fv": profile("fv", max(grid_sizes)),
             "spam_m": profile("spam_m", max(particle_sizes), t_end_tau=0.1)}
-    res = dict(particles=prow, grids=grow, profiles=prof, machine=machine(), versions=dict(versions()),
+    res = dict(particles=prow, grids=grow, fv=frow, profiles=prof, machine=machine(), versions=dict(versions()),
                numba_threads=numba.get_num_threads(), omp_threads_lammps=2, repeat=repeat,
                load1_at_end=os.getloadavg()[0], wall_s=time.perf_counter() - t0)
     bench = Path(root) / "bench"
