@@ -167,8 +167,8 @@ def level_extrema(rec) -> dict:
 
 def build(recs: list) -> dict:
     """The continuum curve and extrema from the ladder's Records (coarse to fine, doubling). The
-    curve comes from the finished levels; each extremum from every level that gives it, partial
-    ones included, up to the first that does not (the levels must stay a doubling sequence)."""
+    curve comes from the finished levels; each extremum from the consecutive levels that give it,
+    from the coarsest that does, partial ones included (the levels must stay a doubling sequence)."""
     full = [r for r in recs if not is_partial(r)]
     if len(full) < 3:
         raise InputError("the reference needs at least three finished levels of the ladder")
@@ -186,8 +186,10 @@ def build(recs: list) -> dict:
     ext = [level_extrema(r) for r in recs]
     extrema = {}
     for key in KEYS_L:
-        vals = list(itertools.takewhile(lambda v: v is not None, [e[key] for e in ext]))
-        sizes = [r.meta["n"] for r in recs[:len(vals)]]
+        given = [e[key] for e in ext]
+        first = next((i for i, v in enumerate(given) if v is not None), len(given))   # coarse levels may lack it
+        vals = list(itertools.takewhile(lambda v: v is not None, given[first:]))
+        sizes = [r.meta["n"] for r in recs[first:first + len(vals)]]
         if len(vals) < 3:
             extrema[key] = dict(value=None, err=None, order=None, levels=vals, sizes=sizes)
             continue
