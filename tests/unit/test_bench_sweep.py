@@ -141,14 +141,21 @@ def test_an_unfinished_finest_level_gives_the_extrema_its_history_covers():
     alone = rs.build(full)
     ref = rs.build(full + [_partial(_level(256, extra=30.0), 0.95)])   # the maximum (s = 0.8) is confirmed by 0.93
     assert ref["levels"] == [16, 32, 64, 128] and [p["n"] for p in ref["partial"]] == [256]
-    assert np.array_equal(ref["k"], alone["k"]) and np.array_equal(ref["k_err"], alone["k_err"])   # the curve: finished levels
+    late, early = ref["s"] > rs.EARLY, ref["s"] <= rs.EARLY
+    assert np.array_equal(ref["k"][late], alone["k"][late]) and np.array_equal(ref["k_err"][late], alone["k_err"][late])
+    assert ref["early_sizes"] == [16, 32, 64, 128, 256] and alone["early_sizes"] == [16, 32, 64, 128]
+    truth = F(ref["s"][early])                          # the early part gains the fifth level: nearer the truth
+    assert np.max(np.abs(ref["k"][early] - truth)) < np.max(np.abs(alone["k"][early] - truth))
+    assert np.all(np.abs(ref["k"][early] - truth) <= ref["k_err"][early] + 1e-12)
     e = ref["extrema"]["K_max_M"]
     assert e["sizes"] == [16, 32, 64, 128, 256] and e["levels"][-1] != alone["extrema"]["K_max_M"]["levels"][-1]
     s = np.linspace(0, 1, 200001)
     assert abs(e["value"] - np.max(F(s))) <= e["err"] + 1e-12
-    early = rs.build(full + [_partial(_level(256, extra=30.0), 0.9)])  # not yet confirmed: the finished levels alone
-    assert early["extrema"]["K_max_M"]["sizes"] == [16, 32, 64, 128]
-    assert early["extrema"]["K_max_M"]["value"] == alone["extrema"]["K_max_M"]["value"]
+    soon = rs.build(full + [_partial(_level(256, extra=30.0), 0.9)])   # not yet confirmed: the finished levels alone
+    assert soon["extrema"]["K_max_M"]["sizes"] == [16, 32, 64, 128]
+    assert soon["extrema"]["K_max_M"]["value"] == alone["extrema"]["K_max_M"]["value"]
+    short = rs.build(full + [_partial(_level(256, extra=30.0), 0.2)])  # not even the early part
+    assert short["early_sizes"] == [16, 32, 64, 128] and np.array_equal(short["k"], alone["k"])
     with pytest.raises(rs.InputError, match="finest"):
         rs.build([full[0], _partial(full[1], 0.95)] + full[2:])
     with pytest.raises(rs.InputError, match="three finished"):
@@ -163,3 +170,18 @@ def test_an_unfinished_level_gives_an_extremum_only_with_its_whole_fit_window():
     assert whole == pytest.approx(0.5, abs=1e-3)
     assert rs.level_extrema(_partial(rec, 0.5 + rs.FIT_WINDOW - 0.01))["t_max_L"] is None
     assert rs.level_extrema(_partial(rec, 0.5 + rs.FIT_WINDOW + 0.01))["t_max_L"] == whole
+
+
+def test_the_early_history_is_extrapolated_with_its_own_order():
+    # third order before s ~ 0.4 (the shocks), first order after: the whole curve's observed order is
+    # the late one, which would over-correct the early part; that part gets its own
+    def level(n):
+        rec = _level(n)
+        s = rec.t / rec.meta["L"]
+        w = 1.0 / (1.0 + np.exp((s - 0.4) / 0.005))
+        return Record({"t": rec.t, "K": rec.meta["M"] * (F(s) + w * G(s) / n ** 3 + (1 - w) * G(s) / n)}, rec.meta)
+    ref = rs.build([level(n) for n in (16, 32, 64, 128)])
+    early = ref["s"] <= rs.EARLY
+    assert ref["history_order"] == pytest.approx(1.0, abs=0.05) and ref["early_order"] == pytest.approx(3.0, abs=0.05)
+    assert np.max(np.abs(ref["k"][early] - F(ref["s"][early]))) < 1e-7
+    assert ref["early_err"] < 1e-5 < ref["history_err"]

@@ -23,15 +23,18 @@ Courant numbers. Then:
    the quartic smooths them without a bias from the peak's asymmetry (a parabola over +-0.04 shifts
    t_max by 1e-3). Each extrapolated with its own observed order, uncertain by the spread of the
    same three estimates.
-5. The early history (s <= EARLY = 0.3, before the shocks form) converges at second order; after the
+5. The early history (s <= EARLY = 0.3, before the shocks form) converges at order 1.7-3; after the
    shocks the levels converge at order 0.5 to 1, so the uncertainty of the whole history is larger;
-   both are reported.
+   both are reported. That early part of the curve is extrapolated on its own, with its own observed
+   order, from every level that covers it (the order of the whole curve, set by the shocked part,
+   would over-correct it), so the curve changes there by at most its band at s = EARLY.
 6. ``--partial``: a level that has not finished (the 1024^2 one runs for hours) is not run; the
    history its checkpoint holds so far stands in for it. Each step depends only on the past, and a
    resumed run repeats the uninterrupted one step for step (tests), so those samples are final. Such a
    level gives an extremum once its history confirms it and covers the fit window past it (the
-   first maximum at s ~ 0.34 by s = 0.40); the curve and the other extrema come from the finished
-   levels, and the result names the levels behind each number.
+   first maximum at s ~ 0.34 by s = 0.40) and the early history once it passes s = EARLY; the rest
+   of the curve and the other extrema come from the finished levels, and the result names the
+   levels behind each number.
 
 The result is two small files, ``continuum.csv`` (s, K/M, its uncertainty) and ``continuum.json``
 (extrema with uncertainties, orders, levels, wall times, library, settings, code), written to
@@ -196,12 +199,20 @@ def build(recs: list) -> dict:
         r = extrapolate(vals)
         extrema[key] = dict(value=float(r["value"]), err=float(r["err"]), order=r["order"],
                             order_prev=r["order_prev"], asymptotic=r["asymptotic"], levels=vals, sizes=sizes)
-    scale = float(np.max(k))
+    # Before the shocks the levels converge at their own, higher order: that part of the curve is
+    # extrapolated on its own, from every level whose history covers it (an unfinished one too).
     early = s <= EARLY
-    early_fit = extrapolate([c[early] for c in curves], floor=1e-12)
+    extra = list(itertools.takewhile(lambda r: r.t[-1] / r.meta["L"] >= EARLY + DS, recs[len(full):]))
+    covering = full + extra
+    early_curves = [c[early] for c in curves] + [on_grid(r, s[early]) for r in extra]
+    early_fit = extrapolate(early_curves, floor=1e-12)
+    k, k_err = k.copy(), k_err.copy()
+    k[early], k_err[early] = early_fit["value"], early_fit["err"]
+    scale = float(np.max(k))
     return dict(s=s, k=k, k_err=k_err, history_order=p, history_order_prev=curve["order_prev"],
                 history_asymptotic=curve["asymptotic"],
                 history_err=float(np.max(k_err[inside]) / scale), early_order=early_fit["order"],
+                early_order_prev=early_fit["order_prev"], early_sizes=[r.meta["n"] for r in covering],
                 early_err=float(np.max(early_fit["err"]) / scale), extrema=extrema,
                 levels=[r.meta["n"] for r in full], wall_s=[r.meta.get("wall_s") for r in full],
                 steps=[r.meta.get("steps") for r in full], curves=curves,
@@ -218,7 +229,8 @@ def provenance_of(ref: dict, recs: list) -> dict:
                 partial_levels=ref["partial"],
                 steps=ref["steps"], wall_s=ref["wall_s"], history_order=ref["history_order"],
                 history_order_prev=ref["history_order_prev"], history_err=ref["history_err"],
-                early=EARLY, early_order=ref["early_order"], early_err=ref["early_err"],
+                early=EARLY, early_order=ref["early_order"], early_order_prev=ref["early_order_prev"],
+                early_sizes=ref["early_sizes"], early_err=ref["early_err"],
                 extrema={k: {kk: vv for kk, vv in v.items()} for k, v in ref["extrema"].items()},
                 ds=DS, window=WINDOW, fit_window=FIT_WINDOW, fit_degree=FIT_DEGREE,
                 code=dict(runs=[r.meta.get("code") for r in full], built_by=dict(provenance.git(), hash=provenance.code_hash())),
@@ -295,5 +307,6 @@ def show(as_json: bool = False, folder=None) -> str:
                      f"levels {', '.join(map(str, ext[k].get('sizes', meta['levels'])))}")
     lines.append(f"  history: K/M(t/L) to +- {meta['history_err']:.3%} of its maximum up to t/L = {meta['window']} "
                  f"(observed order {meta['history_order']:.2f}); before the shocks, to t/L = {meta['early']}: +- "
-                 f"{meta['early_err']:.3%} (order {meta['early_order']:.2f})")
+                 f"{meta['early_err']:.3%} (order {meta['early_order']:.2f}, levels "
+                 f"{', '.join(map(str, meta.get('early_sizes', meta['levels'])))})")
     return "\n".join(lines)
