@@ -198,8 +198,8 @@ def _add_reference(sub) -> None:
     rf.add_argument("--reuse-stale", action="store_true", help="reuse finished levels of other code versions")
     rf.add_argument("--partial", action="store_true",
                     help="do not run unfinished levels: each contributes the history its checkpoint holds so far "
-                    "(the extrema that history covers; the curve comes from the finished levels), e.g. while the "
-                    "1024^2 level runs in the background")
+                    "(the extrema and the pre-shock history it covers; the rest of the curve comes from the "
+                    "finished levels), e.g. while the 1024^2 level runs in the background")
     rf.add_argument("--show", action="store_true", help="print the shipped reference's extrema and provenance")
     rf.add_argument("--json", action="store_true", help="with --show: one JSON object")
     sub.add_parser("warmup", help="compile every numba kernel into the on-disk cache (make setup runs it)",
