@@ -177,6 +177,9 @@ def _add_bench(sub) -> None:
     bn.add_argument("--quick", action="store_true",
                     help="only the points that take seconds (N <= 32^2, V <= 48^2) and small throughput sizes")
     bn.add_argument("--force", action="store_true", help="rerun sweep points whose results exist")
+    bn.add_argument("--rerun", default="", metavar="METHODS",
+                    help="comma-separated methods whose sweep points run again (the others are reused), e.g. "
+                    "after changing one method")
     bn.add_argument("--reuse-stale", action="store_true",
                     help="reuse finished sweep points of other code versions (their errors are computed again, "
                     "against the current reference; each row names the commit that ran it)")
@@ -298,8 +301,9 @@ def cmd_reference(args) -> int:
 
 
 def cmd_bench(args) -> int:
+    rerun = tuple(m for m in args.rerun.split(",") if m)
     report = run_bench(args.root, part=args.part, quick=args.quick, force=args.force, report_only=args.report_only,
-                       stale=args.reuse_stale)
+                       stale=args.reuse_stale, rerun=rerun)
     print(f"report: {report}")
     return EXIT_OK
 

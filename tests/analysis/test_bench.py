@@ -10,6 +10,7 @@ import pytest
 import expansion.api as api
 from expansion.api import checkpoint_file, run
 from expansion.core import provenance
+from expansion.core.errors import InputError
 from expansion.core.scene import Scene
 from expansion.studies import reference_study
 from expansion.studies.bench import advise as advise_mod
@@ -48,6 +49,10 @@ def test_sweep_writes_points_with_provenance_and_reuses_them(tmp_path, tiny_refe
     again, _ = bench_sweep.run_sweep(tmp_path, reference_data=tiny_reference, points=POINTS, out=lambda s: None)
     assert [r["reused"] for r in again] == [True] * 3
     assert [r["err_hist"] for r in again] == [r["err_hist"] for r in rows]
+    one, _ = bench_sweep.run_sweep(tmp_path, reference_data=tiny_reference, points=POINTS, rerun=("fv",), out=lambda s: None)
+    assert [r["reused"] for r in one] == [True, True, False] and one[2]["err_hist"] == rows[2]["err_hist"]
+    with pytest.raises(InputError, match="unknown method"):
+        bench_sweep.run_sweep(tmp_path, reference_data=tiny_reference, points=POINTS, rerun=("nope",), out=lambda s: None)
     # after a code change the points are stale: rerun by default, reused (and scored again) with stale
     monkeypatch.setattr(provenance, "code_hash", lambda: "another version")
     assert api.finished(bench_sweep.point_folder(tmp_path, POINTS[0]), "euler", bench_sweep.bench_scene()) is None

@@ -195,9 +195,13 @@ def _row(pt: dict, rec, reused: bool, ref: dict, root: Path) -> dict:
 
 def run_sweep(root: str | os.PathLike = "results", quick: bool = False, force: bool = False,
               reference_data: dict | None = None, points: list[dict] | None = None, stale: bool = False,
-              out=print) -> tuple[list[dict], dict]:
+              rerun: tuple = (), out=print) -> tuple[list[dict], dict]:
     """Run (or reuse) the sweep; write bench.csv; return (rows, reference). Every row's errors are
-    computed here, against the reference of now, reused runs included; ``stale``: see :func:`run_point`."""
+    computed here, against the reference of now, reused runs included; ``stale``: see :func:`run_point`;
+    ``rerun``: methods whose points run again (``force`` for them alone)."""
+    unknown = set(rerun) - set(METHOD_LABEL)
+    if unknown:
+        raise InputError(f"unknown method(s) to rerun: {', '.join(sorted(unknown))}; choose from {', '.join(METHOD_LABEL)}")
     root = Path(root)
     ref = reference_data if reference_data is not None else load_reference()
     out(f"reference: the continuum from fv levels {ref['levels']}; its uncertainty: history "
@@ -207,7 +211,7 @@ def run_sweep(root: str | os.PathLike = "results", quick: bool = False, force: b
     rows = []
     start = time.perf_counter()
     for i, pt in enumerate(pts, 1):
-        rec, reused = run_point(pt, root, force, stale)
+        rec, reused = run_point(pt, root, force or pt["method"] in rerun, stale)
         row = _row(pt, rec, reused, ref, root)
         rows.append(row)
         out(f"[{i}/{len(pts)}] {METHOD_LABEL[pt['method']]} {pt['setting']} n = {pt['n']}: "
