@@ -1,7 +1,9 @@
-"""Measurements behind the particle defaults: pair style and threads, time step and cadence, cost.
+"""Measurements behind the defaults: the particles' pair style and threads, time step, cadence and
+cost, and Lagrange's CFL number.
 
 ``expansion bench --part defaults`` runs :func:`particle_defaults` (the time step and the sampling
-cadence against the resolution error) and writes results/bench/defaults.csv; the pair-style and
+cadence against the resolution error), ``--part cfl`` :func:`grid_defaults` (the same rule for
+Lagrange's cfl), both into results/bench/speed.json; the pair-style and
 cost measurements are functions for the README's tables. Speeds are measured, never asserted; the
 baseline of each table is measured in the same run, and ratios are given.
 """
