@@ -155,6 +155,11 @@ def is_partial(rec) -> bool:
     return rec.meta.get("status") == "partial"
 
 
+def finished_levels(recs: list) -> list:
+    """The levels that ran to t = L (the ones the whole curve comes from)."""
+    return [r for r in recs if not is_partial(r)]
+
+
 def level_extrema(rec) -> dict:
     """t_max/L, K_max/M, t_min/L, K_min/M by the quartic over +-FIT_WINDOW in s (module docstring).
     A partial level gives an extremum only once its history is confirmed and covers the whole fit
@@ -172,7 +177,7 @@ def build(recs: list) -> dict:
     """The continuum curve and extrema from the ladder's Records (coarse to fine, doubling). The
     curve comes from the finished levels; each extremum from the consecutive levels that give it,
     from the coarsest that does, partial ones included (the levels must stay a doubling sequence)."""
-    full = [r for r in recs if not is_partial(r)]
+    full = finished_levels(recs)
     if len(full) < 3:
         raise InputError("the reference needs at least three finished levels of the ladder")
     if any(is_partial(r) for r in recs[:len(full)]):
@@ -221,7 +226,7 @@ def build(recs: list) -> dict:
 
 
 def provenance_of(ref: dict, recs: list) -> dict:
-    full = [r for r in recs if not is_partial(r)]
+    full = finished_levels(recs)
     m = full[-1].meta
     return dict(description="K/M against s = t/L of the inviscid continuum (SPEC.md 7), Richardson-extrapolated "
                 "from fv levels; see expansion.studies.reference_study", library=dict(pyro=m["versions"].get("pyro")),

@@ -245,11 +245,11 @@ def fv_rows(sizes=(96, 192), t_end_tau: float = 0.25, repeat: int = 2) -> list[d
              for name, method, params in (("fv", "fv", {}), ("fv_pyro", "fv", dict(tracing="pyro")),
                                           ("euler", "euler", dict(eta=0.05)))}
         rate = {k: cells * v["steps"] / v["loop_s"] for k, v in m.items()}
-        per_t = {k: v["loop_s"] / (t_end_tau * L) for k, v in m.items()}
         rows.append(dict(n=n, cells=cells, t_end=t_end_tau * L, **{f"{k}_steps": v["steps"] for k, v in m.items()},
                          **{f"{k}_loop_s": v["loop_s"] for k, v in m.items()},
                          **{f"{k}_cell_steps_per_s": r for k, r in rate.items()},
-                         fv_over_euler_rate=rate["fv"] / rate["euler"], fv_over_euler_time=per_t["fv"] / per_t["euler"],
+                         fv_over_euler_rate=rate["fv"] / rate["euler"],
+                         fv_over_euler_time=m["fv"]["loop_s"] / m["euler"]["loop_s"],   # both to the same t_end
                          tracing_speedup=m["fv_pyro"]["loop_s"] / m["fv"]["loop_s"]))
     return rows
 
