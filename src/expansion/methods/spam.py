@@ -9,8 +9,8 @@ energy sum_i rho_i/2 is LAMMPS's pe plus the self terms N w(0)/2.
 Choices (measurements in the README):
 
 * pair style ``table`` (spline, 2000 points, written from the Lepton
-  expression by ``pair_write``): same energies as ``lepton`` to 1e-12 and
-  about 2.4 times faster;
+  expression by ``pair_write``, once, into a cache: ``lammps/tables.py``): same energies as
+  ``lepton`` to 1e-12 and about 2.4 times faster;
 * dt = 0.2, by the README's rule (``expansion bench --part defaults``): each extremum's shift from
   dt = 0.05 at most a tenth of its resolution error, or the chaos floor, at n = 64, 128, 256;
   energy drift 6e-6 to 1.3e-5 per Table I run; a factor 3.7 below the stress test's stable step;
@@ -25,6 +25,7 @@ from expansion.core.params import check, option
 from expansion.methods.lammps.decks import deck_variables, resume_from, write_data
 from expansion.methods.lammps.runner import LammpsSession
 from expansion.methods.lammps.sampling import run_lammps_method
+from expansion.methods.lammps.tables import lucy_table
 
 PAIR_STYLES = ("table", "lepton")
 
@@ -64,8 +65,11 @@ def run(problem, scene, params: Params, workdir, progress=None, checkpoint=None)
     x, L = problem.lattice()
     data = str(workdir / f"spam-n{problem.n}.data")
     write_data(data, x, L, f"{problem.name} lattice, n = {problem.n}, L = {L:g} (expansion)")
-    variables = deck_variables(problem, scene, data, params.dt, params.threads, pair=params.pair_style,
-                               table_n=params.table_n)
+    deck = dict(pair=params.pair_style, table_n=params.table_n)
+    table = lucy_table(problem.h, params.table_n) if params.pair_style == "table" else None
+    if table is not None:
+        deck["table_file"] = str(table)   # the cached table: the deck skips pair_write
+    variables = deck_variables(problem, scene, data, params.dt, params.threads, **deck)
     resumed, variables = resume_from(checkpoint, variables)
     session = LammpsSession("in.spam", variables, workdir)
     record = run_lammps_method(session, problem, scene, params, L, progress=progress,
