@@ -131,3 +131,30 @@ def test_one_openmp_thread_runs(tmp_path):
                         "--out", str(tmp_path / "r")], capture_output=True, text=True, env=env)
     assert r.returncode == 0, r.stderr
     assert (tmp_path / "r" / "history.csv").exists()
+
+
+def test_lucy_table_is_written_once_into_the_cache_and_reused(tmp_path, monkeypatch):
+    """The cache holds one whole table per (h, points, LAMMPS build), renamed into place, no stage
+    left behind; asking again returns the same file untouched, and a different h is another file."""
+    from expansion.methods.lammps import tables
+    monkeypatch.setenv(tables.CACHE_ENV, str(tmp_path / "cache"))
+    path = tables.lucy_table(6.0, 200)
+    assert path.parent == tmp_path / "cache" and path.is_file()
+    stat = path.stat()
+    assert tables.lucy_table(6.0, 200) == path
+    assert path.stat().st_mtime_ns == stat.st_mtime_ns and path.stat().st_ino == stat.st_ino
+    text = path.read_text()
+    assert text.count("\nLUCY\n") == 1 and "N 200 R 1e-06 6" in text
+    other = tables.lucy_table(5.0, 200)
+    assert other != path and "N 200 R 1e-06 5" in other.read_text()
+    assert sorted(p.name for p in (tmp_path / "cache").iterdir()) == sorted([path.name, other.name])
+
+
+def test_the_deck_writes_its_table_only_when_missing(tmp_path):
+    """pair_write appends to an existing file; the deck must leave an existing table alone."""
+    table = tmp_path / "lucy.table"
+    for _ in range(2):
+        subprocess.run([_lmp(), "-in", str(DECKS / "in.spam"), "-var", "decks", str(DECKS), "-var", "n", "16",
+                        "-var", "t_end", "0", "-var", "table_n", "200", "-var", "table_file", str(table),
+                        "-log", "none", "-screen", "none"], cwd=tmp_path, check=True)
+    assert table.read_text().count("\nLUCY\n") == 1

@@ -23,9 +23,12 @@ from expansion.core.problem import GAMMA
 # from memory (the slower resource on these machines).
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, parallel=True)
 def _csr_open(x, rc):
-    """Half neighbour list (start, nbr) of points in the plane within rc; cells of side >= rc."""
+    """Half neighbour list (start, nbr) of points in the plane within rc; cells of side >= rc.
+
+    The cells are filled serially (O(N)); counting and filling each atom's row run on the
+    threads, each row written by one thread only, in the same order as a serial build."""
     N = x.shape[0]
     lo0, lo1 = x[:, 0].min(), x[:, 1].min()
     ext0, ext1 = x[:, 0].max() - lo0, x[:, 1].max() - lo1
@@ -45,30 +48,36 @@ def _csr_open(x, rc):
         nxt[i] = head[a * n1 + b]
         head[a * n1 + b] = i
     rc2 = rc * rc
+    count = np.zeros(N, np.int64)
+    for i in nb.prange(N):
+        count[i] = _row(x, i, cx[i], cy[i], n0, n1, head, nxt, rc2, count, 0, False)
     start = np.zeros(N + 1, np.int64)
-    nbr = np.empty(0, np.int32)
-    for sweep in range(2):
-        if sweep == 1:
-            for i in range(N):
-                start[i + 1] += start[i]
-            nbr = np.empty(start[N], np.int32)
-        for i in range(N):
-            k = start[i]
-            for a in range(max(cx[i] - 1, 0), min(cx[i] + 2, n0)):
-                for b in range(max(cy[i] - 1, 0), min(cy[i] + 2, n1)):
-                    j = head[a * n1 + b]
-                    while j >= 0:
-                        if j > i:
-                            dx = x[i, 0] - x[j, 0]
-                            dy = x[i, 1] - x[j, 1]
-                            if dx * dx + dy * dy < rc2:
-                                if sweep == 0:
-                                    start[i + 1] += 1
-                                else:
-                                    nbr[k] = j
-                                    k += 1
-                        j = nxt[j]
+    for i in range(N):
+        start[i + 1] = start[i] + count[i]
+    nbr = np.empty(start[N], np.int32)
+    for i in nb.prange(N):
+        _row(x, i, cx[i], cy[i], n0, n1, head, nxt, rc2, nbr, start[i], True)
     return start, nbr
+
+
+@nb.njit(cache=True, inline="always")
+def _row(x, i, ci, cj, n0, n1, head, nxt, rc2, out, k, fill):
+    """The neighbours j > i of atom i within sqrt(rc2), from the 3 x 3 cells around (ci, cj):
+    written into out[k:] when ``fill``; their number."""
+    k0 = k
+    for a in range(max(ci - 1, 0), min(ci + 2, n0)):
+        for b in range(max(cj - 1, 0), min(cj + 2, n1)):
+            j = head[a * n1 + b]
+            while j >= 0:
+                if j > i:
+                    dx = x[i, 0] - x[j, 0]
+                    dy = x[i, 1] - x[j, 1]
+                    if dx * dx + dy * dy < rc2:
+                        if fill:
+                            out[k] = j
+                        k += 1
+                j = nxt[j]
+    return k - k0
 
 
 @nb.njit(cache=True)
