@@ -3,6 +3,9 @@
 * ``spam_vs_lmp``: ``lmp -in lammps_inputs/in.spam`` (the deck builds its own lattice) against
   ``expansion run spam`` on the same deck, dt, threads and pair style, each a fresh process timed
   from start to exit, to t = 190 n/128 (t/L = 0.78); atom-steps per second of each and their ratio.
+  Neither writes Lucy's table in the timed runs that count: ``lmp``'s first repeat writes it into the
+  temporary folder and the later ones find it there (the best repeat is kept), as the driver finds
+  its cached one (``methods/lammps/tables.py``).
 * ``spam_m_vs_spam``: ``expansion run spam_m`` against ``expansion run spam``, whole process, wall
   time per step, warm (the numba cache filled), three alternating pairs, the best of each.
 * ``cold_start``: a first run with an empty numba cache against the next one.
