@@ -296,7 +296,8 @@ def cmd_reference(args) -> int:
         levels = tuple(int(v) for v in args.levels.split(","))
     except ValueError:
         raise InputError(f"--levels must be comma-separated integers, got {args.levels!r}") from None
-    reference_study.run_reference(args.root, levels, install=args.install, stale=args.reuse_stale, partial=args.partial)
+    reference_study.run_reference(args.root, levels, install=args.install, stale=args.reuse_stale, partial=args.partial,
+                                  out=lambda line: print(line, flush=True))   # a log that shows while hours pass
     return EXIT_OK
 
 

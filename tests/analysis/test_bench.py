@@ -142,3 +142,20 @@ def test_an_interrupted_reference_level_continues_from_its_checkpoint(tmp_path):
     assert not ck.exists()
     assert reference_study.run_ladder(tmp_path, levels=(16,), partial=True, out=said.append) == []
     assert "neither finished nor a checkpoint" in said[-1]
+
+
+def test_the_reference_ticker_logs_progress_at_its_interval_with_what_is_left():
+    """A long level logs a line per interval: where it is, and the wall time its rate leaves."""
+    now = [0.0]
+    said = []
+    tick = reference_study.Ticker("reference: fv n = 8", said.append, every=600.0, clock=lambda: now[0])
+    tick(100.0, 1000.0)                    # the first call only starts the clock
+    now[0] = 300.0
+    tick(130.0, 1000.0)                    # inside the interval: quiet
+    assert said == []
+    now[0] = 3600.0
+    tick(460.0, 1000.0)                    # 360 time units in an hour: 540 left is 1.5 h
+    assert said == ["reference: fv n = 8: t = 460 of 1000 (46.0%), about 1.5 h to go"]
+    now[0] = 3700.0
+    tick(470.0, 1000.0)
+    assert len(said) == 1

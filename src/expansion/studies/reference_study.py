@@ -78,6 +78,29 @@ def level_folder(root: Path, n: int) -> Path:
 CHECKPOINTS = 32     # checkpoints per level (every L/32 time units: minutes apart at 1024^2)
 
 
+class Ticker:
+    """A run's progress as a line every ``every`` seconds of wall time (a log, not a bar: the long
+    levels run for hours, usually in the background): simulated time reached as t/L, the rate since
+    this process started on it, and the wall time that rate leaves to the expected stop.
+    ``clock``: seconds (time.monotonic; a test passes its own)."""
+
+    def __init__(self, label: str, out=print, every: float = 600.0, clock=time.monotonic):
+        self.label, self.out, self.every, self.clock = label, out, every, clock
+        self.start = self.last = None
+
+    def __call__(self, t: float, t_total: float) -> None:
+        now = self.clock()
+        if self.start is None:
+            self.start, self.last = (now, t), now
+            return
+        if now - self.last < self.every:
+            return
+        self.last = now
+        rate = (t - self.start[1]) / max(now - self.start[0], 1e-9)       # time units per second
+        left = f"about {(t_total - t) / rate / 3600:.1f} h to go" if rate > 0 else "no progress yet"
+        self.out(f"{self.label}: t = {t:.6g} of {t_total:.6g} ({t / t_total:.1%}), {left}")
+
+
 def run_ladder(root: Path, levels=LADDER, stale: bool = False, partial: bool = False, out=print) -> list:
     """The ladder's Records, run where missing (finest last: the costliest), reused where finished.
     A level interrupted earlier (by this command or by ``expansion run fv --scene reference``)
@@ -103,7 +126,7 @@ def run_ladder(root: Path, levels=LADDER, stale: bool = False, partial: bool = F
             out(f"reference: {'resuming' if resume else 'running'} fv n = {n}"
                 f"{' from its checkpoint' if resume else ''} (the largest level takes hours here)")
             rec = api.run("fv", n, scene=Scene.reference().with_(checkpoint_every=n / CHECKPOINTS), out=folder,
-                          resume=resume)
+                          resume=resume, progress=Ticker(f"reference: fv n = {n}", out))
         recs.append(rec)
         out(f"reference: fv n = {n}: {rec.meta['steps']} steps, {rec.meta['wall_s']:.0f} s")
     return recs
