@@ -158,3 +158,13 @@ def test_the_deck_writes_its_table_only_when_missing(tmp_path):
                         "-var", "t_end", "0", "-var", "table_n", "200", "-var", "table_file", str(table),
                         "-log", "none", "-screen", "none"], cwd=tmp_path, check=True)
     assert table.read_text().count("\nLUCY\n") == 1
+
+
+def test_without_a_writable_cache_the_run_writes_its_own_table(tmp_path, monkeypatch):
+    from expansion.methods.lammps import tables
+    blocker = tmp_path / "a-file"
+    blocker.write_text("not a folder")
+    monkeypatch.setenv(tables.CACHE_ENV, str(blocker / "cache"))
+    assert tables.lucy_table(6.0, 200) is None
+    rec = expansion.run("spam", 16, scene=Scene.table1().with_(t_end=2.0), save=False, table_n=200)
+    assert rec.meta["status"] == "ok" and blocker.read_text() == "not a folder"
