@@ -141,18 +141,24 @@ def test_an_unfinished_finest_level_gives_the_extrema_its_history_covers():
     alone = rs.build(full)
     ref = rs.build(full + [_partial(_level(256, extra=30.0), 0.95)])   # the maximum (s = 0.8) is confirmed by 0.93
     assert ref["levels"] == [16, 32, 64, 128] and [p["n"] for p in ref["partial"]] == [256]
-    late, early = ref["s"] > rs.EARLY, ref["s"] <= rs.EARLY
+    late, early = ref["s"] > rs.WINDOW, ref["s"] <= rs.EARLY
+    window = (ref["s"] > rs.EARLY) & (ref["s"] <= rs.WINDOW)
     assert np.array_equal(ref["k"][late], alone["k"][late]) and np.array_equal(ref["k_err"][late], alone["k_err"][late])
     assert ref["early_sizes"] == [16, 32, 64, 128, 256] and alone["early_sizes"] == [16, 32, 64, 128]
-    truth = F(ref["s"][early])                          # the early part gains the fifth level: nearer the truth
-    assert np.max(np.abs(ref["k"][early] - truth)) < np.max(np.abs(alone["k"][early] - truth))
-    assert np.all(np.abs(ref["k"][early] - truth) <= ref["k_err"][early] + 1e-12)
+    assert ref["history_sizes"] == [16, 32, 64, 128, 256] and alone["history_sizes"] == [16, 32, 64, 128]
+    for part in (early, window):                        # both gain the fifth level: nearer the truth
+        truth = F(ref["s"][part])
+        assert np.max(np.abs(ref["k"][part] - truth)) < np.max(np.abs(alone["k"][part] - truth))
+        assert np.all(np.abs(ref["k"][part] - truth) <= ref["k_err"][part] + 1e-12)
+    assert ref["history_err"] < alone["history_err"]
     e = ref["extrema"]["K_max_M"]
     assert e["sizes"] == [16, 32, 64, 128, 256] and e["levels"][-1] != alone["extrema"]["K_max_M"]["levels"][-1]
     s = np.linspace(0, 1, 200001)
     assert abs(e["value"] - np.max(F(s))) <= e["err"] + 1e-12
     soon = rs.build(full + [_partial(_level(256, extra=30.0), 0.9)])   # not yet confirmed: the finished levels alone
     assert soon["extrema"]["K_max_M"]["sizes"] == [16, 32, 64, 128]
+    assert soon["history_sizes"] == [16, 32, 64, 128]                  # nor does it cover the window yet
+    assert np.array_equal(soon["k"][~early], alone["k"][~early])
     assert soon["extrema"]["K_max_M"]["value"] == alone["extrema"]["K_max_M"]["value"]
     short = rs.build(full + [_partial(_level(256, extra=30.0), 0.2)])  # not even the early part
     assert short["early_sizes"] == [16, 32, 64, 128] and np.array_equal(short["k"], alone["k"])

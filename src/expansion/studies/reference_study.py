@@ -32,9 +32,9 @@ Courant numbers. Then:
    history its checkpoint holds so far stands in for it. Each step depends only on the past, and a
    resumed run repeats the uninterrupted one step for step (tests), so those samples are final. Such a
    level gives an extremum once its history confirms it and covers the fit window past it (the
-   first maximum at s ~ 0.34 by s = 0.40) and the early history once it passes s = EARLY; the rest
-   of the curve and the other extrema come from the finished levels, and the result names the
-   levels behind each number.
+   first maximum at s ~ 0.34 by s = 0.40), the early history once it passes s = EARLY and the
+   history through s = WINDOW once it passes that; the rest of the curve (past WINDOW) and the other
+   extrema come from the finished levels, and the result names the levels behind each number.
 
 The result is two small files, ``continuum.csv`` (s, K/M, its uncertainty) and ``continuum.json``
 (extrema with uncertainties, orders, levels, wall times, library, settings, code), written to
@@ -227,18 +227,26 @@ def build(recs: list) -> dict:
         r = extrapolate(vals)
         extrema[key] = dict(value=float(r["value"]), err=float(r["err"]), order=r["order"],
                             order_prev=r["order_prev"], asymptotic=r["asymptotic"], levels=vals, sizes=sizes)
+    k, k_err = k.copy(), k_err.copy()
+    # The history through t/L = WINDOW, from every level that covers it, an unfinished one too (the
+    # rest of the curve, past WINDOW, stays with the finished levels).
+    window_extra = _covering(recs[len(full):], WINDOW)
+    history_order, history_prev, history_asym = p, curve["order_prev"], curve["asymptotic"]
+    if window_extra:
+        fit = extrapolate([c[inside] for c in curves] + [on_grid(r, s[inside]) for r in window_extra], floor=1e-12)
+        k[inside], k_err[inside] = fit["value"], fit["err"]
+        history_order, history_prev, history_asym = fit["order"], fit["order_prev"], fit["asymptotic"]
     # Before the shocks the levels converge at their own, higher order: that part of the curve is
     # extrapolated on its own, from every level whose history covers it (an unfinished one too).
     early = s <= EARLY
-    extra = list(itertools.takewhile(lambda r: r.t[-1] / r.meta["L"] >= EARLY + DS, recs[len(full):]))
+    extra = _covering(recs[len(full):], EARLY)
     covering = full + extra
     early_curves = [c[early] for c in curves] + [on_grid(r, s[early]) for r in extra]
     early_fit = extrapolate(early_curves, floor=1e-12)
-    k, k_err = k.copy(), k_err.copy()
     k[early], k_err[early] = early_fit["value"], early_fit["err"]
     scale = float(np.max(k))
-    return dict(s=s, k=k, k_err=k_err, history_order=p, history_order_prev=curve["order_prev"],
-                history_asymptotic=curve["asymptotic"],
+    return dict(s=s, k=k, k_err=k_err, history_order=history_order, history_order_prev=history_prev,
+                history_asymptotic=history_asym, history_sizes=[r.meta["n"] for r in full + window_extra],
                 history_err=float(np.max(k_err[inside]) / scale), early_order=early_fit["order"],
                 early_order_prev=early_fit["order_prev"], early_sizes=[r.meta["n"] for r in covering],
                 early_err=float(np.max(early_fit["err"]) / scale), extrema=extrema,
@@ -246,6 +254,12 @@ def build(recs: list) -> dict:
                 steps=[r.meta.get("steps") for r in full], curves=curves,
                 partial=[dict(n=r.meta["n"], t_end_L=r.meta["t_end"] / r.meta["L"], steps=r.meta["steps"])
                          for r in recs if is_partial(r)])
+
+
+def _covering(unfinished: list, s_end: float) -> list:
+    """The unfinished levels (coarse to fine) whose histories reach past s = s_end, up to the first
+    that does not (the levels must stay a doubling sequence)."""
+    return list(itertools.takewhile(lambda r: r.t[-1] / r.meta["L"] >= s_end + DS, unfinished))
 
 
 def provenance_of(ref: dict, recs: list) -> dict:
@@ -257,6 +271,7 @@ def provenance_of(ref: dict, recs: list) -> dict:
                 partial_levels=ref["partial"],
                 steps=ref["steps"], wall_s=ref["wall_s"], history_order=ref["history_order"],
                 history_order_prev=ref["history_order_prev"], history_err=ref["history_err"],
+                history_sizes=ref["history_sizes"],
                 early=EARLY, early_order=ref["early_order"], early_order_prev=ref["early_order_prev"],
                 early_sizes=ref["early_sizes"], early_err=ref["early_err"],
                 extrema={k: {kk: vv for kk, vv in v.items()} for k, v in ref["extrema"].items()},
@@ -321,7 +336,9 @@ def show(as_json: bool = False, folder=None) -> str:
     ext = meta["extrema"]
     flat = {k: ext[k]["value"] for k in KEYS_L}
     flat.update({f"{k}_err": ext[k]["err"] for k in KEYS_L})
-    flat.update(history_err=meta["history_err"], early_err=meta["early_err"], levels=meta["levels"], library=meta["library"], scheme=meta["scheme"],
+    flat.update(history_err=meta["history_err"], early_err=meta["early_err"], levels=meta["levels"],
+                history_sizes=meta.get("history_sizes", meta["levels"]), early_sizes=meta.get("early_sizes", meta["levels"]),
+                library=meta["library"], scheme=meta["scheme"],
                 orders={k: ext[k]["order"] for k in KEYS_L}, history_order=meta["history_order"], created=meta["created"],
                 sizes={k: ext[k].get("sizes", meta["levels"]) for k in KEYS_L}, partial_levels=meta.get("partial_levels", []))
     if as_json:
@@ -334,7 +351,9 @@ def show(as_json: bool = False, folder=None) -> str:
         lines.append(f"  {k:8s} = {v:.6g} +- {e:.2g} ({e / abs(v):.2%}), observed order {ext[k]['order']:.2f}, "
                      f"levels {', '.join(map(str, ext[k].get('sizes', meta['levels'])))}")
     lines.append(f"  history: K/M(t/L) to +- {meta['history_err']:.3%} of its maximum up to t/L = {meta['window']} "
-                 f"(observed order {meta['history_order']:.2f}); before the shocks, to t/L = {meta['early']}: +- "
+                 f"(observed order {meta['history_order']:.2f}, levels "
+                 f"{', '.join(map(str, meta.get('history_sizes', meta['levels'])))}); before the shocks, to t/L = "
+                 f"{meta['early']}: +- "
                  f"{meta['early_err']:.3%} (order {meta['early_order']:.2f}, levels "
                  f"{', '.join(map(str, meta.get('early_sizes', meta['levels'])))})")
     return "\n".join(lines)

@@ -322,8 +322,10 @@ def sweep_md(bench: Path, csv_path: Path) -> list[str]:
           "names the levels), Richardson-extrapolated with the observed order; it does not come "
           "from the methods it measures. Its own uncertainty (the spread of the extrapolations):", "",
           "| quantity | reference | its uncertainty | levels |", "|---|---|---|---|",
-          f"| history K/M(t/L), t/L <= {WINDOW} | - | {ref['history_err']:.3%} of max K/M | {levels} |",
-          f"| early history, t/L <= {EARLY} | - | {ref['early_err']:.3%} of max K/M | {levels} |"]
+          f"| history K/M(t/L), t/L <= {WINDOW} | - | {ref['history_err']:.3%} of max K/M | "
+          f"{', '.join(map(str, ref.get('history_sizes', ref['levels'])))} |",
+          f"| early history, t/L <= {EARLY} | - | {ref['early_err']:.3%} of max K/M | "
+          f"{', '.join(map(str, ref.get('early_sizes', ref['levels'])))} |"]
     for metric, key in (("err_tmax", "t_max_L"), ("err_kmax", "K_max_M"), ("err_tmin", "t_min_L"), ("err_kmin", "K_min_M")):
         sizes = ", ".join(map(str, ref.get("sizes", {}).get(key, ref["levels"])))
         md.append(f"| {key} | {ref['extrema'][key]:.6g} | {bands[metric]:.3%} | {sizes} |")

@@ -111,6 +111,7 @@ def load_reference(folder=None) -> dict:
     return dict(s=c["s"], k=c["k"], k_err=c["k_err"], extrema={k: v["value"] for k, v in meta["extrema"].items()},
                 extrema_err={k: v["err"] for k, v in meta["extrema"].items()}, history_err=meta["history_err"],
                 early_err=meta["early_err"], levels=meta["levels"], scheme=meta.get("scheme"),
+                history_sizes=meta.get("history_sizes", meta["levels"]), early_sizes=meta.get("early_sizes", meta["levels"]),
                 sizes={k: v.get("sizes", meta["levels"]) for k, v in meta["extrema"].items()})
 
 
