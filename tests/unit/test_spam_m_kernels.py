@@ -105,3 +105,18 @@ def test_list_rebuilds_only_when_needed(cloud):
     assert vl.builds == 2
     vl.update(x[::-1].copy(), ids[::-1].copy())  # atoms re-ordered (LAMMPS sorted them)
     assert vl.builds == 3
+
+
+def test_the_threaded_list_build_holds_exactly_the_pairs_within_range():
+    """Each row i of the half list: every j > i within rc, nothing else, each once (rows are counted
+    and filled on the threads)."""
+    rng = np.random.default_rng(3)
+    x = rng.uniform(0, 40, size=(900, 2))
+    rc = H + 1.0
+    start, nbr = equations._csr_open(x, rc)
+    d2 = ((x[:, None, :] - x[None, :, :]) ** 2).sum(-1)
+    for i in range(len(x)):
+        row = nbr[start[i]:start[i + 1]]
+        assert len(set(row.tolist())) == len(row)
+        expected = {j for j in np.nonzero(d2[i] < rc * rc)[0].tolist() if j > i}
+        assert set(row.tolist()) == expected
