@@ -120,3 +120,16 @@ def test_the_threaded_list_build_holds_exactly_the_pairs_within_range():
         assert len(set(row.tolist())) == len(row)
         expected = {j for j in np.nonzero(d2[i] < rc * rc)[0].tolist() if j > i}
         assert set(row.tolist()) == expected
+
+
+def test_rates_over_the_density_pass_pairs_inside_h_are_the_same_bit_for_bit(cloud):
+    x, v, e = cloud
+    vl = equations.VerletList(H, 2.0)
+    vl.update(x, np.arange(len(x)))
+    rho = vl.density(x).copy()
+    whole = [a.copy() for a in vl.rates(x, v, rho, e, 1.0, 2.0, "xsph", 1.0)]
+    inside = vl.rates(x, v, rho, e, 1.0, 2.0, "xsph", 1.0, inside=True)
+    assert all(np.array_equal(a, b) for a, b in zip(whole, inside))
+    assert int(vl._buf["count"].sum()) < vl.start[-1]           # the skin's pairs were skipped
+    with pytest.raises(ValueError, match="density"):
+        vl.rates(x.copy(), v, rho, e, 1.0, 2.0, "xsph", 1.0, inside=True)   # other positions than density's

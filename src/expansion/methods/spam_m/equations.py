@@ -109,8 +109,12 @@ def _chunks(start, nt):
 # own rows of the accumulators, which are summed at the end (no two threads write one cell).
 
 @nb.njit(cache=True, fastmath=True, parallel=True)
-def _density_csr(x, start, nbr, h, m, rho, acc):
-    """rho_i = m sum_j w(r_ij), self term included, into ``rho``; acc: (nt, N) scratch."""
+def _density_csr(x, start, nbr, h, m, rho, acc, inside, count):
+    """rho_i = m sum_j w(r_ij), self term included, into ``rho``; acc: (nt, N) scratch.
+
+    Also the pairs inside h at these positions, for the rates pass: row i's are
+    inside[start[i]:start[i] + count[i]], in the list's order (the skin's pairs, 44% of the list
+    at skin 2, cost the pair passes about as much as the pairs that count: measured)."""
     nt, N = acc.shape
     c = m * lucy_norm(h)
     ih, h2 = 1.0 / h, h * h
@@ -120,6 +124,7 @@ def _density_csr(x, start, nbr, h, m, rho, acc):
         for i in range(lo[t], lo[t + 1]):
             xi, yi = x[i, 0], x[i, 1]
             s = 0.0
+            q = start[i]
             for k in range(start[i], start[i + 1]):
                 j = nbr[k]
                 dx = xi - x[j, 0]
@@ -129,6 +134,9 @@ def _density_csr(x, start, nbr, h, m, rho, acc):
                     w = lucy_w_q(math.sqrt(r2) * ih, c)
                     s += w
                     acc[t, j] += w
+                    inside[q] = j
+                    q += 1
+            count[i] = q - start[i]
             acc[t, i] += s
     for i in nb.prange(N):
         r = c
@@ -138,7 +146,7 @@ def _density_csr(x, start, nbr, h, m, rho, acc):
 
 
 @nb.njit(cache=True, fastmath=True, parallel=True)
-def _rates_csr(x, v, rho, e, start, nbr, h, m, alpha, beta, eps, mode, a, edot, dv, acc):  # noqa: C901
+def _rates_csr(x, v, rho, e, start, count, nbr, h, m, alpha, beta, eps, mode, a, edot, dv, acc):  # noqa: C901
     """SPAM_M accelerations, internal-energy rates and motion correction (SPEC.md 3), one pass.
 
     dv_i/dt = -m sum_j (P_i/rho_i^2 + P_j/rho_j^2 + Pi_ij) grad_i w_ij
@@ -149,7 +157,9 @@ def _rates_csr(x, v, rho, e, start, nbr, h, m, alpha, beta, eps, mode, a, edot, 
     dr_i/dt - v_i into ``dv``: mode 0, XSPH: eps m sum_j (v_j - v_i) w_ij / rho_ij with
     rho_ij = (rho_i + rho_j)/2 (antisymmetric: sum_i dv_i = 0); mode 1, smoothed:
     sum_j v_j w_ij / sum_j w_ij - v_i, self term included; mode 2: none (zero).
-    Only the first nl = a.shape[0] atoms (LAMMPS's local ones; ghosts follow them) get rates, so
+    Row i's pairs are nbr[start[i]:start[i] + count[i]] (the density pass's pairs inside h, or the
+    whole list with count = its row lengths). Only the first nl = a.shape[0] atoms (LAMMPS's local
+    ones; ghosts follow them) get rates, so
     pairs of two ghosts are never visited and nothing is summed into a ghost. acc: (nt, nl, 6) scratch.
 
     One long loop on purpose: the pair's geometry, pressure, viscosity and XSPH terms share their
@@ -162,7 +172,7 @@ def _rates_csr(x, v, rho, e, start, nbr, h, m, alpha, beta, eps, mode, a, edot, 
     cd = -12.0 * cw / h  # dw/dr = cd q (1 - q)^2
     eta2 = 0.01 * h * h
     viscous = alpha != 0.0 or beta != 0.0
-    lo = _chunks(start[:nl + 1], nt)
+    lo = _chunks(start[:nl + 1], nt)   # balanced by the whole list's rows: close enough
     e_rho = np.empty(N)  # per-atom P/rho^2 = e/rho and c = sqrt(2 e), once, not per pair
     c = np.empty(N)
     for i in nb.prange(N):
@@ -174,7 +184,7 @@ def _rates_csr(x, v, rho, e, start, nbr, h, m, alpha, beta, eps, mode, a, edot, 
             xi, yi = x[i, 0], x[i, 1]
             ei_rho = e_rho[i]
             ci = c[i]
-            for k in range(start[i], start[i + 1]):
+            for k in range(start[i], start[i] + count[i]):
                 j = nbr[k]
                 dx = xi - x[j, 0]
                 dy = yi - x[j, 1]
@@ -263,6 +273,7 @@ class VerletList:
         self.x0 = self.ids = None
         self.builds = 0
         self._buf = {}
+        self._inside_of = None   # (positions' address, shape, build) of the last density pass
 
     def update(self, x: np.ndarray, ids: np.ndarray) -> None:
         """Make the list valid for positions x (N, >= 2; LAMMPS's (N, 3) array in place) of atoms ``ids`` (N,)."""
@@ -272,24 +283,38 @@ class VerletList:
             self.x0, self.ids = np.array(x[:, :2], dtype=float), np.array(ids)
             self.builds += 1
 
-    def _out(self, name, shape):
+    def _out(self, name, shape, dtype=np.float64):
         b = self._buf.get(name)
-        if b is None or b.shape != shape:
-            b = self._buf[name] = np.empty(shape)
+        if b is None or b.shape != shape or b.dtype != dtype:
+            b = self._buf[name] = np.empty(shape, dtype)
         return b
 
     def density(self, x: np.ndarray, name: str = "rho") -> np.ndarray:
-        """Summation density (N,), self term included."""
+        """Summation density (N,), self term included; notes the pairs inside h at x for :meth:`rates`."""
         rho = self._out(name, (len(x),))
-        _density_csr(x, self.start, self.nbr, self.h, self.m, rho, self._out("acc1", (nb.get_num_threads(), len(x))))
+        inside, count = self._out("inside", self.nbr.shape, np.int32), self._out("count", (len(x),), np.int64)
+        _density_csr(x, self.start, self.nbr, self.h, self.m, rho, self._out("acc1", (nb.get_num_threads(), len(x))),
+                     inside, count)
+        self._inside_of = (x.ctypes.data, x.shape, self.builds)
         return rho
 
     def rates(self, x, v, rho, e, alpha: float, beta: float, motion: str = "none", eps: float = 1.0,
-              nlocal: int | None = None):
+              nlocal: int | None = None, inside: bool = False):
         """SPAM_M accelerations (nl, 2), internal-energy rates (nl,) and dr/dt - v (nl, 2) of the first
-        ``nlocal`` atoms (default all); x, v (N, >= 2), rho, e (N,) of all atoms, ghosts included."""
+        ``nlocal`` atoms (default all); x, v (N, >= 2), rho, e (N,) of all atoms, ghosts included.
+
+        ``inside``: visit only the pairs inside h that the last :meth:`density` found. The caller
+        vouches that x has not moved since (the fix calls both on the same positions in one step);
+        the same array and list are checked. The sums are the same, bit for bit: the skipped pairs
+        add nothing."""
         nl = len(x) if nlocal is None else int(nlocal)
         a, edot, dv = self._out("a", (nl, 2)), self._out("edot", (nl,)), self._out("dv", (nl, 2))
-        _rates_csr(x, v, rho, e, self.start, self.nbr, self.h, self.m, float(alpha), float(beta), float(eps),
+        if inside:
+            if self._inside_of != (x.ctypes.data, x.shape, self.builds):
+                raise ValueError("rates(inside=True) needs density() of the same positions and list first")
+            nbr, count = self._buf["inside"], self._buf["count"]
+        else:
+            nbr, count = self.nbr, np.diff(self.start)
+        _rates_csr(x, v, rho, e, self.start, count, nbr, self.h, self.m, float(alpha), float(beta), float(eps),
                    MOTIONS[motion], a, edot, dv, self._out("acc6", (nb.get_num_threads(), nl, 6)))
         return a, edot, dv

@@ -158,7 +158,8 @@ class MonaghanFix:
         t2 = time.perf_counter()
         rho = vl.density(X)
         t3 = time.perf_counter()
-        a, edot, dv = vl.rates(X, v_pred, rho, e_fwd, p.alpha, p.beta, p.motion, p.xsph_eps, nlocal=nlocal)
+        a, edot, dv = vl.rates(X, v_pred, rho, e_fwd, p.alpha, p.beta, p.motion, p.xsph_eps, nlocal=nlocal,
+                               inside=True)   # the pairs inside h the density pass just found
         t4 = time.perf_counter()
         self.split["list"] += t2 - t1
         self.split["density"] += t3 - t2
