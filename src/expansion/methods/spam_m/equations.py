@@ -184,6 +184,11 @@ def _rates_csr(x, v, rho, e, start, count, nbr, h, m, alpha, beta, eps, mode, a,
             xi, yi = x[i, 0], x[i, 1]
             ei_rho = e_rho[i]
             ci = c[i]
+            vix, viy, rhoi = v[i, 0], v[i, 1], rho[i]   # loaded once: the compiler cannot prove acc apart from them
+            # row i's sums in registers, started from what earlier rows added (the same order of
+            # additions as summing in place: no pair of row i writes into i's row as its j)
+            si0, si1, si2 = acc[t, i, 0], acc[t, i, 1], acc[t, i, 2]
+            si3, si4, si5 = acc[t, i, 3], acc[t, i, 4], acc[t, i, 5]
             for k in range(start[i], start[i] + count[i]):
                 j = nbr[k]
                 dx = xi - x[j, 0]
@@ -195,20 +200,20 @@ def _rates_csr(x, v, rho, e, start, count, nbr, h, m, alpha, beta, eps, mode, a,
                 q = r * ih
                 u = 1.0 - q
                 dwr = cd * ih * u * u              # (dw/dr) / r
-                vx = v[i, 0] - v[j, 0]
-                vy = v[i, 1] - v[j, 1]
+                vx = vix - v[j, 0]
+                vy = viy - v[j, 1]
                 vr = vx * dx + vy * dy
                 coef = ei_rho + e_rho[j]
                 if viscous and vr < 0.0:
                     mu = h * vr / (r2 + eta2)
-                    coef += (-alpha * 0.5 * (ci + c[j]) * mu + beta * mu * mu) / (0.5 * (rho[i] + rho[j]))
+                    coef += (-alpha * 0.5 * (ci + c[j]) * mu + beta * mu * mu) / (0.5 * (rhoi + rho[j]))
                 gx = coef * dwr * dx
                 gy = coef * dwr * dy
                 de = 0.5 * m * (vx * gx + vy * gy)  # v_ij . grad_i w_ij = v_ji . grad_j w_ji
                 local_j = j < nl
-                acc[t, i, 0] -= m * gx
-                acc[t, i, 1] -= m * gy
-                acc[t, i, 2] += de
+                si0 -= m * gx
+                si1 -= m * gy
+                si2 += de
                 if local_j:
                     acc[t, j, 0] += m * gx
                     acc[t, j, 1] += m * gy
@@ -217,20 +222,22 @@ def _rates_csr(x, v, rho, e, start, count, nbr, h, m, alpha, beta, eps, mode, a,
                     continue
                 w = lucy_w_q(q, cw)
                 if mode == 0:
-                    g = eps * m * w / (0.5 * (rho[i] + rho[j]))
-                    acc[t, i, 3] -= g * vx
-                    acc[t, i, 4] -= g * vy
+                    g = eps * m * w / (0.5 * (rhoi + rho[j]))
+                    si3 -= g * vx
+                    si4 -= g * vy
                     if local_j:
                         acc[t, j, 3] += g * vx
                         acc[t, j, 4] += g * vy
                 else:
-                    acc[t, i, 3] += w * v[j, 0]
-                    acc[t, i, 4] += w * v[j, 1]
-                    acc[t, i, 5] += w
+                    si3 += w * v[j, 0]
+                    si4 += w * v[j, 1]
+                    si5 += w
                     if local_j:
-                        acc[t, j, 3] += w * v[i, 0]
-                        acc[t, j, 4] += w * v[i, 1]
+                        acc[t, j, 3] += w * vix
+                        acc[t, j, 4] += w * viy
                         acc[t, j, 5] += w
+            acc[t, i, 0], acc[t, i, 1], acc[t, i, 2] = si0, si1, si2
+            acc[t, i, 3], acc[t, i, 4], acc[t, i, 5] = si3, si4, si5
     for i in nb.prange(nl):
         s0 = s1 = s2 = s3 = s4 = s5 = 0.0
         for t in range(nt):
