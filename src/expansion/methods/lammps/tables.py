@@ -21,7 +21,7 @@ import tempfile
 from importlib import metadata
 from pathlib import Path
 
-from expansion.methods.lammps.runner import DECKS, lammps_module
+from expansion.methods.lammps.runner import DECKS, lammps_module, lammps_version
 
 CACHE_ENV = "EXPANSION_CACHE_DIR"
 
@@ -33,7 +33,11 @@ def cache_folder() -> Path:
 
 
 def table_name(h: float, points: int) -> str:
-    return f"lucy-h{float(h)!r}-n{int(points)}-lammps{metadata.version('lammps')}.table"
+    try:
+        build = metadata.version("lammps")       # the wheel's version names its build
+    except metadata.PackageNotFoundError:        # a LAMMPS installed without package metadata
+        build = lammps_version()
+    return f"lucy-h{float(h)!r}-n{int(points)}-lammps{build}.table"
 
 
 def lucy_table(h: float, points: int) -> Path | None:
