@@ -138,6 +138,9 @@ def test_lucy_table_is_written_once_into_the_cache_and_reused(tmp_path, monkeypa
     left behind; asking again returns the same file untouched, and a different h is another file."""
     from expansion.methods.lammps import tables
     monkeypatch.setenv(tables.CACHE_ENV, str(tmp_path / "cache"))
+    (tmp_path / "cache").mkdir()
+    mine = tmp_path / "cache" / "my-notes.txt"      # a user's file in the folder pointed at
+    mine.write_text("keep me")
     path = tables.lucy_table(6.0, 200)
     assert path.parent == tmp_path / "cache" and path.is_file()
     stat = path.stat()
@@ -147,7 +150,25 @@ def test_lucy_table_is_written_once_into_the_cache_and_reused(tmp_path, monkeypa
     assert text.count("\nLUCY\n") == 1 and "N 200 R 1e-06 6" in text
     other = tables.lucy_table(5.0, 200)
     assert other != path and "N 200 R 1e-06 5" in other.read_text()
-    assert sorted(p.name for p in (tmp_path / "cache").iterdir()) == sorted([path.name, other.name])
+    assert sorted(p.name for p in (tmp_path / "cache").iterdir()) == sorted([path.name, other.name, mine.name])
+    assert mine.read_text() == "keep me"
+
+
+def test_a_failed_table_write_removes_only_what_it_made(tmp_path, monkeypatch):
+    """LAMMPS fails mid-write: the half table and the empty stage go; the user's files stay."""
+    from expansion.methods.lammps import tables
+    folder = tmp_path / "cache"
+    folder.mkdir()
+    (folder / "mine.txt").write_text("keep me")
+    monkeypatch.setenv(tables.CACHE_ENV, str(folder))
+
+    def broken(target, h, points):
+        target.write_text("half a table")
+        raise RuntimeError("LAMMPS died")
+    monkeypatch.setattr(tables, "_write", broken)
+    with pytest.raises(RuntimeError, match="died"):
+        tables.lucy_table(6.0, 200)
+    assert [p.name for p in folder.iterdir()] == ["mine.txt"] and (folder / "mine.txt").read_text() == "keep me"
 
 
 def test_the_deck_writes_its_table_only_when_missing(tmp_path):

@@ -10,13 +10,13 @@ three; a run hands its path to the deck, which then skips pair_write. The bytes 
 bytes pair_write wrote, so results are unchanged (tested).
 
 A table is written into a fresh temporary folder inside the cache and renamed into place, so a
-reader never sees half a file and two runs writing at once both leave a whole one. Where the
+reader never sees half a file and two runs writing at once both leave a whole one. Nothing else is
+deleted: only that table (if a write failed) and the folder, by rmdir, which refuses a non-empty one. Where the
 cache cannot be written, the deck writes the table in the run's own folder, as before.
 """
 from __future__ import annotations
 
 import os
-import shutil
 import tempfile
 from importlib import metadata
 from pathlib import Path
@@ -52,11 +52,18 @@ def lucy_table(h: float, points: int) -> Path | None:
         stage = Path(tempfile.mkdtemp(prefix=".lucy-table-", dir=folder))
     except OSError:
         return None
+    written = stage / "lucy.table"
     try:
-        _write(stage / "lucy.table", h, points)
-        os.replace(stage / "lucy.table", path)
+        _write(written, h, points)
+        os.replace(written, path)
     finally:
-        shutil.rmtree(stage, ignore_errors=True)   # the folder mkdtemp made for this call, nothing else
+        # Remove only what this call made: its table if it is still there (a failed write), then
+        # the folder mkdtemp made, which rmdir removes only if it is empty (else it stays).
+        written.unlink(missing_ok=True)
+        try:
+            stage.rmdir()
+        except OSError:
+            pass
     return path
 
 
