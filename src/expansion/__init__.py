@@ -21,6 +21,13 @@ if "NUMBA_THREADING_LAYER" not in os.environ:
 # passive; alone 5.8 and 5.6 s; `expansion bench --part busy`). Read when LAMMPS's libgomp loads,
 # after this; a user's own setting wins.
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+# LLVM vectorizes a loop over many arrays only after run-time checks that they do not overlap, and
+# gives up beyond 128 such checks: the Lagrange zone loop (4 input rows, 16 output rows) needs over
+# 384. 1024 lets it run in SIMD lanes (192^2: 5.3 -> 1.9 ms a call; ``lagrange/kernels.py``). Set here,
+# before any kernel compiles, so every kernel of the package is compiled under the same option.
+import llvmlite.binding  # noqa: E402
+
+llvmlite.binding.set_option("expansion", "-vectorize-memory-check-threshold=1024")
 
 from expansion.api import run  # noqa: E402
 from expansion.core.problem import Problem  # noqa: E402

@@ -139,17 +139,23 @@ def test_limiter_keeps_the_viscosity_on_in_a_jump():
 
 @pytest.mark.parametrize("kw", [{}, {"limiter": "none"}, {"viscosity": "zone"}, {"viscosity": "zone", "limiter": "none"},
                                 {"viscosity": "none"}, {"controls": False}, {"hourglass": 0.0}])
-def test_compiled_forces_equal_the_numpy_definition(kw):
-    s = lagrange.LagrangeSolver(Problem(12, jitter=0.1, seed=4), lagrange.Params(**kw))
-    st = s.init()
+def test_compiled_step_and_its_dissipation_accounts_equal_the_numpy_step(kw):
+    # the compiled step sums the viscous and hourglass work in a zone loop of its own (no corner
+    # shares stored): one step of each, from the same state, with the accounts on
+    fast = lagrange.LagrangeSolver(Problem(12, jitter=0.1, seed=4), lagrange.Params(**kw))
+    slow = lagrange.LagrangeSolver(Problem(12, jitter=0.1, seed=4), lagrange.Params(**kw, compiled=False))
+    st = fast.init()
     for _ in range(15):
-        st, _ = s.advance(st, s.max_dt(st))
-    ref, aux_ref = s.forces_numpy(st["X"], st["u"], st["e"], parts=True)
-    got, aux = s.forces(st["X"], st["u"], st["e"], parts=True)
-    assert np.max(np.abs(got - ref)) <= 1e-12 * np.max(np.abs(ref))
-    assert set(aux) == set(aux_ref)
-    for k in aux:
-        assert np.max(np.abs(aux[k] - aux_ref[k])) <= 1e-12 * max(np.max(np.abs(aux_ref[k])), 1e-300), k
+        st, _ = fast.advance(st, fast.max_dt(st))
+    fast.accounts = slow.accounts = True
+    dt = fast.max_dt(st)
+    got, want = fast.advance(st, dt)[0], slow.advance(st, dt)[0]
+    for k in ("X", "u", "e"):
+        assert np.max(np.abs(got[k] - want[k])) <= 1e-12 * np.max(np.abs(want[k])), k
+    for k in ("W_q", "W_hg"):
+        assert abs(got[k] - want[k]) <= 1e-12 * max(abs(want[k]), 1e-300), k
+    if kw.get("viscosity") != "none" and kw.get("controls", True):
+        assert want["W_q"] > 0          # the case tests a viscous work that is there
 
 
 def test_dissipation_accounts_only_dissipate_and_the_limiter_spares_the_expansion():

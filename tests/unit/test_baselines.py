@@ -100,12 +100,34 @@ def test_runs_with_compiled_kernels_equal_the_numpy_runs(method, params, monkeyp
 
 
 def test_compiled_step_helpers_equal_their_numpy_forms():
+    # the Lagrange predictor and corrector (corner forces in their (4, 2, n, n) layout) against the
+    # NumPy gather and corner work of the solver's definition
     rng = np.random.default_rng(5)
-    f, u = rng.normal(size=(4, 9, 9, 2)), rng.normal(size=(9, 9, 2))
-    mesh = lagrange_mesh.Mesh(9, 9.0)
-    np.testing.assert_allclose(lagrange_kernels.gather_corners(f), mesh.gather(f), rtol=0, atol=1e-14)
-    np.testing.assert_allclose(lagrange_kernels.corner_work(f, u), np.sum(f * mesh.corner_values(u), axis=(0, -1)),
-                               rtol=0, atol=1e-13)
+    n, dt = 9, 0.3
+    X, u, e = rng.normal(size=(n, n, 2)), rng.normal(size=(n, n, 2)), rng.random((n, n))
+    F, m, M = rng.normal(size=(4, 2, n, n)), 1 + rng.random((n, n)), 1 + rng.random((n, n))
+    f = F.transpose(0, 2, 3, 1)
+    mesh = lagrange_mesh.Mesh(n, float(n))
+    gather, work = mesh.gather(f), lambda v: np.sum(f * mesh.corner_values(v), axis=(0, -1))
+    pad = lambda v: np.pad(v.transpose(2, 0, 1), ((0, 0), (0, 1), (0, 1)), mode="wrap")   # noqa: E731
+    P, Xp = np.zeros((4, n + 1, n + 1)), pad(X)
+    Xp[0, n, :] += n                       # the periodic images: x + L past the last row, y + L past the last column
+    Xp[1, :, n] += n
+    lagrange_kernels.pad_nodes(X, u, float(n), P)
+    np.testing.assert_array_equal(P, np.concatenate([Xp, pad(u)]))
+    Ph = np.zeros((4, n + 1, n + 1))
+    eh = lagrange_kernels.predictor(X, u, e, F, pad(u), m, M, dt, float(n), Ph)
+    want = np.zeros_like(Ph)
+    lagrange_kernels.pad_nodes(X + 0.5 * dt * u, u + 0.5 * dt * gather / m[..., None], float(n), want)
+    np.testing.assert_allclose(Ph, want, rtol=0, atol=1e-14)       # the half step's nodes, padded
+    np.testing.assert_allclose(eh, e - 0.5 * dt * work(u) / M, rtol=0, atol=1e-14)
+    U = np.zeros((2, n + 1, n + 1))
+    X1, u1, e1 = lagrange_kernels.corrector(X, u, e, F, m, M, dt, U)
+    ubar = u + 0.5 * dt * gather / m[..., None]
+    np.testing.assert_allclose(u1, u + dt * gather / m[..., None], rtol=0, atol=1e-14)
+    np.testing.assert_allclose(X1, X + dt * ubar, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(e1, e - dt * work(ubar) / M, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(U, pad(ubar), rtol=0, atol=1e-15)     # ubar, padded
     Y = [rng.normal(size=(4, 7, 7)) for _ in range(5)]
     want = 0.7 * Y[0] + 0.2 * Y[1] + (1.0 - 0.7 - 0.2) * Y[2] + 0.3 * Y[3] + -0.1 * Y[4]
     np.testing.assert_allclose(euler_kernels.rkl2_stage(*Y, 0.7, 0.2, 0.3, -0.1), want, rtol=0, atol=1e-14)

@@ -26,6 +26,8 @@ def warmup(out=print) -> float:
         t0 = time.perf_counter()
         try:
             api.run(method, n, scene=scene, save=False, **params)
+            if method == "lagrange":     # its half step has a loop of its own without the dissipation accounts
+                api.run(method, n, scene=scene.with_(quantities=("K",)), save=False, **params)
         except api.LammpsUnavailable as exc:
             out(f"warmup: {method} skipped ({exc})")
             continue

@@ -1,23 +1,27 @@
 """Compiled (numba) kernels of the Lagrange solver: the same arithmetic as its NumPy forms.
 
-:func:`lagrange_forces` computes ``solver.LagrangeSolver.forces_numpy`` (pressure, edge or zone
-viscosity with or without Christensen's limiter, Flanagan-Belytschko hourglass control) in one loop
-over zones, after a pass for the limiter's neighbour data, with the per-zone quantities the time step
-and the diagnostics need; :func:`gather_corners` and :func:`corner_work` are the node gather and the
-compatible energy update's work; :func:`predictor`, :func:`corrector` and :func:`stable_dt` are the
-rest of ``LagrangeSolver.advance`` and ``max_dt``. Tests hold them to 1e-12 of the NumPy values, and
-whole runs to 1e-11 of K.
+One step: :func:`pad_nodes` copies the nodes into a padded array whose last row and column are the
+periodic images of the first (so a zone's corners are (i, j), (i+1, j), (i+1, j+1), (i, j+1) with
+no wrap-around test); the limiter's psi (:func:`_edge_psi`, :func:`_zone_psi`); the zone loop
+:func:`_zone_forces` (pressure, edge or zone viscosity, Flanagan-Belytschko hourglass control, and
+the per-zone quantities the time step and the diagnostics need), compiled once per viscosity and
+mode by :func:`forces_kernel`; :func:`predictor` and :func:`corrector`, which sum the corner forces
+on the nodes and update the zones' energies compatibly, and :func:`stable_dt`. Tests hold them to
+1e-12 of the NumPy values, and whole runs to 1e-11 of K.
 
-The zone loop stays one long function on purpose: splitting it into calls per force term costs
-numba's loop fusion and about a third of the step (measured on the previous version). Speed, one
-kernel call at 192^2 with the edge viscosity and its limiter: the outputs live in a
-:class:`Workspace` (fresh arrays cost 1100 page faults per call: 18-21 -> 12 ms); the zone loops are
-compiled with the fast-math flags that reorder and contract arithmetic but keep NaN and inf
-semantics (``FAST``; 12.6 -> 7.9 ms; all flags, 6.7 ms, would let a NaN turn into a number); the zone
-loop keeps its corners in scalars, so they stay in registers (8.5 -> 5.5 ms); the rest of the step is
-compiled too (its NumPy temporaries cost 5 of the step's 45 ms). Two threads (a parallel zone loop)
-gave 1.1-1.3 times with both cores free, so the kernels stay serial and Table I runs two grid rows
-side by side instead.
+Speed (192^2, edge viscosity with its limiter): every loop is written to run in SIMD lanes, which
+LLVM does only for a loop with no branch it cannot turn into a select, no wrap-around index, and
+arrays it can prove apart with few enough run-time checks (``expansion/__init__.py`` raises that
+limit). Hence: the padded nodes; corner forces stored as (4, 2, n, n) (corner, component, zone:
+unit stride along a row; the (4, n, n, 2) that ``forces_numpy`` returns is a view of it); branch-free
+viscosity and limiter (selects: both sides computed); each viscosity and mode its own compiled loop;
+and in the predictor and corrector, each row's first column, whose neighbour wraps round, done apart.
+Measured, one zone loop: 5.3 ms scalar, 1.9 ms in SIMD lanes; a whole Table I run to the first
+minimum: 37-39 s -> 26-27 s, alternating with the scalar code on the same machine. The outputs live
+in a :class:`Workspace` (fresh arrays cost a page fault per 4 kB: 1100 a call). The zone loops use
+the fast-math flags that reorder and contract arithmetic but keep NaN and inf semantics (``FAST``).
+Two threads (a parallel zone loop) gave 1.1-1.3 times with both cores free (scalar code), so the
+kernels stay serial and Table I runs two grid rows side by side instead.
 """
 from __future__ import annotations
 
@@ -29,6 +33,7 @@ import numpy as np
 from expansion.core.problem import GAMMA
 
 VISC_NONE, VISC_EDGE, VISC_ZONE = 0, 1, 2   # the order of solver.VISCOSITIES
+STATE, HALF, WORK = 0, 1, 2                 # what a zone loop stores or sums (_zone_forces)
 FAST = {"nsz", "arcp", "contract", "afn", "reassoc"}   # fast-math that keeps NaN and inf (module docstring)
 
 
@@ -38,317 +43,354 @@ def _mc(rl, rr):
     return max(0.0, min(0.5 * (rl + rr), 2.0 * rl, 2.0 * rr, 1.0))
 
 
-@nb.njit(cache=True, error_model="numpy", fastmath=FAST)
-def _edge_psi(X, u, L, gi, gj, psi_i, psi_j):
-    """psi on every mesh edge (``solver.edge_limiter``), into psi_i (n, n) on edge (i, j)-(i+1, j)
-    and psi_j on edge (i, j)-(i, j+1), from the velocity gradients along the mesh lines (into the
-    scratch gi, gj (n, n, 2))."""
+@nb.njit(cache=True, error_model="numpy")
+def pad_nodes(X, u, L, P):
+    """The nodes' x, y, u, v into P (4, n+1, n+1), with row and column n the periodic images of row and
+    column 0 (x + L, y + L): every zone's corners are then (i, j), (i+1, j), (i+1, j+1), (i, j+1)."""
     n = X.shape[0]
     for i in range(n):
-        ip = (i + 1) % n
-        sx = L if i == n - 1 else 0.0
         for j in range(n):
-            jp = (j + 1) % n
-            sy = L if j == n - 1 else 0.0
-            dxi = math.sqrt((X[ip, j, 0] + sx - X[i, j, 0]) ** 2 + (X[ip, j, 1] - X[i, j, 1]) ** 2)
-            dxj = math.sqrt((X[i, jp, 0] - X[i, j, 0]) ** 2 + (X[i, jp, 1] + sy - X[i, j, 1]) ** 2)
-            for d in range(2):
-                gi[i, j, d] = (u[ip, j, d] - u[i, j, d]) / dxi
-                gj[i, j, d] = (u[i, jp, d] - u[i, j, d]) / dxj
-    for i in range(n):
-        im, ip = (i - 1) % n, (i + 1) % n
-        for j in range(n):
-            jm, jp = (j - 1) % n, (j + 1) % n
-            g2 = gi[i, j, 0] * gi[i, j, 0] + gi[i, j, 1] * gi[i, j, 1]
-            if g2 > 0:
-                rl = (gi[im, j, 0] * gi[i, j, 0] + gi[im, j, 1] * gi[i, j, 1]) / g2
-                rr = (gi[ip, j, 0] * gi[i, j, 0] + gi[ip, j, 1] * gi[i, j, 1]) / g2
-            else:
-                rl = rr = 1.0
-            psi_i[i, j] = _mc(rl, rr)
-            g2 = gj[i, j, 0] * gj[i, j, 0] + gj[i, j, 1] * gj[i, j, 1]
-            if g2 > 0:
-                rl = (gj[i, jm, 0] * gj[i, j, 0] + gj[i, jm, 1] * gj[i, j, 1]) / g2
-                rr = (gj[i, jp, 0] * gj[i, j, 0] + gj[i, jp, 1] * gj[i, j, 1]) / g2
-            else:
-                rl = rr = 1.0
-            psi_j[i, j] = _mc(rl, rr)
+            P[0, i, j], P[1, i, j], P[2, i, j], P[3, i, j] = X[i, j, 0], X[i, j, 1], u[i, j, 0], u[i, j, 1]
+    _wrap(P, L)
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _corners(X, u, L, i, j, C, V):
-    """Corners C (4, 2) of zone (i, j), unwrapped across the seam, and their velocities V (4, 2)."""
-    n = X.shape[0]
-    ip, jp = (i + 1) % n, (j + 1) % n
-    sx = L if i == n - 1 else 0.0
-    sy = L if j == n - 1 else 0.0
-    C[0, 0], C[0, 1] = X[i, j, 0], X[i, j, 1]
-    C[1, 0], C[1, 1] = X[ip, j, 0] + sx, X[ip, j, 1]
-    C[2, 0], C[2, 1] = X[ip, jp, 0] + sx, X[ip, jp, 1] + sy
-    C[3, 0], C[3, 1] = X[i, jp, 0], X[i, jp, 1] + sy
-    for d in range(2):
-        V[0, d], V[1, d], V[2, d], V[3, d] = u[i, j, d], u[ip, j, d], u[ip, jp, d], u[i, jp, d]
-
-
-@nb.njit(cache=True, error_model="numpy")
-def _area(C, B):
-    """Shoelace area of corners C, and dA/dx of each corner into B (4, 2)."""
-    A = 0.0
-    for k in range(4):
-        kn, kp = (k + 1) % 4, (k + 3) % 4
-        A += C[k, 0] * C[kn, 1] - C[kn, 0] * C[k, 1]
-        B[k, 0] = 0.5 * (C[kn, 1] - C[kp, 1])
-        B[k, 1] = 0.5 * (C[kp, 0] - C[kn, 0])
-    return 0.5 * A
+def _wrap(P, L):
+    """Row and column n of the padded nodes P from row and column 0 (positions shifted by L)."""
+    n = P.shape[1] - 1
+    for j in range(n + 1):
+        jj = j if j < n else 0
+        sy = L if j == n else 0.0
+        P[0, n, j], P[1, n, j] = P[0, 0, jj] + L, P[1, 0, jj] + sy
+        P[2, n, j], P[3, n, j] = P[2, 0, jj], P[3, 0, jj]
+    for i in range(n):
+        P[0, i, n], P[1, i, n], P[2, i, n], P[3, i, n] = P[0, i, 0], P[1, i, 0] + L, P[2, i, 0], P[3, i, 0]
 
 
 @nb.njit(cache=True, error_model="numpy", fastmath=FAST)
-def _zone_psi(X, u, L, div, psi):
-    """psi (n, n) of the zone viscosity (``solver.zone_limiter``), into ``psi``: Christensen's limiter
-    on the neighbouring zones' div u (into the scratch ``div``) against this zone's, the smaller over
-    the two logical directions."""
-    n = X.shape[0]
-    C = np.empty((4, 2))
-    V = np.empty((4, 2))
-    B = np.empty((4, 2))
+def _edge_psi(P, G, S):
+    """psi on every mesh edge (``solver.edge_limiter``) from the padded nodes P: S[0] (n+1, n+1) on edge
+    (i, j)-(i+1, j), S[1] on edge (i, j)-(i, j+1), each with row and column n the images of 0. G
+    (4, n+2, n+2) is scratch: the velocity gradients along the mesh lines, g_i at [i+1, j] and g_j at
+    [i, j+1], with one periodic ghost on each side of their line."""
+    n = P.shape[1] - 1
     for i in range(n):
         for j in range(n):
-            _corners(X, u, L, i, j, C, V)
-            A = _area(C, B)
-            rate = 0.0
-            for k in range(4):
-                rate += B[k, 0] * V[k, 0] + B[k, 1] * V[k, 1]
-            div[i, j] = rate / A
+            dxi = math.sqrt((P[0, i + 1, j] - P[0, i, j]) ** 2 + (P[1, i + 1, j] - P[1, i, j]) ** 2)
+            dxj = math.sqrt((P[0, i, j + 1] - P[0, i, j]) ** 2 + (P[1, i, j + 1] - P[1, i, j]) ** 2)
+            G[0, i + 1, j] = (P[2, i + 1, j] - P[2, i, j]) / dxi
+            G[1, i + 1, j] = (P[3, i + 1, j] - P[3, i, j]) / dxi
+            G[2, i, j + 1] = (P[2, i, j + 1] - P[2, i, j]) / dxj
+            G[3, i, j + 1] = (P[3, i, j + 1] - P[3, i, j]) / dxj
+    for j in range(n):
+        for d in range(2):
+            G[d, 0, j], G[d, n + 1, j] = G[d, n, j], G[d, 1, j]
     for i in range(n):
-        im, ip = (i - 1) % n, (i + 1) % n
-        for j in range(n):
-            jm, jp = (j - 1) % n, (j + 1) % n
-            d = div[i, j]
-            psi[i, j] = 1.0
-            if d != 0:
-                psi[i, j] = min(1.0, _mc(div[im, j] / d, div[ip, j] / d), _mc(div[i, jm] / d, div[i, jp] / d))
-
-
-class Workspace:
-    """The outputs and scratch of :func:`lagrange_forces` for an n x n mesh, allocated once.
-
-    Fresh arrays in every call cost a page fault per 4 kB they cover: 1100 faults per call at 192^2,
-    and the call took 11 ms instead of the 6 ms its arithmetic needs (measured). A result is valid
-    until the next :meth:`forces` of the same workspace."""
-
-    def __init__(self, n: int):
-        z = (n, n)
-        self.f = np.zeros((4, n, n, 2))
-        self.f_q = self.f_hg = np.zeros((4, 1, 1, 2))   # the force's parts: made when first asked for
-        self.zone = {k: np.zeros(z) for k in ("A", "rho", "q", "ell", "dAdt", "aspect")}
-        self.qhg = np.zeros((n, n, 2))
-        self.g = (np.zeros((n, n, 2)), np.zeros((n, n, 2)))   # the limiter's scratch
-        self.psi = (np.zeros(z), np.zeros(z))
-
-    def forces(self, X, u, e, M, L, visc, c1, c2, c_lin, c_quad, kappa, limit, parts):
-        """:func:`lagrange_forces` into this workspace: f, f_q, f_hg, A, rho, q, qhg, ell, dAdt, aspect."""
-        zn = self.zone
-        if parts and self.f_q.shape != self.f.shape:
-            self.f_q, self.f_hg = np.zeros_like(self.f), np.zeros_like(self.f)
-        lagrange_forces(X, u, e, M, L, visc, c1, c2, c_lin, c_quad, kappa, limit, parts,
-                        self.f, self.f_q, self.f_hg, zn["A"], zn["rho"], zn["q"], self.qhg, zn["ell"], zn["dAdt"],
-                        zn["aspect"], self.g[0], self.g[1], self.psi[0], self.psi[1])
-        return (self.f, self.f_q, self.f_hg, zn["A"], zn["rho"], zn["q"], self.qhg, zn["ell"], zn["dAdt"],
-                zn["aspect"])
+        for d in range(2, 4):
+            G[d, i, 0], G[d, i, n + 1] = G[d, i, n], G[d, i, 1]
+    for i in range(n):
+        for j in range(n):      # branch-free (selects), so the loop runs in SIMD lanes
+            ax, ay = G[0, i + 1, j], G[1, i + 1, j]
+            g2 = ax * ax + ay * ay
+            inv = 1.0 / (g2 if g2 > 0 else 1.0)
+            rl = (G[0, i, j] * ax + G[1, i, j] * ay) * inv if g2 > 0 else 1.0
+            rr = (G[0, i + 2, j] * ax + G[1, i + 2, j] * ay) * inv if g2 > 0 else 1.0
+            S[0, i, j] = _mc(rl, rr)
+            bx, by = G[2, i, j + 1], G[3, i, j + 1]
+            g2 = bx * bx + by * by
+            inv = 1.0 / (g2 if g2 > 0 else 1.0)
+            rl = (G[2, i, j] * bx + G[3, i, j] * by) * inv if g2 > 0 else 1.0
+            rr = (G[2, i, j + 2] * bx + G[3, i, j + 2] * by) * inv if g2 > 0 else 1.0
+            S[1, i, j] = _mc(rl, rr)
+    for j in range(n):
+        S[1, n, j] = S[1, 0, j]
+    for i in range(n):
+        S[0, i, n] = S[0, i, 0]
 
 
 @nb.njit(cache=True, error_model="numpy", fastmath=FAST)
-def lagrange_forces(X, u, e, M, L, visc, c1, c2, c_lin, c_quad, kappa, limit, parts,  # noqa: C901
-                    f, f_q, f_hg, Az, rhoz, qz, qhg, ell, dAdt, aspect, gi, gj, psi_i, psi_j):
-    """``LagrangeSolver.forces_numpy`` into the given arrays (a :class:`Workspace`'s): ``visc`` 0 none,
-    1 edge (c1, c2), 2 zone (c_lin, c_quad); ``limit``: Christensen's limiter; kappa: hourglass
-    coefficient; ``parts``: fill f_q, f_hg (4, n, n, 2; untouched otherwise).
+def _zone_psi(P, D, S):
+    """psi (n, n) of the zone viscosity (``solver.zone_limiter``) into S[0]: Christensen's limiter on
+    the neighbouring zones' div u against this zone's, the smaller over the two logical directions.
+    D (n+2, n+2) is scratch: div u of zone (i, j) at [i+1, j+1], with periodic ghosts."""
+    n = P.shape[1] - 1
+    for i in range(n):
+        for j in range(n):
+            x0, y0, x1, y1 = P[0, i, j], P[1, i, j], P[0, i + 1, j], P[1, i + 1, j]
+            x2, y2, x3, y3 = P[0, i + 1, j + 1], P[1, i + 1, j + 1], P[0, i, j + 1], P[1, i, j + 1]
+            A = 0.5 * ((x0 * y1 - x1 * y0) + (x1 * y2 - x2 * y1) + (x2 * y3 - x3 * y2) + (x3 * y0 - x0 * y3))
+            rate = 0.5 * (((y1 - y3) * P[2, i, j] + (x3 - x1) * P[3, i, j])
+                          + ((y2 - y0) * P[2, i + 1, j] + (x0 - x2) * P[3, i + 1, j])
+                          + ((y3 - y1) * P[2, i + 1, j + 1] + (x1 - x3) * P[3, i + 1, j + 1])
+                          + ((y0 - y2) * P[2, i, j + 1] + (x2 - x0) * P[3, i, j + 1]))
+            D[i + 1, j + 1] = rate / A
+    for j in range(1, n + 1):
+        D[0, j], D[n + 1, j] = D[n, j], D[1, j]
+    for i in range(1, n + 1):
+        D[i, 0], D[i, n + 1] = D[i, n], D[i, 1]
+    for i in range(n):
+        for j in range(n):
+            d = D[i + 1, j + 1]
+            inv = 1.0 / (d if d != 0 else 1.0)
+            psi = min(1.0, _mc(D[i, j + 1] * inv, D[i + 2, j + 1] * inv), _mc(D[i + 1, j] * inv, D[i + 1, j + 2] * inv))
+            S[0, i, j] = psi if d != 0 else 1.0
 
-    Writes f (4, n, n, 2) and per zone: A, rho, q (the largest viscous pressure), the hourglass rate
-    qhg (n, n, 2), ell (A over the longest edge), dA/dt = sum_k dA/dx_k . u_k and aspect (longest
-    edge^2 / A); gi, gj (n, n, 2) and psi_i, psi_j (n, n) are the limiter's scratch.
-    """
-    n = X.shape[0]
+
+@nb.njit(cache=True, error_model="numpy", fastmath=FAST, inline="always")
+def _edge_q(xa, ya, xb, yb, ua, va, ub, vb, cx, cy, psi, rho, g, c1c):
+    """The edge viscosity of edge a -> b (Caramana, Shashkov & Whalen; ``forces_numpy``): (q, the
+    force on node a (x, y)); node b gets minus it. Zero unless the edge compresses (a select, not a
+    branch: both sides are computed)."""
+    dux, duy = ub - ua, vb - va
+    dun = math.sqrt(dux * dux + duy * duy)
+    on = (dux * (xb - xa) + duy * (yb - ya) < 0) and (dun > 0)
+    qe = (1.0 - psi) * rho * (g * dun + math.sqrt(g * g * dun * dun + c1c * c1c)) * dun
+    mx, my = 0.5 * (xa + xb) - cx, 0.5 * (ya + yb) - cy
+    w = qe * math.sqrt(mx * mx + my * my) / (dun if dun > 0 else 1.0)
+    return (qe if on else 0.0), (w * dux if on else 0.0), (w * duy if on else 0.0)
+
+
+@nb.njit(cache=True, error_model="numpy", fastmath=FAST, inline="always")
+def _zone_forces(visc, mode, P, e, M, c1, c2, c_lin, c_quad, kappa, S, F, Z, U):  # noqa: C901
+    """``LagrangeSolver.forces_numpy`` from the padded nodes P and the limiter's psi S (zeros: no
+    limiter). ``mode`` STATE: f into F (4, 2, n, n: corner k, component d, zone) and the zone rows
+    into Z (8, n, n: A, rho, q, ell, dA/dt, aspect, and the hourglass rate qhg x, y); HALF: F alone
+    (the predictor's forces); WORK: nothing stored, returns the work of the viscous and of the
+    hourglass forces on the padded node velocities U (2, n+1, n+1), sum f . u over all corners (the
+    dissipation accounts; (0, 0) in the other modes). ``visc`` and ``mode`` are constants of each
+    compiled caller (:func:`forces_kernel`), so each caller is one branch-free loop."""
+    n = e.shape[0]
+    wq = wh = 0.0
     g = 0.25 * (GAMMA + 1.0) * c2          # (gamma + 1)/4 c2
-    if limit and visc == VISC_EDGE:
-        _edge_psi(X, u, L, gi, gj, psi_i, psi_j)
-    elif limit and visc == VISC_ZONE:
-        _zone_psi(X, u, L, psi_j, psi_i)       # psi_i: the zones' psi
-    # Scalars, not small scratch arrays: the compiler keeps them in registers (1.5 times faster).
-    # Corner k = 0..3 of zone (i, j): nodes (i, j), (i+1, j), (i+1, j+1), (i, j+1), unwrapped.
+    # Corner k = 0..3 of zone (i, j): nodes (i, j), (i+1, j), (i+1, j+1), (i, j+1) of P. Scalars, not
+    # small scratch arrays: the compiler keeps them in registers.
     for i in range(n):
-        ip = i + 1 if i + 1 < n else 0
-        sx = L if i == n - 1 else 0.0
         for j in range(n):
-            jp = j + 1 if j + 1 < n else 0
-            sy = L if j == n - 1 else 0.0
-            x0, y0 = X[i, j, 0], X[i, j, 1]
-            x1, y1 = X[ip, j, 0] + sx, X[ip, j, 1]
-            x2, y2 = X[ip, jp, 0] + sx, X[ip, jp, 1] + sy
-            x3, y3 = X[i, jp, 0], X[i, jp, 1] + sy
-            u0, v0 = u[i, j, 0], u[i, j, 1]
-            u1, v1 = u[ip, j, 0], u[ip, j, 1]
-            u2, v2 = u[ip, jp, 0], u[ip, jp, 1]
-            u3, v3 = u[i, jp, 0], u[i, jp, 1]
+            x0, y0, u0, v0 = P[0, i, j], P[1, i, j], P[2, i, j], P[3, i, j]
+            x1, y1, u1, v1 = P[0, i + 1, j], P[1, i + 1, j], P[2, i + 1, j], P[3, i + 1, j]
+            x2, y2, u2, v2 = P[0, i + 1, j + 1], P[1, i + 1, j + 1], P[2, i + 1, j + 1], P[3, i + 1, j + 1]
+            x3, y3, u3, v3 = P[0, i, j + 1], P[1, i, j + 1], P[2, i, j + 1], P[3, i, j + 1]
             # shoelace area and dA/dx_k = (y_{k+1} - y_{k-1}, x_{k-1} - x_{k+1}) / 2
             A = 0.5 * ((x0 * y1 - x1 * y0) + (x1 * y2 - x2 * y1) + (x2 * y3 - x3 * y2) + (x3 * y0 - x0 * y3))
             bx0, by0 = 0.5 * (y1 - y3), 0.5 * (x3 - x1)
             bx1, by1 = 0.5 * (y2 - y0), 0.5 * (x0 - x2)
             bx2, by2 = 0.5 * (y3 - y1), 0.5 * (x1 - x3)
             bx3, by3 = 0.5 * (y0 - y2), 0.5 * (x2 - x0)
+            ez = e[i, j]
             rho = M[i, j] / A
-            Az[i, j] = A
-            rhoz[i, j] = rho
             rate = (bx0 * u0 + by0 * v0) + (bx1 * u1 + by1 * v1) + (bx2 * u2 + by2 * v2) + (bx3 * u3 + by3 * v3)
-            longest = max(math.sqrt((x1 - x0) ** 2 + (y1 - y0) ** 2), math.sqrt((x2 - x1) ** 2 + (y2 - y1) ** 2),
-                          math.sqrt((x3 - x2) ** 2 + (y3 - y2) ** 2), math.sqrt((x0 - x3) ** 2 + (y0 - y3) ** 2))
-            dAdt[i, j] = rate
-            ell[i, j] = abs(A) / longest
-            aspect[i, j] = longest * longest / abs(A)
-            c = math.sqrt(GAMMA * (GAMMA - 1.0) * max(e[i, j], 0.0))
-            P = (GAMMA - 1.0) * rho * e[i, j]
+            # the longest edge: one square root of the largest square (sqrt is monotonic and rounded
+            # correctly, so this is the largest of the four roots exactly)
+            l2 = max((x1 - x0) ** 2 + (y1 - y0) ** 2, (x2 - x1) ** 2 + (y2 - y1) ** 2,
+                     (x3 - x2) ** 2 + (y3 - y2) ** 2, (x0 - x3) ** 2 + (y0 - y3) ** 2)
+            c = math.sqrt(GAMMA * (GAMMA - 1.0) * max(ez, 0.0))
+            Pr = (GAMMA - 1.0) * rho * ez
             qx0 = qy0 = qx1 = qy1 = qx2 = qy2 = qx3 = qy3 = 0.0     # viscous corner forces
             qmax = 0.0
             if visc == VISC_ZONE:
                 div = rate / A
-                if div < 0:
-                    lz = math.sqrt(abs(A))
-                    psi = psi_i[i, j] if limit else 0.0
-                    qmax = (1.0 - psi) * rho * (c_quad * lz ** 2 * div ** 2 + c_lin * c * lz * abs(div))
-                    qx0, qy0, qx1, qy1 = qmax * bx0, qmax * by0, qmax * bx1, qmax * by1
-                    qx2, qy2, qx3, qy3 = qmax * bx2, qmax * by2, qmax * bx3, qmax * by3
+                lz = math.sqrt(abs(A))
+                qz = (1.0 - S[0, i, j]) * rho * (c_quad * lz * lz * div * div + c_lin * c * lz * abs(div))
+                qmax = qz if div < 0 else 0.0
+                qx0, qy0, qx1, qy1 = qmax * bx0, qmax * by0, qmax * bx1, qmax * by1
+                qx2, qy2, qx3, qy3 = qmax * bx2, qmax * by2, qmax * bx3, qmax * by3
             elif visc == VISC_EDGE:
-                p0 = p1 = p2 = p3 = 0.0
-                if limit:
-                    p0, p1, p2, p3 = psi_i[i, j], psi_j[ip, j], psi_i[i, jp], psi_j[i, j]
                 cx = (((x0 + x1) + x2) + x3) / 4.0
                 cy = (((y0 + y1) + y2) + y3) / 4.0
                 c1c = c1 * c
-                q, fx, fy = _edge_q(x0, y0, x1, y1, u0, v0, u1, v1, cx, cy, p0, rho, g, c1c)
-                qmax = max(qmax, q)
-                qx0, qy0, qx1, qy1 = qx0 + fx, qy0 + fy, qx1 - fx, qy1 - fy
-                q, fx, fy = _edge_q(x1, y1, x2, y2, u1, v1, u2, v2, cx, cy, p1, rho, g, c1c)
-                qmax = max(qmax, q)
-                qx1, qy1, qx2, qy2 = qx1 + fx, qy1 + fy, qx2 - fx, qy2 - fy
-                q, fx, fy = _edge_q(x2, y2, x3, y3, u2, v2, u3, v3, cx, cy, p2, rho, g, c1c)
-                qmax = max(qmax, q)
-                qx2, qy2, qx3, qy3 = qx2 + fx, qy2 + fy, qx3 - fx, qy3 - fy
-                q, fx, fy = _edge_q(x3, y3, x0, y0, u3, v3, u0, v0, cx, cy, p3, rho, g, c1c)
-                qmax = max(qmax, q)
-                qx3, qy3, qx0, qy0 = qx3 + fx, qy3 + fy, qx0 - fx, qy0 - fy
-            qz[i, j] = qmax
+                # edges 0->1, 1->2, 2->3, 3->0: i-edge (i, j), j-edge (i+1, j), i-edge (i, j+1), j-edge (i, j)
+                qa, fxa, fya = _edge_q(x0, y0, x1, y1, u0, v0, u1, v1, cx, cy, S[0, i, j], rho, g, c1c)
+                qb, fxb, fyb = _edge_q(x1, y1, x2, y2, u1, v1, u2, v2, cx, cy, S[1, i + 1, j], rho, g, c1c)
+                qc, fxc, fyc = _edge_q(x2, y2, x3, y3, u2, v2, u3, v3, cx, cy, S[0, i, j + 1], rho, g, c1c)
+                qd, fxd, fyd = _edge_q(x3, y3, x0, y0, u3, v3, u0, v0, cx, cy, S[1, i, j], rho, g, c1c)
+                qmax = max(qa, qb, qc, qd)
+                qx0, qy0, qx1, qy1 = fxa - fxd, fya - fyd, fxb - fxa, fyb - fya
+                qx2, qy2, qx3, qy3 = fxc - fxb, fyc - fyb, fxd - fxc, fyd - fyc
             # the hourglass rate (a diagnostic even without its control):
             # gamma_k = (h_k - (h.x) b_x,k / A - (h.y) b_y,k / A) / 4, h = (1, -1, 1, -1)
-            hx = ((x0 - x1) + x2) - x3
-            hy = ((y0 - y1) + y2) - y3
-            ax, ay = hx / A, hy / A
+            ax, ay = (((x0 - x1) + x2) - x3) / A, (((y0 - y1) + y2) - y3) / A
             g0 = 0.25 * (1.0 - ax * bx0 - ay * by0)
             g1 = 0.25 * (-1.0 - ax * bx1 - ay * by1)
             g2 = 0.25 * (1.0 - ax * bx2 - ay * by2)
             g3 = 0.25 * (-1.0 - ax * bx3 - ay * by3)
             hgx = ((g0 * u0 + g1 * u1) + g2 * u2) + g3 * u3
             hgy = ((g0 * v0 + g1 * v1) + g2 * v2) + g3 * v3
-            qhg[i, j, 0] = hgx
-            qhg[i, j, 1] = hgy
-            kx = ky = 0.0
-            if kappa > 0:
-                coef = 4.0 * kappa * rho * c * math.sqrt(abs(A))
-                kx, ky = -(coef * hgx), -(coef * hgy)
-            f[0, i, j, 0] = (P * bx0 + qx0) + kx * g0
-            f[0, i, j, 1] = (P * by0 + qy0) + ky * g0
-            f[1, i, j, 0] = (P * bx1 + qx1) + kx * g1
-            f[1, i, j, 1] = (P * by1 + qy1) + ky * g1
-            f[2, i, j, 0] = (P * bx2 + qx2) + kx * g2
-            f[2, i, j, 1] = (P * by2 + qy2) + ky * g2
-            f[3, i, j, 0] = (P * bx3 + qx3) + kx * g3
-            f[3, i, j, 1] = (P * by3 + qy3) + ky * g3
-            if parts:
-                f_q[0, i, j, 0], f_q[0, i, j, 1], f_q[1, i, j, 0], f_q[1, i, j, 1] = qx0, qy0, qx1, qy1
-                f_q[2, i, j, 0], f_q[2, i, j, 1], f_q[3, i, j, 0], f_q[3, i, j, 1] = qx2, qy2, qx3, qy3
-                f_hg[0, i, j, 0], f_hg[0, i, j, 1], f_hg[1, i, j, 0], f_hg[1, i, j, 1] = kx * g0, ky * g0, kx * g1, ky * g1
-                f_hg[2, i, j, 0], f_hg[2, i, j, 1], f_hg[3, i, j, 0], f_hg[3, i, j, 1] = kx * g2, ky * g2, kx * g3, ky * g3
+            coef = 4.0 * kappa * rho * c * math.sqrt(abs(A))      # kappa = 0: no hourglass force
+            kx, ky = -(coef * hgx), -(coef * hgy)
+            if mode == WORK:
+                u0, v0, u1, v1 = U[0, i, j], U[1, i, j], U[0, i + 1, j], U[1, i + 1, j]
+                u2, v2, u3, v3 = U[0, i + 1, j + 1], U[1, i + 1, j + 1], U[0, i, j + 1], U[1, i, j + 1]
+                wq += ((qx0 * u0 + qy0 * v0) + (qx1 * u1 + qy1 * v1)) + ((qx2 * u2 + qy2 * v2) + (qx3 * u3 + qy3 * v3))
+                wh += kx * ((g0 * u0 + g1 * u1) + (g2 * u2 + g3 * u3)) + ky * ((g0 * v0 + g1 * v1) + (g2 * v2 + g3 * v3))
+            else:
+                F[0, 0, i, j] = (Pr * bx0 + qx0) + kx * g0
+                F[0, 1, i, j] = (Pr * by0 + qy0) + ky * g0
+                F[1, 0, i, j] = (Pr * bx1 + qx1) + kx * g1
+                F[1, 1, i, j] = (Pr * by1 + qy1) + ky * g1
+                F[2, 0, i, j] = (Pr * bx2 + qx2) + kx * g2
+                F[2, 1, i, j] = (Pr * by2 + qy2) + ky * g2
+                F[3, 0, i, j] = (Pr * bx3 + qx3) + kx * g3
+                F[3, 1, i, j] = (Pr * by3 + qy3) + ky * g3
+            if mode == STATE:
+                Z[0, i, j] = A
+                Z[1, i, j] = rho
+                Z[2, i, j] = qmax
+                Z[3, i, j] = abs(A) / math.sqrt(l2)
+                Z[4, i, j] = rate
+                Z[5, i, j] = l2 / abs(A)
+                Z[6, i, j] = hgx
+                Z[7, i, j] = hgy
+    return wq, wh
+
+
+def forces_kernel(visc: int, mode: int):
+    """The compiled zone loop for one viscosity and mode (:func:`_zone_forces`), made once. Constant
+    flags let LLVM drop the other branches and run the loop in SIMD lanes; it does not vectorize a
+    loop that tests them at run time (measured: 5.3 against 1.9 ms a call at 192^2)."""
+    key = (visc, mode)
+    if key not in _KERNELS:
+        @nb.njit(cache=True, error_model="numpy", fastmath=FAST)
+        def kernel(P, e, M, c1, c2, c_lin, c_quad, kappa, S, F, Z, U):
+            return _zone_forces(visc, mode, P, e, M, c1, c2, c_lin, c_quad, kappa, S, F, Z, U)
+        _KERNELS[key] = kernel
+    return _KERNELS[key]
+
+
+_KERNELS: dict = {}
+
+
+class Workspace:
+    """The inputs, outputs and scratch of the compiled forces for an n x n mesh, allocated once.
+
+    Fresh arrays in every call cost a page fault per 4 kB they cover: 1100 faults per call at 192^2,
+    and the call took 11 ms instead of the 6 ms its arithmetic needed (measured). A result is valid
+    until the next call of the same workspace."""
+
+    def __init__(self, n: int):
+        self.n = n
+        self.P = np.zeros((4, n + 1, n + 1))                    # the padded nodes (pad_nodes)
+        self.S = np.zeros((2, n + 1, n + 1))                    # the limiter's psi (zeros: none)
+        self.G = self.D = None                                  # the limiter's scratch: made when first needed
+        self.F = np.zeros((4, 2, n, n))
+        self.Z = np.zeros((8, n, n))
+        self.U = np.zeros((2, n + 1, n + 1))                    # the corrector's padded ubar
+        self.limited = False                                    # S holds a limiter's psi
+
+    def _run(self, mode, X, u, e, M, L, visc, c1, c2, c_lin, c_quad, kappa, limit):
+        """The forces of mode ``mode``; X, u None: the nodes are in :attr:`P` already."""
+        n = self.n
+        if X is not None:
+            pad_nodes(X, u, L, self.P)
+        if limit and visc == VISC_EDGE:
+            if self.G is None:
+                self.G = np.zeros((4, n + 2, n + 2))
+            _edge_psi(self.P, self.G, self.S)
+        elif limit and visc == VISC_ZONE:
+            if self.D is None:
+                self.D = np.zeros((n + 2, n + 2))
+            _zone_psi(self.P, self.D, self.S)
+        elif self.limited:
+            self.S[:] = 0.0
+        self.limited = bool(limit and visc != VISC_NONE)
+        forces_kernel(visc, mode)(self.P, e, M, c1, c2, c_lin, c_quad, kappa, self.S, self.F, self.Z, self.U)
+
+    def forces(self, X, u, e, M, L, visc, c1, c2, c_lin, c_quad, kappa, limit):
+        """The compiled ``forces_numpy`` into this workspace: f (4, n, n, 2; a view of its (4, 2, n, n)
+        array), A, rho, q, qhg (n, n, 2; a view), ell, dAdt, aspect."""
+        self._run(STATE, X, u, e, M, L, visc, c1, c2, c_lin, c_quad, kappa, limit)
+        Z = self.Z
+        return self.F.transpose(_VIEW), Z[0], Z[1], Z[2], Z[6:8].transpose(1, 2, 0), Z[3], Z[4], Z[5]
+
+    def half_forces(self, X, u, e, M, L, visc, c1, c2, c_lin, c_quad, kappa, limit):
+        """f alone (the predictor's forces: none of the zone rows) into :attr:`F` (4, 2, n, n). X, u
+        None: the nodes are in :attr:`P` already (the predictor writes them there)."""
+        self._run(HALF, X, u, e, M, L, visc, c1, c2, c_lin, c_quad, kappa, limit)
+
+    def work(self, e, M, visc, c1, c2, c_lin, c_quad, kappa):
+        """(W_q, W_hg): the work of the viscous and hourglass forces of the last :meth:`half_forces`
+        (its nodes in :attr:`P`, its psi in :attr:`S`, energies ``e``) on the velocities in
+        :attr:`U` (the corrector leaves ubar there): sum f . u over all corners."""
+        return forces_kernel(visc, WORK)(self.P, e, M, c1, c2, c_lin, c_quad, kappa, self.S, self.F, self.Z, self.U)
+
+
+_VIEW = (0, 2, 3, 1)   # (4, 2, n, n) -> the (4, n, n, 2) of forces_numpy
+
+
+@nb.njit(cache=True, error_model="numpy", fastmath=FAST, inline="always")
+def _node_force(F, d, i, im, j, jm):
+    """Component d of the force on node (i, j) from its four zones' corners (``core.mesh.Mesh.gather``);
+    im, jm: the previous row and column, periodic."""
+    return ((F[0, d, i, j] + F[1, d, im, j]) + F[2, d, im, jm]) + F[3, d, i, jm]
+
+
+@nb.njit(cache=True, error_model="numpy", fastmath=FAST, inline="always")
+def _zone_work(F, U, i, j):
+    """Sum over the corners of zone (i, j) of f_k . u(node of corner k), U (2, n+1, n+1) the padded node
+    velocities: the compatible energy update's work."""
+    return (((F[0, 0, i, j] * U[0, i, j] + F[0, 1, i, j] * U[1, i, j])
+             + (F[1, 0, i, j] * U[0, i + 1, j] + F[1, 1, i, j] * U[1, i + 1, j]))
+            + (F[2, 0, i, j] * U[0, i + 1, j + 1] + F[2, 1, i, j] * U[1, i + 1, j + 1])) \
+        + (F[3, 0, i, j] * U[0, i, j + 1] + F[3, 1, i, j] * U[1, i, j + 1])
+
+
+@nb.njit(cache=True, error_model="numpy", fastmath=FAST, inline="always")
+def _predict_node(X, u, F, m, dt, i, im, j, jm, Ph):
+    for d in range(2):
+        Ph[2 + d, i, j] = u[i, j, d] + 0.5 * dt * _node_force(F, d, i, im, j, jm) / m[i, j]
+        Ph[d, i, j] = X[i, j, d] + 0.5 * dt * u[i, j, d]
 
 
 @nb.njit(cache=True, error_model="numpy", fastmath=FAST)
-def _edge_q(xa, ya, xb, yb, ua, va, ub, vb, cx, cy, psi, rho, g, c1c):
-    """The edge viscosity of edge a -> b (Caramana, Shashkov & Whalen; ``forces_numpy``): (q, the
-    force on node a (x, y)); node b gets minus it. Zero unless the edge compresses."""
-    dux, duy = ub - ua, vb - va
-    ddx, ddy = xb - xa, yb - ya
-    dun = math.sqrt(dux * dux + duy * duy)
-    if dux * ddx + duy * ddy < 0 and dun > 0:
-        qe = (1.0 - psi) * rho * (g * dun + math.sqrt(g * g * dun ** 2 + c1c ** 2)) * dun
-        mx, my = 0.5 * (xa + xb) - cx, 0.5 * (ya + yb) - cy
-        w = qe * math.sqrt(mx * mx + my * my) / dun
-        return qe, w * dux, w * duy
-    return 0.0, 0.0, 0.0
-
-
-@nb.njit(cache=True, error_model="numpy")
-def gather_corners(f):
-    """Corner values f (4, n, n, d) summed onto their nodes (``core.mesh.Mesh.gather``, same order)."""
-    n, d = f.shape[1], f.shape[3]
-    out = np.empty((n, n, d))
-    for i in range(n):
-        im = (i - 1) % n
-        for j in range(n):
-            jm = (j - 1) % n
-            for k in range(d):
-                out[i, j, k] = f[0, i, j, k] + f[1, im, j, k] + f[2, im, jm, k] + f[3, i, jm, k]
-    return out
-
-
-@nb.njit(cache=True, error_model="numpy")
-def corner_work(f, u):
-    """Per zone, sum over its corners of f_k . u(node of corner k): the compatible energy update's work."""
+def predictor(X, u, e, F, U, m, M, dt, L, Ph):
+    """The half step of ``LagrangeSolver.advance`` with the forces F (4, 2, n, n) at t^n, U (2, n+1,
+    n+1) the padded velocities u: X + dt u/2 and u + dt F/(2m) into Ph (4, n+1, n+1), padded as
+    :func:`pad_nodes` does, for the half step's forces; returns e - dt W/(2M) (F summed on the nodes,
+    W the zones' work f . u). Each row's first column, whose neighbour wraps round, is done apart, so
+    the rest runs in SIMD lanes."""
     n = u.shape[0]
-    out = np.empty((n, n))
+    eh = np.empty_like(e)
     for i in range(n):
-        ip = (i + 1) % n
+        im = i - 1 if i > 0 else n - 1
+        _predict_node(X, u, F, m, dt, i, im, 0, n - 1, Ph)
+        for j in range(1, n):
+            _predict_node(X, u, F, m, dt, i, im, j, j - 1, Ph)
         for j in range(n):
-            jp = (j + 1) % n
-            out[i, j] = (f[0, i, j, 0] * u[i, j, 0] + f[0, i, j, 1] * u[i, j, 1]
-                         + f[1, i, j, 0] * u[ip, j, 0] + f[1, i, j, 1] * u[ip, j, 1]
-                         + f[2, i, j, 0] * u[ip, jp, 0] + f[2, i, j, 1] * u[ip, jp, 1]
-                         + f[3, i, j, 0] * u[i, jp, 0] + f[3, i, j, 1] * u[i, jp, 1])
-    return out
+            eh[i, j] = e[i, j] - 0.5 * dt * _zone_work(F, U, i, j) / M[i, j]
+    _wrap(Ph, L)
+    return eh
 
 
-@nb.njit(cache=True, error_model="numpy")
-def predictor(X, u, e, f, m, M, dt):
-    """The half step of ``LagrangeSolver.advance`` with the forces f at t^n: u + dt F/(2m),
-    X + dt u/2, e - dt W/(2M) (F the node sums of f, W the zones' work f . u)."""
-    F = gather_corners(f)
-    W = corner_work(f, u)
+@nb.njit(cache=True, error_model="numpy", fastmath=FAST, inline="always")
+def _correct_node(X, u, F, m, dt, i, im, j, jm, X1, u1, U):
+    for d in range(2):
+        v = u[i, j, d] + dt * _node_force(F, d, i, im, j, jm) / m[i, j]
+        ub = 0.5 * (u[i, j, d] + v)
+        u1[i, j, d] = v
+        X1[i, j, d] = X[i, j, d] + dt * ub
+        U[d, i, j] = ub
+
+
+@nb.njit(cache=True, error_model="numpy", fastmath=FAST)
+def corrector(X, u, e, F, m, M, dt, U):
+    """The full step with the half-step forces F (4, 2, n, n): u1 = u + dt F/m, ubar = (u + u1)/2,
+    X1 = X + dt ubar, e1 = e - dt W(F, ubar)/M. Returns X1, u1, e1; U (2, n+1, n+1) is left holding
+    ubar, padded (for :meth:`Workspace.work`)."""
     n = u.shape[0]
-    Xh, uh, eh = np.empty_like(X), np.empty_like(u), np.empty_like(e)
+    X1, u1, e1 = np.empty_like(X), np.empty_like(u), np.empty_like(e)
+    for i in range(n):
+        im = i - 1 if i > 0 else n - 1
+        _correct_node(X, u, F, m, dt, i, im, 0, n - 1, X1, u1, U)
+        for j in range(1, n):
+            _correct_node(X, u, F, m, dt, i, im, j, j - 1, X1, u1, U)
+    for d in range(2):
+        for j in range(n):
+            U[d, n, j] = U[d, 0, j]
+        for i in range(n + 1):
+            U[d, i, n] = U[d, i, 0]
     for i in range(n):
         for j in range(n):
-            for d in range(2):
-                uh[i, j, d] = u[i, j, d] + 0.5 * dt * F[i, j, d] / m[i, j, 0]
-                Xh[i, j, d] = X[i, j, d] + 0.5 * dt * u[i, j, d]
-            eh[i, j] = e[i, j] - 0.5 * dt * W[i, j] / M[i, j]
-    return Xh, uh, eh
-
-
-@nb.njit(cache=True, error_model="numpy")
-def corrector(X, u, e, fh, m, M, dt):
-    """The full step with the half-step forces fh: u1 = u + dt F/m, ubar = (u + u1)/2,
-    X1 = X + dt ubar, e1 = e - dt W(fh, ubar)/M. Returns X1, u1, e1, ubar."""
-    F = gather_corners(fh)
-    n = u.shape[0]
-    X1, u1, ubar, e1 = np.empty_like(X), np.empty_like(u), np.empty_like(u), np.empty_like(e)
-    for i in range(n):
-        for j in range(n):
-            for d in range(2):
-                u1[i, j, d] = u[i, j, d] + dt * F[i, j, d] / m[i, j, 0]
-                ubar[i, j, d] = 0.5 * (u[i, j, d] + u1[i, j, d])
-                X1[i, j, d] = X[i, j, d] + dt * ubar[i, j, d]
-    W = corner_work(fh, ubar)
-    for i in range(n):
-        for j in range(n):
-            e1[i, j] = e[i, j] - dt * W[i, j] / M[i, j]
-    return X1, u1, e1, ubar
+            e1[i, j] = e[i, j] - dt * _zone_work(F, U, i, j) / M[i, j]
+    return X1, u1, e1
 
 
 @nb.njit(cache=True, error_model="numpy")

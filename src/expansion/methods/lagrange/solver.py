@@ -158,21 +158,24 @@ class LagrangeSolver:
     def forces(self, X, u, e, parts: bool = False, slot: str = "half"):
         """Corner forces f (4, n, n, 2) and per-zone quantities (see :meth:`forces_numpy`): the
         compiled kernel (``params.compiled``, the default) or the NumPy definition. ``parts``: also
-        the viscous and hourglass shares of f (``f_q``, ``f_hg``), for the dissipation accounts.
-        The compiled results live in the workspace ``slot`` and are valid until its next call."""
-        p = self.p
-        if not p.compiled:
+        the viscous and hourglass shares of f (``f_q``, ``f_hg``), from the NumPy definition: the
+        compiled step sums their work directly (:meth:`_advance_compiled`). The compiled results
+        live in the workspace ``slot`` and are valid until its next call."""
+        if parts or not self.p.compiled:
             return self.forces_numpy(X, u, e, parts)
-        ws = self._workspaces.get(slot)
-        if ws is None:
-            ws = self._workspaces[slot] = compiled.Workspace(self.n)
-        f, f_q, f_hg, A, rho, q, qhg, ell, dAdt, aspect = ws.forces(
-            X, u, e, self.M, self.L, VISCOSITIES.index(p.active_viscosity), p.c1, p.c2, p.c_lin, p.c_quad,
-            float(p.active_hourglass), p.limiter == "christensen", parts)
-        aux = dict(A=A, rho=rho, q=q, qhg=qhg, ell=ell, dAdt=dAdt, aspect=aspect)
-        if parts:
-            aux.update(f_q=f_q, f_hg=f_hg)
-        return f, aux
+        f, A, rho, q, qhg, ell, dAdt, aspect = self._workspace(slot).forces(X, u, e, self.M, self.L,
+                                                                             *self._kernel_args())
+        return f, dict(A=A, rho=rho, q=q, qhg=qhg, ell=ell, dAdt=dAdt, aspect=aspect)
+
+    def _workspace(self, slot):
+        if slot not in self._workspaces:
+            self._workspaces[slot] = compiled.Workspace(self.n)
+        return self._workspaces[slot]
+
+    def _kernel_args(self):
+        p = self.p
+        return (VISCOSITIES.index(p.active_viscosity), p.c1, p.c2, p.c_lin, p.c_quad, float(p.active_hourglass),
+                p.limiter == "christensen")
 
     def forces_numpy(self, X, u, e, parts: bool = False):
         """``forces`` in NumPy: the definition (module docstring) and the kernel's test oracle.
@@ -254,35 +257,49 @@ class LagrangeSolver:
 
     def _work(self, f, u):
         """Per zone, sum_k f_k . u_k over its corners."""
-        return compiled.corner_work(f, u) if self.p.compiled else np.sum(f * self.mesh.corner_values(u), axis=(0, -1))
+        return np.sum(f * self.mesh.corner_values(u), axis=(0, -1))
 
     def advance(self, s, dt):
         """One predictor-corrector step (module docstring); the viscous and hourglass work of the
         corrector's forces on ubar is added to the state's running accounts W_q, W_hg."""
+        if self.p.compiled:
+            return self._advance_compiled(s, dt), 2
         X, u, e = s["X"], s["u"], s["e"]
         M, m = self.M, self.m[..., None]
         f, _ = self.forces_at(s)
-        if self.p.compiled:      # the same arithmetic, in two compiled passes
-            Xh, uh, eh = compiled.predictor(X, u, e, f, m, M, dt)
-            fh, aux = self.forces(Xh, uh, eh, parts=self.accounts)
-            X1, u1, e1, ubar = compiled.corrector(X, u, e, fh, m, M, dt)
-        else:
-            F = self.mesh.gather(f)
-            # predictor: half step with the forces at t^n
-            uh = u + 0.5 * dt * F / m
-            Xh = X + 0.5 * dt * u
-            eh = e - 0.5 * dt * self._work(f, u) / M
-            fh, aux = self.forces(Xh, uh, eh, parts=self.accounts)
-            Fh = self.mesh.gather(fh)
-            u1 = u + dt * Fh / m
-            ubar = 0.5 * (u + u1)
-            X1 = X + dt * ubar
-            e1 = e - dt * self._work(fh, ubar) / M
+        F = self.mesh.gather(f)
+        # predictor: half step with the forces at t^n
+        uh = u + 0.5 * dt * F / m
+        Xh = X + 0.5 * dt * u
+        eh = e - 0.5 * dt * self._work(f, u) / M
+        fh, aux = self.forces(Xh, uh, eh, parts=self.accounts)
+        Fh = self.mesh.gather(fh)
+        u1 = u + dt * Fh / m
+        ubar = 0.5 * (u + u1)
+        X1 = X + dt * ubar
+        e1 = e - dt * self._work(fh, ubar) / M
         out = dict(X=X1, u=u1, e=e1, W_q=s["W_q"], W_hg=s["W_hg"])
         if self.accounts:   # the work the controls did: heat in the zones, taken from the flow
             out["W_q"] = s["W_q"] - dt * float(np.sum(self._work(aux["f_q"], ubar)))
             out["W_hg"] = s["W_hg"] - dt * float(np.sum(self._work(aux["f_hg"], ubar)))
         return out, 2
+
+    def _advance_compiled(self, s, dt):
+        """:meth:`advance` in compiled passes, the same arithmetic: the predictor reads the state's
+        forces and padded velocities from the "state" workspace and writes the half step's nodes,
+        padded, into the "half" one; the half step needs f alone, and the accounts only the work
+        of its viscous and hourglass shares on ubar (a zone loop that stores nothing)."""
+        X, u, e = s["X"], s["u"], s["e"]
+        self.forces_at(s)
+        st, half = self._workspace("state"), self._workspace("half")
+        eh = compiled.predictor(X, u, e, st.F, st.P[2:], self.m, self.M, dt, self.L, half.P)
+        half.half_forces(None, None, eh, self.M, self.L, *self._kernel_args())
+        X1, u1, e1 = compiled.corrector(X, u, e, half.F, self.m, self.M, dt, half.U)
+        out = dict(X=X1, u=u1, e=e1, W_q=s["W_q"], W_hg=s["W_hg"])
+        if self.accounts:   # the half step's viscous and hourglass forces on ubar, as in advance()
+            w_q, w_hg = half.work(eh, self.M, *self._kernel_args()[:-1])
+            out["W_q"], out["W_hg"] = s["W_q"] - dt * w_q, s["W_hg"] - dt * w_hg
+        return out
 
     # -- what the scene records (one observer per quantity) ---------------------------------------
     def _K(self, s) -> dict:
