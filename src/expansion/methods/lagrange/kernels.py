@@ -16,8 +16,11 @@ limit). Hence: the padded nodes; corner forces stored as (4, 2, n, n) (corner, c
 unit stride along a row; the (4, n, n, 2) that ``forces_numpy`` returns is a view of it); branch-free
 viscosity and limiter (selects: both sides computed); each viscosity and mode its own compiled loop;
 and in the predictor and corrector, each row's first column, whose neighbour wraps round, done apart.
-Measured, one zone loop: 5.3 ms scalar, 1.9 ms in SIMD lanes; a whole Table I run to the first
-minimum: 37-39 s -> 26-27 s, alternating with the scalar code on the same machine. The outputs live
+Measured, one zone loop: 5.3 ms scalar, 1.9 ms in SIMD lanes; a whole Table I run at 192^2 to the
+first minimum: 40.9-42.7 s -> 22.6-24.2 s, alternating with the scalar code on one core. The
+dissipation accounts are a zone loop of their own that stores nothing: storing the viscous and
+hourglass shares of every corner force (16 more output rows) cost more than recomputing them (the
+run at 192^2: 26-27 s with the stored shares, 23-24 s with the recomputed ones). The outputs live
 in a :class:`Workspace` (fresh arrays cost a page fault per 4 kB: 1100 a call). The zone loops use
 the fast-math flags that reorder and contract arithmetic but keep NaN and inf semantics (``FAST``).
 Two threads (a parallel zone loop) gave 1.1-1.3 times with both cores free (scalar code), so the
