@@ -279,11 +279,9 @@ class Workspace:
         self.U = np.zeros((2, n + 1, n + 1))                    # the corrector's padded ubar
         self.limited = False                                    # S holds a limiter's psi
 
-    def _run(self, mode, X, u, e, M, L, visc, c1, c2, c_lin, c_quad, kappa, limit):
-        """The forces of mode ``mode``; X, u None: the nodes are in :attr:`P` already."""
+    def _run(self, mode, e, M, visc, c1, c2, c_lin, c_quad, kappa, limit):
+        """The limiter's psi and the zone loop of ``mode`` on the nodes in :attr:`P`."""
         n = self.n
-        if X is not None:
-            pad_nodes(X, u, L, self.P)
         if limit and visc == VISC_EDGE:
             if self.G is None:
                 self.G = np.zeros((4, n + 2, n + 2))
@@ -300,14 +298,15 @@ class Workspace:
     def forces(self, X, u, e, M, L, visc, c1, c2, c_lin, c_quad, kappa, limit):
         """The compiled ``forces_numpy`` into this workspace: f (4, n, n, 2; a view of its (4, 2, n, n)
         array), A, rho, q, qhg (n, n, 2; a view), ell, dAdt, aspect."""
-        self._run(STATE, X, u, e, M, L, visc, c1, c2, c_lin, c_quad, kappa, limit)
+        pad_nodes(X, u, L, self.P)
+        self._run(STATE, e, M, visc, c1, c2, c_lin, c_quad, kappa, limit)
         Z = self.Z
         return self.F.transpose(_VIEW), Z[0], Z[1], Z[2], Z[6:8].transpose(1, 2, 0), Z[3], Z[4], Z[5]
 
-    def half_forces(self, X, u, e, M, L, visc, c1, c2, c_lin, c_quad, kappa, limit):
-        """f alone (the predictor's forces: none of the zone rows) into :attr:`F` (4, 2, n, n). X, u
-        None: the nodes are in :attr:`P` already (the predictor writes them there)."""
-        self._run(HALF, X, u, e, M, L, visc, c1, c2, c_lin, c_quad, kappa, limit)
+    def half_forces(self, e, M, visc, c1, c2, c_lin, c_quad, kappa, limit):
+        """f alone (the predictor's forces: none of the zone rows) into :attr:`F` (4, 2, n, n), on
+        the nodes the predictor wrote, padded, into :attr:`P`."""
+        self._run(HALF, e, M, visc, c1, c2, c_lin, c_quad, kappa, limit)
 
     def work(self, e, M, visc, c1, c2, c_lin, c_quad, kappa):
         """(W_q, W_hg): the work of the viscous and hourglass forces of the last :meth:`half_forces`

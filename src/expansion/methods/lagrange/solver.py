@@ -146,6 +146,9 @@ class LagrangeSolver:
                               entropy=self._entropy, health=self._health, dissipation=self._dissipation)
         self.accounts = False   # keep the dissipation accounts (run() turns it on when the scene asks)
         self._workspaces = {}   # the compiled forces' arrays: "state" (forces_at) and "half" (the predictor's)
+        p = params   # the compiled loops' settings: viscosity mode, c1, c2, c_lin, c_quad, kappa, limiter on
+        self._kernel_args = (VISCOSITIES.index(p.active_viscosity), p.c1, p.c2, p.c_lin, p.c_quad,
+                             float(p.active_hourglass), p.limiter == "christensen")
 
     def init(self):
         C = self.mesh.corners(self.X0)
@@ -164,7 +167,7 @@ class LagrangeSolver:
         if parts or not self.p.compiled:
             return self.forces_numpy(X, u, e, parts)
         f, A, rho, q, qhg, ell, dAdt, aspect = self._workspace(slot).forces(X, u, e, self.M, self.L,
-                                                                             *self._kernel_args())
+                                                                             *self._kernel_args)
         return f, dict(A=A, rho=rho, q=q, qhg=qhg, ell=ell, dAdt=dAdt, aspect=aspect)
 
     def _workspace(self, slot):
@@ -172,10 +175,6 @@ class LagrangeSolver:
             self._workspaces[slot] = compiled.Workspace(self.n)
         return self._workspaces[slot]
 
-    def _kernel_args(self):
-        p = self.p
-        return (VISCOSITIES.index(p.active_viscosity), p.c1, p.c2, p.c_lin, p.c_quad, float(p.active_hourglass),
-                p.limiter == "christensen")
 
     def forces_numpy(self, X, u, e, parts: bool = False):
         """``forces`` in NumPy: the definition (module docstring) and the kernel's test oracle.
@@ -293,11 +292,11 @@ class LagrangeSolver:
         self.forces_at(s)
         st, half = self._workspace("state"), self._workspace("half")
         eh = compiled.predictor(X, u, e, st.F, st.P[2:], self.m, self.M, dt, self.L, half.P)
-        half.half_forces(None, None, eh, self.M, self.L, *self._kernel_args())
+        half.half_forces(eh, self.M, *self._kernel_args)
         X1, u1, e1 = compiled.corrector(X, u, e, half.F, self.m, self.M, dt, half.U)
         out = dict(X=X1, u=u1, e=e1, W_q=s["W_q"], W_hg=s["W_hg"])
         if self.accounts:   # the half step's viscous and hourglass forces on ubar, as in advance()
-            w_q, w_hg = half.work(eh, self.M, *self._kernel_args()[:-1])
+            w_q, w_hg = half.work(eh, self.M, *self._kernel_args[:-1])   # psi: the half step's, kept
             out["W_q"], out["W_hg"] = s["W_q"] - dt * w_q, s["W_hg"] - dt * w_hg
         return out
 

@@ -11,8 +11,9 @@ bytes pair_write wrote, so results are unchanged (tested).
 
 A table is written into a fresh temporary folder inside the cache and renamed into place, so a
 reader never sees half a file and two runs writing at once both leave a whole one. Nothing else is
-deleted: only that table (if a write failed) and the folder, by rmdir, which refuses a non-empty one. Where the
-cache cannot be written, the deck writes the table in the run's own folder, as before.
+deleted: only that table (if a write failed) and the folder, by rmdir, which refuses a non-empty
+one. Where the cache cannot be written, the deck writes the table in the run's own folder, as
+before.
 """
 from __future__ import annotations
 
