@@ -27,8 +27,12 @@ from expansion.core.problem import GAMMA
 def _csr_open(x, rc):
     """Half neighbour list (start, nbr) of points in the plane within rc; cells of side >= rc.
 
-    The cells are filled serially (O(N)); counting and filling each atom's row run on the
-    threads, each row written by one thread only, in the same order as a serial build."""
+    The atoms are sorted into their cells by a stable counting sort (O(N), serial), which stores
+    each cell's atoms, in increasing index, and their coordinates side by side: a row scans
+    contiguous memory, not a linked chain whose every step waits on a load (that chase was the
+    build's cost: measured, README). Counting and filling each atom's row run on the threads, each
+    row written by one thread only, in the same order as a serial build: cells (a, b) in
+    increasing a, then b, each cell's atoms in increasing index."""
     N = x.shape[0]
     lo0, lo1 = x[:, 0].min(), x[:, 1].min()
     ext0, ext1 = x[:, 0].max() - lo0, x[:, 1].max() - lo1
@@ -36,47 +40,57 @@ def _csr_open(x, rc):
     n1 = max(1, int(ext1 // rc))
     c0 = ext0 / n0 * (1 + 1e-12) + 1e-300
     c1 = ext1 / n1 * (1 + 1e-12) + 1e-300
-    head = -np.ones(n0 * n1, np.int64)
-    nxt = -np.ones(N, np.int64)
-    cx = np.empty(N, np.int64)
-    cy = np.empty(N, np.int64)
-    for i in range(N - 1, -1, -1):  # reversed, so each cell's chain runs in increasing index
+    cell = np.empty(N, np.int64)
+    first = np.zeros(n0 * n1 + 1, np.int64)   # cell c's atoms: sorted[first[c]:first[c + 1]]
+    for i in range(N):
         a = min(int((x[i, 0] - lo0) / c0), n0 - 1)
         b = min(int((x[i, 1] - lo1) / c1), n1 - 1)
-        cx[i] = a
-        cy[i] = b
-        nxt[i] = head[a * n1 + b]
-        head[a * n1 + b] = i
+        cell[i] = a * n1 + b
+        first[cell[i] + 1] += 1
+    for c in range(n0 * n1):
+        first[c + 1] += first[c]
+    fill = first[:-1].copy()
+    idx = np.empty(N, np.int64)
+    xs = np.empty((N, 2))
+    for i in range(N):   # increasing i: each cell's atoms stay in increasing index
+        p = fill[cell[i]]
+        idx[p] = i
+        xs[p, 0], xs[p, 1] = x[i, 0], x[i, 1]
+        fill[cell[i]] = p + 1
     rc2 = rc * rc
     count = np.zeros(N, np.int64)
-    for i in nb.prange(N):
-        count[i] = _row(x, i, cx[i], cy[i], n0, n1, head, nxt, rc2, count, 0, False)
+    for p in nb.prange(N):   # in cell order: the cells a row scans are the ones the last row did
+        i = idx[p]
+        count[i] = _row(xs, idx, first, i, p, cell[i] // n1, cell[i] % n1, n0, n1, rc2, count, 0, False)
     start = np.zeros(N + 1, np.int64)
     for i in range(N):
         start[i + 1] = start[i] + count[i]
     nbr = np.empty(start[N], np.int32)
-    for i in nb.prange(N):
-        _row(x, i, cx[i], cy[i], n0, n1, head, nxt, rc2, nbr, start[i], True)
+    for p in nb.prange(N):
+        i = idx[p]
+        _row(xs, idx, first, i, p, cell[i] // n1, cell[i] % n1, n0, n1, rc2, nbr, start[i], True)
     return start, nbr
 
 
 @nb.njit(cache=True, inline="always")
-def _row(x, i, ci, cj, n0, n1, head, nxt, rc2, out, k, fill):
-    """The neighbours j > i of atom i within sqrt(rc2), from the 3 x 3 cells around (ci, cj):
-    written into out[k:] when ``fill``; their number."""
+def _row(xs, idx, first, i, p, ci, cj, n0, n1, rc2, out, k, fill):
+    """The neighbours j > i of atom i = idx[p] within sqrt(rc2), from the 3 x 3 cells around (ci, cj)
+    of the cell-sorted atoms (idx, xs, first; xs[q] = x[idx[q]]): written into out[k:] when
+    ``fill``; their number."""
     k0 = k
+    xi, yi = xs[p, 0], xs[p, 1]
     for a in range(max(ci - 1, 0), min(ci + 2, n0)):
         for b in range(max(cj - 1, 0), min(cj + 2, n1)):
-            j = head[a * n1 + b]
-            while j >= 0:
+            c = a * n1 + b
+            for q in range(np.uint64(first[c]), np.uint64(first[c + 1])):
+                j = idx[q]
                 if j > i:
-                    dx = x[i, 0] - x[j, 0]
-                    dy = x[i, 1] - x[j, 1]
+                    dx = xi - xs[q, 0]
+                    dy = yi - xs[q, 1]
                     if dx * dx + dy * dy < rc2:
                         if fill:
                             out[k] = j
                         k += 1
-                j = nxt[j]
     return k - k0
 
 
@@ -125,8 +139,8 @@ def _density_csr(x, start, nbr, h, m, rho, acc, inside, count):
             xi, yi = x[i, 0], x[i, 1]
             s = 0.0
             q = start[i]
-            for k in range(start[i], start[i + 1]):
-                j = nbr[k]
+            for k in range(np.uint64(start[i]), np.uint64(start[i + 1])):
+                j = np.uint64(nbr[k])
                 dx = xi - x[j, 0]
                 dy = yi - x[j, 1]
                 r2 = dx * dx + dy * dy
@@ -146,7 +160,7 @@ def _density_csr(x, start, nbr, h, m, rho, acc, inside, count):
 
 
 @nb.njit(cache=True, fastmath=True, parallel=True)
-def _rates_csr(x, v, rho, e, start, count, nbr, h, m, alpha, beta, eps, mode, a, edot, dv, acc):  # noqa: C901
+def _rates_csr(x, v, rho, e, start, count, nbr, h, m, alpha, beta, eps, mode, a, edot, dv, acc, A):  # noqa: C901
     """SPAM_M accelerations, internal-energy rates and motion correction (SPEC.md 3), one pass.
 
     dv_i/dt = -m sum_j (P_i/rho_i^2 + P_j/rho_j^2 + Pi_ij) grad_i w_ij
@@ -160,7 +174,8 @@ def _rates_csr(x, v, rho, e, start, count, nbr, h, m, alpha, beta, eps, mode, a,
     Row i's pairs are nbr[start[i]:start[i] + count[i]] (the density pass's pairs inside h, or the
     whole list with count = its row lengths). Only the first nl = a.shape[0] atoms (LAMMPS's local
     ones; ghosts follow them) get rates, so
-    pairs of two ghosts are never visited and nothing is summed into a ghost. acc: (nt, nl, 6) scratch.
+    pairs of two ghosts are never visited and nothing is summed into a ghost. acc: (nt, nl, 6) and
+    A: (N, 8) scratch.
 
     One long loop on purpose: the pair's geometry, pressure, viscosity and XSPH terms share their
     intermediates in registers; split into calls it ran 1.4 times slower (measured).
@@ -173,26 +188,29 @@ def _rates_csr(x, v, rho, e, start, count, nbr, h, m, alpha, beta, eps, mode, a,
     eta2 = 0.01 * h * h
     viscous = alpha != 0.0 or beta != 0.0
     lo = _chunks(start[:nl + 1], nt)   # balanced by the whole list's rows: close enough
-    e_rho = np.empty(N)  # per-atom P/rho^2 = e/rho and c = sqrt(2 e), once, not per pair
-    c = np.empty(N)
+    # what a pair reads of atom j, once per atom and side by side in A (one cache line per
+    # neighbour, not five): x, y, v_x, v_y, P/rho^2 = e/rho, c = sqrt(2 e), rho
     for i in nb.prange(N):
-        e_rho[i] = (GAMMA - 1.0) * e[i] / rho[i]         # P / rho^2
-        c[i] = math.sqrt(GAMMA * (GAMMA - 1.0) * e[i])
+        A[i, 0], A[i, 1], A[i, 2], A[i, 3] = x[i, 0], x[i, 1], v[i, 0], v[i, 1]
+        A[i, 4] = (GAMMA - 1.0) * e[i] / rho[i]
+        A[i, 5] = math.sqrt(GAMMA * (GAMMA - 1.0) * e[i])
+        A[i, 6] = rho[i]
     for t in nb.prange(nt):
         acc[t, :, :] = 0.0
         for i in range(lo[t], lo[t + 1]):
-            xi, yi = x[i, 0], x[i, 1]
-            ei_rho = e_rho[i]
-            ci = c[i]
-            vix, viy, rhoi = v[i, 0], v[i, 1], rho[i]   # loaded once: the compiler cannot prove acc apart from them
+            xi, yi = A[i, 0], A[i, 1]
+            ei_rho = A[i, 4]
+            ci = A[i, 5]
+            vix, viy, rhoi = A[i, 2], A[i, 3], A[i, 6]   # loaded once: the compiler cannot prove acc apart from them
             # row i's sums in registers, started from what earlier rows added (the same order of
             # additions as summing in place: no pair of row i writes into i's row as its j)
             si0, si1, si2 = acc[t, i, 0], acc[t, i, 1], acc[t, i, 2]
             si3, si4, si5 = acc[t, i, 3], acc[t, i, 4], acc[t, i, 5]
-            for k in range(start[i], start[i] + count[i]):
-                j = nbr[k]
-                dx = xi - x[j, 0]
-                dy = yi - x[j, 1]
+            for k in range(np.uint64(start[i]), np.uint64(start[i] + count[i])):
+                local_j = nbr[k] < nl
+                j = np.uint64(nbr[k])   # unsigned: no test for negative indices in the loads
+                dx = xi - A[j, 0]
+                dy = yi - A[j, 1]
                 r2 = dx * dx + dy * dy
                 if r2 >= h2 or r2 == 0.0:
                     continue
@@ -200,17 +218,16 @@ def _rates_csr(x, v, rho, e, start, count, nbr, h, m, alpha, beta, eps, mode, a,
                 q = r * ih
                 u = 1.0 - q
                 dwr = cd * ih * u * u              # (dw/dr) / r
-                vx = vix - v[j, 0]
-                vy = viy - v[j, 1]
+                vx = vix - A[j, 2]
+                vy = viy - A[j, 3]
                 vr = vx * dx + vy * dy
-                coef = ei_rho + e_rho[j]
+                coef = ei_rho + A[j, 4]
                 if viscous and vr < 0.0:
                     mu = h * vr / (r2 + eta2)
-                    coef += (-alpha * 0.5 * (ci + c[j]) * mu + beta * mu * mu) / (0.5 * (rhoi + rho[j]))
+                    coef += (-alpha * 0.5 * (ci + A[j, 5]) * mu + beta * mu * mu) / (0.5 * (rhoi + A[j, 6]))
                 gx = coef * dwr * dx
                 gy = coef * dwr * dy
                 de = 0.5 * m * (vx * gx + vy * gy)  # v_ij . grad_i w_ij = v_ji . grad_j w_ji
-                local_j = j < nl
                 si0 -= m * gx
                 si1 -= m * gy
                 si2 += de
@@ -222,15 +239,15 @@ def _rates_csr(x, v, rho, e, start, count, nbr, h, m, alpha, beta, eps, mode, a,
                     continue
                 w = lucy_w_q(q, cw)
                 if mode == 0:
-                    g = eps * m * w / (0.5 * (rhoi + rho[j]))
+                    g = eps * m * w / (0.5 * (rhoi + A[j, 6]))
                     si3 -= g * vx
                     si4 -= g * vy
                     if local_j:
                         acc[t, j, 3] += g * vx
                         acc[t, j, 4] += g * vy
                 else:
-                    si3 += w * v[j, 0]
-                    si4 += w * v[j, 1]
+                    si3 += w * A[j, 2]
+                    si4 += w * A[j, 3]
                     si5 += w
                     if local_j:
                         acc[t, j, 3] += w * vix
@@ -323,5 +340,6 @@ class VerletList:
         else:
             nbr, count = self.nbr, np.diff(self.start)
         _rates_csr(x, v, rho, e, self.start, count, nbr, self.h, self.m, float(alpha), float(beta), float(eps),
-                   MOTIONS[motion], a, edot, dv, self._out("acc6", (nb.get_num_threads(), nl, 6)))
+                   MOTIONS[motion], a, edot, dv, self._out("acc6", (nb.get_num_threads(), nl, 6)),
+                   self._out("atoms8", (len(x), 8)))
         return a, edot, dv
