@@ -141,7 +141,8 @@ def _add_studies(sub) -> None:
     t1 = sub.add_parser("table1", help="run every row of Table I and extrapolate to the continuum limit",
                         description="Every Table I row (SPAM, SPAM_M at n = 32..256; Euler(0.05), Euler(0.10), "
                         "Lagrange and fv at V = 12^2..192^2) with default settings, largest first, on --jobs cores "
-                        "(a particle row uses two threads and is not run beside another); finished rows of the same "
+                        "(one row per core, a particle row on one thread; with --jobs 1, one row at a time, a particle "
+                        "row on its default two threads); finished rows of the same "
                         "code are reused. Writes results/table1.md and .csv beside the paper, and each method's "
                         "extrapolation to 1/L = 0 against the continuum reference.")
     t1.add_argument("--quick", action="store_true", help="only the rows that take seconds (N <= 64^2, V <= 48^2)")

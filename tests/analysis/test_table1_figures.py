@@ -88,31 +88,42 @@ def test_figure_writers_draw_the_data_they_are_given(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.png", "b.png", "c.png", "d.png", "m.png"]  # no temp files
 
 
-def _sleepy(row):
+def _sleepy(row, threads=None):
     import time as _t
     start = _t.time()
     _t.sleep(row["sleep"])
-    return dict(start=start, end=_t.time())
+    return dict(start=start, end=_t.time(), threads=threads)
 
 
-def test_schedule_keeps_two_thread_rows_apart_and_starts_the_costliest_first():
-    rows = [dict(label="P", method="spam", n=128, layout="particles", params={}, sleep=0.3),
-            dict(label="P", method="spam", n=64, layout="particles", params={}, sleep=0.3),
+def _rows():
+    return [dict(label="P", method="spam", n=64, layout="particles", params={}, sleep=0.3),
+            dict(label="P", method="spam", n=128, layout="particles", params={}, sleep=0.3),
             dict(label="G", method="euler", n=192, layout="grid", params={}, sleep=0.3),
             dict(label="G", method="euler", n=96, layout="grid", params={}, sleep=0.3),
             dict(label="G", method="euler", n=48, layout="grid", params={}, sleep=0.3)]
+
+
+def test_schedule_runs_one_row_per_core_costliest_first_particle_rows_on_one_thread():
     got = []
-    table1.schedule(rows, 2, _sleepy, lambda r, meta: got.append((r, meta)))
+    table1.schedule(_rows(), 2, _sleepy, lambda r, meta: got.append((r, meta)))
     assert len(got) == 5
     spans = {(r["label"], r["n"]): (m["start"], m["end"]) for r, m in got}
     first = min(spans, key=lambda k: spans[k][0])
     assert first == ("P", 128)                                   # the costliest row starts first
-    for (label, n), (a, b) in spans.items():
-        if label == "P":                                         # a two-thread row has both cores to itself
-            others = [s for k, s in spans.items() if k != (label, n)]
-            assert all(e <= a + 0.05 or s >= b - 0.05 for s, e in others)
-    grids = sorted(s for k, s in spans.items() if k[0] == "G")
-    assert grids[1][0] < grids[0][1]                             # grid rows share the two cores
+    def running(t):
+        return sum(a <= t < b for a, b in spans.values())
+    most = max(running(a) for a, _ in spans.values())
+    assert most == 2                                             # two rows at once, never more: one per core
+    assert {(r["layout"], m["threads"]) for r, m in got} == {("particles", 1), ("grid", None)}
+
+
+def test_schedule_with_one_job_runs_the_rows_in_turn_with_their_default_threads():
+    got = []
+    table1.schedule(_rows(), 1, _sleepy, lambda r, meta: got.append((r, meta)))
+    assert [r["n"] for r, _ in got] == [128, 192, 64, 96, 48]   # costliest first
+    assert all(m["threads"] is None for _, m in got)
+    spans = [(m["start"], m["end"]) for _, m in got]
+    assert all(b[0] >= a[1] for a, b in zip(spans, spans[1:]))
 
 
 def test_reuse_needs_the_same_problem(tmp_path):

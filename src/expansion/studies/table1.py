@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 import time
 import functools
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 import numpy as np
@@ -57,9 +57,11 @@ def folder(root: Path, row: dict) -> Path:
     return api.default_out(row["method"], row["n"], Scene.table1(), root, **row["params"])
 
 
-def _run_row(row: dict, root: str) -> dict:
-    """One row in its Table I folder (a worker process runs this)."""
-    return api.run(row["method"], row["n"], out=folder(Path(root), row), **row["params"]).meta
+def _run_row(row: dict, root: str, threads: int | None = None) -> dict:
+    """One row in its Table I folder (a worker process runs this); ``threads`` (particle rows) overrides
+    the default threads, which only decide how the run executes, not its folder or its physics."""
+    extra = {} if threads is None else {"threads": threads}
+    return api.run(row["method"], row["n"], out=folder(Path(root), row), **row["params"], **extra).meta
 
 
 def cost(row: dict) -> float:
@@ -71,36 +73,22 @@ def cost(row: dict) -> float:
     return float(n) ** 3 * (6.0 if row["method"] == "fv" else 1.0)
 
 
-def threads(row: dict) -> int:
-    """The cores a row keeps busy: the particle methods their threads (2 by default), grids one."""
-    return int(row["params"].get("threads", 2)) if row["layout"] == "particles" else 1
-
-
 def schedule(pending: list[dict], jobs: int, run, report) -> None:
-    """Run the rows on ``jobs`` cores, costliest first: a row starts when the cores it keeps busy are
-    free (so two-thread particle rows never run beside each other or beside a grid row, and grid
-    rows fill both cores between them). ``run(row)`` in a worker process, ``report(row, meta)`` here."""
+    """Run the rows costliest first, ``jobs`` at once, one core each: with two or more cores and rows,
+    a particle row runs on one thread. Two one-thread rows side by side finish sooner than the same
+    two rows one after the other on two threads each (SPAM and SPAM_M at n = 128: 37.2 s against
+    46.0 s, measured, README): the second thread speeds a run up by only 1.1-1.3 times. With one
+    job (or one row) the rows run one at a time with their default threads.
+    ``run(row, threads=...)`` in a worker process (None, or no threads: the default), ``report(row, meta)`` here."""
     queue = sorted(pending, key=cost, reverse=True)
-    if jobs <= 1:
+    if jobs <= 1 or len(queue) <= 1:
         for r in queue:
             report(r, run(r))
         return
-    free, running = jobs, {}
-    with ProcessPoolExecutor(max_workers=jobs) as pool:
-        while queue or running:
-            for r in list(queue):
-                need = min(threads(r), jobs)
-                if need <= free:
-                    running[pool.submit(run, r)] = (r, need)
-                    free -= need
-                    queue.remove(r)
-                if free == 0:
-                    break
-            finished, _ = wait(list(running), return_when=FIRST_COMPLETED)
-            for f in finished:
-                r, need = running.pop(f)
-                free += need
-                report(r, f.result())
+    with ProcessPoolExecutor(max_workers=jobs) as pool:   # its queue hands the rows out in this order
+        futures = {pool.submit(run, r, threads=1 if r["layout"] == "particles" else None): r for r in queue}
+        for f in as_completed(futures):
+            report(futures[f], f.result())
 
 
 def run_table(root: str = "results", quick: bool = False, force: bool = False, jobs: int = 2, stale: bool = False,
