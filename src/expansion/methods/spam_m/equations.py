@@ -138,18 +138,21 @@ def _density_csr(x, start, nbr, h, m, rho, acc, inside, count):
         for i in range(lo[t], lo[t + 1]):
             xi, yi = x[i, 0], x[i, 1]
             s = 0.0
-            q = start[i]
+            q = np.uint64(start[i])
+            # branch-free (a pair is inside h or not about as often as not, so a branch is mispredicted
+            # half the time): w = 0 beyond h, every pair written to ``inside`` and kept only when inside
             for k in range(np.uint64(start[i]), np.uint64(start[i + 1])):
                 j = np.uint64(nbr[k])
                 dx = xi - x[j, 0]
                 dy = yi - x[j, 1]
                 r2 = dx * dx + dy * dy
-                if r2 < h2:
-                    w = lucy_w_q(math.sqrt(r2) * ih, c)
-                    s += w
-                    acc[t, j] += w
-                    inside[q] = j
-                    q += 1
+                qr = math.sqrt(r2) * ih
+                u = max(1.0 - qr, 0.0)
+                w = c * (1.0 + 3.0 * qr) * u * u * u
+                s += w
+                acc[t, j] += w
+                inside[q] = nbr[k]
+                q += np.uint64(r2 < h2)
             count[i] = q - start[i]
             acc[t, i] += s
     for i in nb.prange(N):
@@ -222,7 +225,8 @@ def _rates_csr(x, v, rho, e, start, count, nbr, h, m, alpha, beta, eps, mode, a,
                 vy = viy - A[j, 3]
                 vr = vx * dx + vy * dy
                 coef = ei_rho + A[j, 4]
-                if viscous and vr < 0.0:
+                if viscous and vr < 0.0:   # a branch: neighbours in a flow mostly approach or mostly
+                    # recede together (branch-free, the pass took 9.1-10.2 s against 8.0 s at n = 128)
                     mu = h * vr / (r2 + eta2)
                     coef += (-alpha * 0.5 * (ci + A[j, 5]) * mu + beta * mu * mu) / (0.5 * (rhoi + A[j, 6]))
                 gx = coef * dwr * dx
