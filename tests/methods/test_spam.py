@@ -133,6 +133,22 @@ def test_one_openmp_thread_runs(tmp_path):
     assert (tmp_path / "r" / "history.csv").exists()
 
 
+@pytest.mark.parametrize("method", ["spam", "spam_m"])
+def test_the_k_samples_run_on_the_runs_threads_and_the_count_is_restored(method, monkeypatch):
+    # a one-thread run keeps one core busy (table1 --jobs 2 runs two side by side): the numba K
+    # deposits too, and an in-process caller's thread count is back after the run
+    import numba
+    from expansion.core import kernels
+    seen = []
+    deposit = kernels.grid_fields
+    monkeypatch.setattr(kernels, "grid_fields", lambda *a, **k: seen.append(numba.get_num_threads()) or deposit(*a, **k))
+    before = numba.get_num_threads()
+    assert before > 1                                            # the test machine's default: both cores
+    meta = expansion.run(method, 16, scene=Scene.table1().with_(t_end=5.0), save=False, threads=1).meta
+    assert seen and set(seen) == {1} and meta["threads"] == 1
+    assert numba.get_num_threads() == before
+
+
 def test_lucy_table_is_written_once_into_the_cache_and_reused(tmp_path, monkeypatch):
     """The cache holds one whole table per (h, points, LAMMPS build), renamed into place, no stage
     left behind; asking again returns the same file untouched, and a different h is another file."""

@@ -24,7 +24,7 @@ from expansion.core.errors import InputError
 from expansion.core.params import check, option
 from expansion.methods.lammps.decks import deck_variables, resume_from, write_data
 from expansion.methods.lammps.runner import LammpsSession
-from expansion.methods.lammps.sampling import run_lammps_method
+from expansion.methods.lammps.sampling import numba_threads, run_lammps_method
 from expansion.methods.lammps.tables import lucy_table
 
 PAIR_STYLES = ("table", "lepton")
@@ -38,7 +38,8 @@ class Params:
     pair_style: str = option("table", "LAMMPS pair style for Lucy's w: tabulated spline or exact Lepton",
                              choices=PAIR_STYLES)
     table_n: int = option(2000, "points of the tabulated w (pair style table)", low=100)
-    threads: int = option(2, "OpenMP threads of the pair style (0: the plain style)", low=0, run_only=True)
+    threads: int = option(2, "OpenMP threads of the pair style and numba threads of the K samples (0: the "
+                          "plain style, one thread)", low=0, run_only=True)
     max_drift: float = option(0.02, "stop as unstable when the total energy drifts by more than this",
                               low=0.0, low_open=True)
 
@@ -71,8 +72,9 @@ def run(problem, scene, params: Params, workdir, progress=None, checkpoint=None)
         deck["table_file"] = str(table)   # the cached table: the deck skips pair_write
     variables = deck_variables(problem, scene, data, params.dt, params.threads, **deck)
     resumed, variables = resume_from(checkpoint, variables)
-    session = LammpsSession("in.spam", variables, workdir)
-    record = run_lammps_method(session, problem, scene, params, L, progress=progress,
-                               checkpoint=checkpoint, resumed=resumed)
+    with numba_threads(params.threads):   # the K deposits on the run's threads too
+        session = LammpsSession("in.spam", variables, workdir)
+        record = run_lammps_method(session, problem, scene, params, L, progress=progress,
+                                   checkpoint=checkpoint, resumed=resumed)
     record.meta["threads"] = max(1, params.threads)   # OpenMP threads (0: the plain styles, one)
     return record

@@ -14,11 +14,13 @@ here, after the chunk, as the bug it is (never reported as an instability).
 """
 from __future__ import annotations
 
+import contextlib
 import math
 import signal
 import threading
 import time
 
+import numba
 import numpy as np
 
 from expansion.core import diagnostics as dg
@@ -135,6 +137,20 @@ class _History:
     def columns(self) -> dict:
         n = min(len(c) for c in self.cols.values())
         return {k: np.asarray(c[:n], dtype=float) for k, c in self.cols.items()}
+
+
+
+@contextlib.contextmanager
+def numba_threads(n: int | None = None):
+    """The body with ``n`` numba threads (the K deposits, SPAM_M's fix; None: the body sets them), and
+    the process's count restored after it: a run keeps as many cores busy as its threads say."""
+    previous = numba.get_num_threads()
+    try:
+        if n is not None:
+            numba.set_num_threads(max(1, min(numba.config.NUMBA_NUM_THREADS, int(n))))
+        yield
+    finally:
+        numba.set_num_threads(previous)
 
 
 def run_lammps_method(session, problem, scene, params, L, progress=None, internal_energy=None,

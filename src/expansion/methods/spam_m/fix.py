@@ -49,7 +49,7 @@ from expansion.core.errors import InputError
 from expansion.core.params import check, option
 from expansion.methods.lammps.decks import deck_variables, resume_from, write_data
 from expansion.methods.lammps.runner import LammpsSession
-from expansion.methods.lammps.sampling import run_lammps_method
+from expansion.methods.lammps.sampling import numba_threads, run_lammps_method
 from expansion.methods.spam_m import equations
 from expansion.methods.spam_m.equations import MOTIONS
 
@@ -66,7 +66,7 @@ class Params:
                          choices=tuple(MOTIONS))
     skin: float = option(2.0, "Verlet-list skin (the list reaches h + skin; the README's measurement)",
                          low=0.0, low_open=True)
-    threads: int = option(2, "numba threads of the fix's pair loops", low=1, run_only=True)
+    threads: int = option(2, "numba threads of the fix's pair loops and the K samples", low=1, run_only=True)
     max_drift: float = option(0.02, "stop as unstable when the total energy drifts by more than this",
                               low=0.0, low_open=True)
 
@@ -223,11 +223,13 @@ def run(problem, scene, params: Params, workdir, progress=None, checkpoint=None)
         holder["fix"] = MonaghanFix(lmp, problem.h, params, resumed=resumed is not None)
         holder["fix"].attach(lmp)
 
-    session = LammpsSession("in.spam_m", variables, workdir, before_setup=attach)
-    fix = holder["fix"]
-    record = run_lammps_method(session, problem, scene, params, L, progress=progress,
-                               internal_energy=lambda s: s.gather_scalar("d_e"), checkpoint=checkpoint,
-                               resumed=resumed, raise_if_failed=fix.raise_if_failed)
-    record.meta.update(threads=numba.get_num_threads(), callback_s=fix.seconds, verlet_builds=fix.verlet.builds,
+    with numba_threads():   # the fix sets them (its threads, fewer if ranks share the cores)
+        session = LammpsSession("in.spam_m", variables, workdir, before_setup=attach)
+        fix = holder["fix"]
+        record = run_lammps_method(session, problem, scene, params, L, progress=progress,
+                                   internal_energy=lambda s: s.gather_scalar("d_e"), checkpoint=checkpoint,
+                                   resumed=resumed, raise_if_failed=fix.raise_if_failed)
+        threads = numba.get_num_threads()
+    record.meta.update(threads=threads, callback_s=fix.seconds, verlet_builds=fix.verlet.builds,
                        callback_split_s={**fix.split, "moves": fix.seconds - sum(fix.split.values())})
     return record
