@@ -76,9 +76,10 @@ def cost(row: dict) -> float:
 def schedule(pending: list[dict], jobs: int, run, report) -> None:
     """Run the rows costliest first, ``jobs`` at once, one core each: with two or more cores and rows,
     a particle row runs on one thread. Two one-thread rows side by side finish sooner than the same
-    two rows one after the other on two threads each (SPAM and SPAM_M at n = 128: 37.2 s against
-    46.0 s, measured, README): the second thread speeds a run up by only 1.1-1.3 times. With one
-    job (or one row) the rows run one at a time with their default threads.
+    two rows one after the other on two threads each (measured, README: SPAM and SPAM_M at n = 128,
+    37.2 s against 46.0 s; at 256^2 in Table I, 216 s against 276 s): a second thread speeds a run
+    up by 1.1-1.3 times at n = 128, and by less than two at 256^2. With one job (or one row) the
+    rows run one at a time with their default threads.
     ``run(row, threads=...)`` in a worker process (None, or no threads: the default), ``report(row, meta)`` here."""
     queue = sorted(pending, key=cost, reverse=True)
     if jobs <= 1 or len(queue) <= 1:
