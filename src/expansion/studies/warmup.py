@@ -9,7 +9,10 @@ from __future__ import annotations
 
 import time
 
+import numpy as np
+
 import expansion.api as api
+from expansion.core import diagnostics
 from expansion.core.scene import Scene
 
 CASES = [("spam", 16, {}), ("spam_m", 16, {}), ("spam_m", 16, {"motion": "smoothed"}), ("euler", 12, {}),
@@ -32,4 +35,10 @@ def warmup(out=print) -> float:
             out(f"warmup: {method} skipped ({exc})")
             continue
         out(f"warmup: {method} {params or ''} compiled in {time.perf_counter() - t0:.1f} s")
+    # the dump analysis hands the K deposit plain (N, 2) arrays, another type than LAMMPS's (N, 3)
+    # views: a signature of its own (uncompiled, a first analysis took 8.1 s for 6 frames, then 0.6 s)
+    t0 = time.perf_counter()
+    x = np.column_stack([np.linspace(-6.0, 6.0, 8), np.zeros(8)])
+    diagnostics.hydrodynamic_ke_particles(x, np.zeros_like(x), 16.0, 3.0)
+    out(f"warmup: the dump analysis's K compiled in {time.perf_counter() - t0:.1f} s")
     return time.perf_counter() - start
