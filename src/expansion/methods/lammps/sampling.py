@@ -139,7 +139,6 @@ class _History:
         return {k: np.asarray(c[:n], dtype=float) for k, c in self.cols.items()}
 
 
-
 @contextlib.contextmanager
 def numba_threads(n: int | None = None):
     """The body with ``n`` numba threads (the K deposits, SPAM_M's fix; None: the body sets them), and

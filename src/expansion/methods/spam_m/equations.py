@@ -41,7 +41,7 @@ def _csr_open(x, rc):
     c0 = ext0 / n0 * (1 + 1e-12) + 1e-300
     c1 = ext1 / n1 * (1 + 1e-12) + 1e-300
     cell = np.empty(N, np.int64)
-    first = np.zeros(n0 * n1 + 1, np.int64)   # cell c's atoms: sorted[first[c]:first[c + 1]]
+    first = np.zeros(n0 * n1 + 1, np.int64)   # cell c's atoms: idx[first[c]:first[c + 1]]
     for i in range(N):
         a = min(int((x[i, 0] - lo0) / c0), n0 - 1)
         b = min(int((x[i, 1] - lo1) / c1), n1 - 1)
@@ -153,7 +153,7 @@ def _density_csr(x, start, nbr, h, m, rho, acc, inside, count):
                 acc[t, j] += w
                 inside[q] = nbr[k]
                 q += np.uint64(r2 < h2)
-            count[i] = q - start[i]
+            count[i] = np.int64(q) - start[i]   # (unsigned minus signed would go through a float)
             acc[t, i] += s
     for i in nb.prange(N):
         r = c
