@@ -175,7 +175,6 @@ class LagrangeSolver:
             self._workspaces[slot] = compiled.Workspace(self.n)
         return self._workspaces[slot]
 
-
     def forces_numpy(self, X, u, e, parts: bool = False):
         """``forces`` in NumPy: the definition (module docstring) and the kernel's test oracle.
 
