@@ -91,6 +91,8 @@ def test_figure_writers_draw_the_data_they_are_given(tmp_path):
 def _sleepy(row, threads=None):
     import time as _t
     start = _t.time()
+    if "barrier" in row:   # returns only once the other row holding it runs too
+        row["barrier"].wait(timeout=60)
     _t.sleep(row["sleep"])
     return dict(start=start, end=_t.time(), threads=threads)
 
@@ -104,16 +106,26 @@ def _rows():
 
 
 def test_schedule_runs_one_row_per_core_costliest_first_particle_rows_on_one_thread():
-    got = []
-    table1.schedule(_rows(), 2, _sleepy, lambda r, meta: got.append((r, meta)))
+    import multiprocessing
+    rows = _rows()
+    with multiprocessing.Manager() as manager:
+        # the two costliest rows meet at a barrier: if the schedule ran them one after the other,
+        # the first would wait for the second in vain (a broken barrier fails its row and the test)
+        barrier = manager.Barrier(2)
+        for r in rows:
+            if (r["label"], r["n"]) in {("P", 128), ("G", 192)}:
+                r["barrier"] = barrier
+        got = []
+        table1.schedule(rows, 2, _sleepy, lambda r, meta: got.append((r, meta)))
     assert len(got) == 5
     spans = {(r["label"], r["n"]): (m["start"], m["end"]) for r, m in got}
-    first = min(spans, key=lambda k: spans[k][0])
-    assert first == ("P", 128)                                   # the costliest row starts first
+    costliest = [spans[("P", 128)][0], spans[("G", 192)][0]]
+    others = [a for k, (a, _) in spans.items() if k not in {("P", 128), ("G", 192)}]
+    assert max(costliest) < min(others)                          # the costliest rows start first
+
     def running(t):
         return sum(a <= t < b for a, b in spans.values())
-    most = max(running(a) for a, _ in spans.values())
-    assert most == 2                                             # two rows at once, never more: one per core
+    assert max(running(a) for a, _ in spans.values()) <= 2       # never more than two rows: one per core
     assert {(r["layout"], m["threads"]) for r, m in got} == {("particles", 1), ("grid", None)}
 
 
