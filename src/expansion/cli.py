@@ -116,6 +116,9 @@ def _add_run(sub) -> None:
                    help="save a checkpoint every T time units beside the results folder (every method)")
     r.add_argument("--resume", action="store_true",
                    help="continue an interrupted run from its checkpoint (same options as before)")
+    r.add_argument("--k-every", type=_integer, default=None,
+                   help="particle methods: evaluate K at every K-th sample and at every sample around its turns, "
+                   "keeping only those [table1: 4; other scenes: 1, every sample]")
     r.add_argument("--mesh-png", action="store_true",
                    help="save the initial and final mesh as PNGs (lagrange)")
     r.add_argument("--out", default=None,
@@ -243,6 +246,8 @@ def cmd_run(args, rest) -> int:
         scene = scene.with_(dump_every=args.dump_every)
     if args.checkpoint_every is not None:
         scene = scene.with_(checkpoint_every=args.checkpoint_every)
+    if args.k_every is not None:
+        scene = scene.with_(k_every=args.k_every)
     if args.mesh_png:
         scene = scene.with_(images=tuple(scene.images) + ("mesh",))
     pl = api.plan(method.name, args.n, scene=scene, out=args.out, resume=args.resume, **params)

@@ -23,8 +23,9 @@ def dumped_run(request, tmp_path_factory):
     L = Problem(n).box("particles")
     out = tmp_path_factory.mktemp(request.param) / "run"
     every = 10 * dt
+    # K at every sample (k_every 1), so that every frame has its in-situ value to compare with
     rec = expansion.run(request.param, n, out=out, dt=dt, scene=Scene.table1().with_(
-        t_end=30 * every, dump_every=every, sample_every_tau=every / L))
+        t_end=30 * every, dump_every=every, sample_every_tau=every / L, k_every=1))
     return out, rec
 
 

@@ -205,3 +205,20 @@ def test_without_a_writable_cache_the_run_writes_its_own_table(tmp_path, monkeyp
     assert tables.lucy_table(6.0, 200) is None
     rec = expansion.run("spam", 16, scene=Scene.table1().with_(t_end=2.0), save=False, table_n=200)
     assert rec.meta["status"] == "ok" and blocker.read_text() == "not a folder"
+
+
+@pytest.mark.parametrize("method", ["spam", "spam_m"])
+def test_table1_k_at_every_fourth_sample_gives_the_extrema_of_every_sample(method):
+    # the Table I scene evaluates K at every 4th sample and around its turns (core.thinning); the
+    # samples it keeps are the full cadence's, number for number, and so are the extrema
+    full = expansion.run(method, 16, scene=Scene.table1().with_(k_every=1), save=False)
+    thin = expansion.run(method, 16, save=False)
+    assert thin.meta["samples_kept"] < 0.5 * full.meta["samples_kept"] == 0.5 * len(full.t)
+    for k in ("t_max", "K_max", "t_min", "K_min"):
+        assert thin.meta[k] == full.meta[k]
+    assert thin.meta["min_confirmed"] and 0 <= thin.meta["samples_taken"] - full.meta["samples_taken"] < 4
+    within = thin.t <= full.t[-1]
+    at = np.searchsorted(full.t, thin.t[within])
+    assert np.array_equal(full.t[at], thin.t[within])
+    for col in ("K", "K_particles", "E"):
+        assert np.array_equal(full[col][at], thin[col][within])

@@ -67,6 +67,10 @@ class Scene:
     images : PNGs to write beside the record: ``mesh`` (the initial and final Lagrangian mesh),
         ``snapshots`` (the snapshots in one panel row).
     checkpoint_every : time units between checkpoints, None: none.
+    k_every : a method whose K is dear (the particle methods' grid deposit) evaluates it at every
+        ``k_every``-th sample and at every sample in the two spans around each turn of those, and
+        keeps only those samples (:mod:`expansion.core.thinning`: the first extrema are those of the
+        full cadence); the grid methods' K is cheap and they keep every sample. 1: every sample.
     """
 
     name: str
@@ -81,6 +85,7 @@ class Scene:
     rise: float = 0.05
     images: tuple[str, ...] = ()
     checkpoint_every: float | None = None
+    k_every: int = 1
 
     def __post_init__(self):
         if self.stop not in STOPS:
@@ -94,6 +99,8 @@ class Scene:
             v = getattr(self, key)
             if v is not None and not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise InputError(f"{key.replace('_', '-')} must be a positive finite number, got {v!r}")
+        if isinstance(self.k_every, bool) or not isinstance(self.k_every, int) or self.k_every < 1:
+            raise InputError(f"k-every must be a whole number of samples >= 1, got {self.k_every!r}")
         if any(not (math.isfinite(x) and x >= 0) for x in self.snapshots_tau):
             raise InputError(f"snapshot times must be finite and >= 0, got {self.snapshots_tau}")
         if set(self.images) - set(IMAGES):
@@ -102,8 +109,9 @@ class Scene:
     # -- named scenes -------------------------------------------------------
     @classmethod
     def table1(cls) -> "Scene":
-        """K(t) until its first minimum is confirmed (Table I), with the energy and the method's checks."""
-        return cls(name="table1")
+        """K(t) until its first minimum is confirmed (Table I), with the energy and the method's checks;
+        a particle run evaluates K at every 4th sample (tau/50) and at every sample around its turns."""
+        return cls(name="table1", k_every=4)
 
     @classmethod
     def figures(cls) -> "Scene":

@@ -35,8 +35,9 @@ def warmup(out=print) -> float:
             out(f"warmup: {method} skipped ({exc})")
             continue
         out(f"warmup: {method} {params or ''} compiled in {time.perf_counter() - t0:.1f} s")
-    # the dump analysis hands the K deposit plain (N, 2) arrays, another type than LAMMPS's (N, 3)
-    # views: a signature of its own (uncompiled, a first analysis took 8.1 s for 6 frames, then 0.6 s)
+    # the dump analysis and the held samples of a thinned K cadence hand the K deposit plain (N, 2)
+    # arrays, another type than LAMMPS's (N, 3) views: a signature of its own (uncompiled, a first
+    # analysis took 8.1 s for 6 frames, then 0.6 s)
     t0 = time.perf_counter()
     x = np.column_stack([np.linspace(-6.0, 6.0, 8), np.zeros(8)])
     diagnostics.hydrodynamic_ke_particles(x, np.zeros_like(x), 16.0, 3.0)

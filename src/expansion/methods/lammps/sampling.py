@@ -26,6 +26,7 @@ import numpy as np
 from expansion.core import diagnostics as dg
 from expansion.core.errors import LammpsError
 from expansion.core.record import Record
+from expansion.core.thinning import Thinning
 
 
 class DeferredInterrupt:
@@ -74,21 +75,26 @@ class Observers:
     def columns(self) -> list[str]:
         return ["t"] + [c for q in self.wanted for c in self.ALL[q]]
 
-    def sample(self, t: float) -> tuple[dict, float]:
-        """(values of the wanted columns at time t, total energy for the guard)."""
+    def sample(self, t: float, hold: bool = False) -> tuple[dict, float, tuple | None]:
+        """(values of the wanted columns at time t, total energy for the guard, held state). With
+        ``hold``, K is left out of the values and the state it needs (copies of the positions and
+        velocities) is returned for :meth:`k_of` to evaluate later, or never (:class:`Thinning`)."""
         s = self.s
         v = s.local_velocities()[:, :2] if self.single else s.velocities()
         if not np.all(np.isfinite(v)):
             raise _NonFinite("non-finite velocities")
         kp = dg.particle_ke(v)
         U = s.variable("U")
-        out = {"t": t}
+        out, held = {"t": t}, None
         for q in self.wanted:
             if q == "K":
                 x = s.local_positions() if self.single else s.positions()
                 if not np.all(np.isfinite(x[:, :2])):
                     raise _NonFinite("non-finite positions")
-                out["K"] = dg.hydrodynamic_ke_particles(x, v, self.L, self.h)
+                if hold:
+                    held = (np.array(x[:, :2]), np.array(v))
+                else:
+                    out["K"] = self.k_of((x, v))
             elif q == "K_particles":
                 out["K_particles"] = kp
             elif q == "energy":
@@ -99,7 +105,11 @@ class Observers:
             elif q == "entropy":
                 e_int = self.internal_energy(s) if self.internal_energy is not None else None
                 out["S"] = dg.coarse_grained_entropy(s.positions(), s.velocities(), self.L, self.h, e_internal=e_int)
-        return out, kp + U
+        return out, kp + U, held
+
+    def k_of(self, state) -> float:
+        """K of positions and velocities (x, v)."""
+        return float(dg.hydrodynamic_ke_particles(state[0], state[1], self.L, self.h))
 
 
 class _NonFinite(Exception):
@@ -107,26 +117,29 @@ class _NonFinite(Exception):
 
 
 class _History:
-    """The recorded columns, the snapshots and the energy guard of one particle run."""
+    """The recorded columns, the snapshots and the energy guard of one particle run. K is evaluated at
+    the scene's ``k_every`` cadence and around its turns (:class:`Thinning`); every sample, kept or
+    not, passes the guard."""
 
-    def __init__(self, obs: Observers, max_drift: float):
+    def __init__(self, obs: Observers, max_drift: float, k_every: int = 1):
         self.obs, self.max_drift = obs, max_drift
-        self.cols = {k: [] for k in obs.columns()}
+        self.thin = Thinning(k_every if "K" in obs.wanted else 1, obs.k_of)
         self.snaps = {}
         self.E0, self.drift = None, 0.0
         self.seconds = 0.0          # time spent in the observers
+        self.fresh_k = False        # the last sample evaluated K
 
     def sample(self, t: float) -> str | None:
         """Record the wanted quantities at time t; the reason to stop, or None."""
         t0 = time.perf_counter()
         try:
-            values, E = self.obs.sample(t)
+            self.fresh_k = self.thin.next_is_coarse() and "K" in self.obs.wanted
+            values, E, held = self.obs.sample(t, hold=not self.thin.next_is_coarse())
+            self.thin.add(values, held)
         except _NonFinite as exc:
             return str(exc)
         finally:
             self.seconds += time.perf_counter() - t0
-        for k, val in values.items():
-            self.cols[k].append(val)
         self.E0 = E if self.E0 is None else self.E0
         drift = abs(E - self.E0) / abs(self.E0)
         self.drift = max(self.drift, drift) if math.isfinite(drift) else math.inf
@@ -134,9 +147,21 @@ class _History:
             return f"energy drift {drift:.3g} exceeds {self.max_drift:g}"
         return None
 
-    def columns(self) -> dict:
-        n = min(len(c) for c in self.cols.values())
-        return {k: np.asarray(c[:n], dtype=float) for k, c in self.cols.items()}
+    def min_confirmed(self, rise: float) -> bool:
+        """Whether the samples so far confirm K's first minimum (looked at only when K is new)."""
+        if not self.fresh_k:
+            return False
+        known = self.thin.known()
+        return dg.first_extrema([r["t"] for r in known], [r["K"] for r in known], rise)["min_confirmed"]
+
+    def finish(self) -> None:
+        t0 = time.perf_counter()
+        self.thin.flush()
+        self.seconds += time.perf_counter() - t0
+
+    def columns(self, rows=None) -> dict:
+        rows = self.thin.rows if rows is None else rows
+        return {k: np.asarray([r[k] for r in rows], dtype=float) for k in self.obs.columns()}
 
 
 @contextlib.contextmanager
@@ -166,7 +191,7 @@ def run_lammps_method(session, problem, scene, params, L, progress=None, interna
     every = max(1, int(round(scene.sample_interval(L) / dt))) if scene.sample_interval(L) is not None else 1
     t_stop = scene.end_time(L)
     nmax = int(math.ceil(t_stop / dt - 1e-9))
-    h = _History(Observers(session, problem, scene, L, internal_energy), params.max_drift)
+    h = _History(Observers(session, problem, scene, L, internal_energy), params.max_drift, scene.k_every)
     snap_steps = sorted({int(round(x * L / dt)) for x in scene.snapshots_tau if x * L <= t_stop + 1e-9})
     loop_start = time.perf_counter()
     ck_every = scene.checkpoint_every if checkpoint is not None else None
@@ -197,17 +222,19 @@ def run_lammps_method(session, problem, scene, params, L, progress=None, interna
             next_sample += every
             why = h.sample(clock())
             if why is None and session.step * dt >= next_ck * (1 - 1e-12):
-                checkpoint.save({}, dict(step=session.step, next_sample=next_sample, E0=h.E0, drift=h.drift),
-                                h.cols, h.snaps, write_restart=session.write_restart)
+                checkpoint.save({}, dict(step=session.step, next_sample=next_sample, E0=h.E0, drift=h.drift,
+                                         thinning=h.thin.state()),
+                                h.columns(), h.snaps, write_restart=session.write_restart)
                 next_ck += ck_every
             if progress is not None:
                 progress(session.step * dt, scene.progress_total(L, session.step * dt))
-            if scene.stop == "first-min" and dg.first_extrema(h.cols["t"], h.cols["K"], scene.rise)["min_confirmed"]:
+            if scene.stop == "first-min" and h.min_confirmed(scene.rise):
                 break
+    h.finish()
     status, message = ("ok", "") if why is None else ("unstable", f"stopped at t = {session.step * dt:.6g}: {why}")
     meta = dict(status=status, message=message, steps=session.step, dt=dt, t_end=session.step * dt,
                 sample_every_steps=every, loop_s=time.perf_counter() - loop_start, sample_s=h.seconds,
-                E0=h.E0, energy_drift=h.drift)
+                E0=h.E0, energy_drift=h.drift, samples_taken=h.thin.count, samples_kept=len(h.thin.rows))
     return Record(h.columns(), meta, h.snaps)
 
 
@@ -216,7 +243,9 @@ def _resume(session, h: _History, resumed) -> int:
     loop, loaded, snaps = resumed
     if session.step != loop["step"]:
         raise ValueError(f"the restart is of step {session.step}, its checkpoint of step {loop['step']}")
-    h.cols.update({k: list(v) for k, v in loaded.items() if k in h.cols})
+    keys = [k for k in h.obs.columns() if k in loaded]
+    rows = [{k: float(loaded[k][i]) for k in keys} for i in range(min((len(loaded[k]) for k in keys), default=0))]
+    h.thin.restore(rows, loop["thinning"])
     h.snaps.update(snaps)
     h.E0, h.drift = loop["E0"], loop["drift"]
     return loop["next_sample"]

@@ -118,21 +118,22 @@ def particle_defaults(sizes=(64, 128, 256), dts=(0.05, 0.1, 0.2, 0.3), cadences=
     trajectories are chaotic, and a flat minimum moves with any perturbation, dt or not; one move
     is one sample of that spread, too few to bound it).
 
-    One Table I run per method, size and dt (in the Table I folders, reused when finished with the
-    same code); the coarser cadences are the same run's history taken every 2nd or 4th sample, which
-    is exactly what a run at that cadence records. Returns one row per (method, n, dt, cadence).
+    One Table I run per method, size and dt with K at every sample (:func:`every_sample_scene`, its
+    own folders, reused when finished); the coarser cadences are the same run's history taken every
+    2nd or 4th sample, which is exactly what a run at that cadence records. Returns one row per (method, n, dt, cadence).
     """
     rows = []
     for method in ("spam", "spam_m"):
         for n in sizes:
             base = floor = None
             for dt in sorted(dts):
-                rec = _table1_run(method, n, root, dt=dt)
+                rec = _table1_run(method, n, root, scene=every_sample_scene(), dt=dt)
                 if floor is None:
                     base = first_extrema(rec.t, rec["K"])
                     res = _resolution_error(method, n, base, rec.meta["L"], rec.meta["M"])
                     shifts = [_shift(first_extrema(s.t, s["K"]), base) for s in
-                              (_table1_run(method, n, root, problem=dict(jitter=1e-9, seed=seed), dt=dt)
+                              (_table1_run(method, n, root, problem=dict(jitter=1e-9, seed=seed),
+                                           scene=every_sample_scene(), dt=dt)
                                for seed in seeds)]
                     floor = {k: max(sh[k] for sh in shifts) for k in KEYS4}
                 m = rec.meta
@@ -192,13 +193,21 @@ def chosen_cfl(rows: list[dict], limit: float = 1.0) -> float | None:
     return max(good) if good else None
 
 
-def _table1_run(method, n, root, problem=None, **params):
-    """A Table I run in its folder (the Table I scene; a perturbed problem gets a folder of its own).
-    Finished runs of other code versions are reused (the rows say which commit ran them): these
-    runs are long, and the dt and cadence they measure are the physics code's, not the studies'."""
-    folder = api.default_out(method, n, Scene.table1(), root, problem=problem, **params)
-    return api.finished(folder, method, Scene.table1(), problem=problem, stale=True, **params) \
-        or api.run(method, n, out=folder, problem=problem, **params)
+def every_sample_scene() -> Scene:
+    """The Table I scene with K at every sample (``k_every`` 1), in a folder of its own: the cadence
+    measurement takes its coarser cadences from these histories."""
+    return Scene.table1().with_(name="table1-every-sample", k_every=1)
+
+
+def _table1_run(method, n, root, problem=None, scene=None, **params):
+    """A Table I run in its folder (``scene``, the Table I scene by default; a perturbed problem gets
+    a folder of its own). Finished runs of other code versions are reused (the rows say which
+    commit ran them): these runs are long, and the dt and cadence they measure are the physics
+    code's, not the studies'."""
+    scene = scene or Scene.table1()
+    folder = api.default_out(method, n, scene, root, problem=problem, **params)
+    return api.finished(folder, method, scene, problem=problem, stale=True, **params) \
+        or api.run(method, n, scene=scene, out=folder, problem=problem, **params)
 
 
 def _shift(ext: dict, base: dict) -> dict:
