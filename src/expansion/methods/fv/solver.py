@@ -19,11 +19,14 @@ Choices:
 * The time step is pyro's CFL limit (cfl 0.8 of dx / max(|u| + c)), without its start-up ramp;
   steps are shortened to land on the scene's sample times, or, with ``sample_every_tau = None``,
   every step is recorded (the reference ladder: the CFL alone sets the steps at every level).
-* The default solver's characteristic tracing (``pyro.compressible.interface.states``) runs as
-  a compiled drop-in of the same equations (``tracing.py`` beside this file; ``--tracing pyro``
-  for pyro's own): pyro's allocates a dozen small arrays per cell and took half of every step.
-  Tests hold the drop-in to 1e-13 of pyro's function and whole runs to 1e-12 of K; the other
-  solvers do not call it.
+* The default solver's characteristic tracing (``pyro.compressible.interface.states``), its
+  monotonised-central slope limiters (``pyro.mesh.reconstruction.limit``) and its HLLC Riemann
+  solver (``pyro.compressible.riemann.riemann_hllc``) run as compiled drop-ins of the same
+  equations (``tracing.py`` beside this file; ``--tracing pyro`` for pyro's own): pyro's
+  tracing allocates a dozen small arrays per cell and took half of every step, its limiters a
+  dozen whole-grid NumPy temporaries per variable and direction, its HLLC three small arrays per
+  face. Tests hold the tracing to 1e-13 of pyro's function, the limiters and HLLC to pyro's
+  numbers bit for bit, and whole runs to 1e-12 of K; the other solvers do not call them.
 * pyro writes its full parameter file, ``inputs.auto``, into the working folder; it is kept
   beside the results as ``pyro-inputs.auto`` (the run's settings in pyro's own words).
 
@@ -64,8 +67,8 @@ class Params:
     cfl: float = option(0.8, "fraction of the CFL time step", low=0.0, high=1.0, low_open=True)
     rho_floor: float = option(1e-3, "density of the gas that stands in for vacuum (free expansion)",
                               low=0.0, low_open=True)
-    tracing: str = option("compiled", "the CTU solver's characteristic tracing: compiled (expansion's drop-in, "
-                          "the same equations, 20 times faster) or pyro (pyro's own)", choices=TRACINGS,
+    tracing: str = option("compiled", "the CTU solver's characteristic tracing, slope limiters and HLLC solver: "
+                          "compiled (expansion's drop-ins, the same equations) or pyro (pyro's own)", choices=TRACINGS,
                           run_only=True)
 
     def __post_init__(self):
@@ -156,7 +159,8 @@ class FVSolver(ConservedTotals):
         self._load(U)
         self.sim.dt = dt
         try:
-            with tracing.use() if self.p.tracing == "compiled" else contextlib.nullcontext():
+            compiled = self.p.tracing == "compiled" and self.p.solver == "compressible"
+            with tracing.use() if compiled else contextlib.nullcontext():
                 self.sim.evolve()
         except AssertionError as exc:   # pyro asserts rho > 0 and e > 0 on the state it starts from
             self.refused = f"pyro refused the state: {exc}"

@@ -1,4 +1,5 @@
-"""A compiled drop-in for pyro-hydro's characteristic tracing, ``pyro.compressible.interface.states``.
+"""Compiled drop-ins for pyro-hydro's characteristic tracing (``pyro.compressible.interface.states``)
+and its monotonised-central slope limiters (``pyro.mesh.reconstruction.limit``).
 
 pyro's unsplit CTU scheme predicts each cell's primitive state (rho, u, v, p and any species) to its
 faces with the limited slopes, keeping only the characteristic waves that reach the face within
@@ -9,6 +10,13 @@ measured with cProfile). :func:`states` below is the same arithmetic with the ei
 out as scalars; every other part of the scheme (reconstruction, limiter, flattening, transverse
 corrections, Riemann solver, update) stays pyro's. Tests hold it to 1e-13 of pyro's own function in
 both directions, and whole runs to 1e-12; ``--tracing pyro`` runs pyro's own.
+
+pyro's limiters build each of the 4 variables' slopes in both directions from a dozen whole-array
+NumPy temporaries (``np.where`` over the grid, twice for the 4th-order limiter, which calls the
+2nd-order one first): a quarter of an fv step at 96^2 (limit4 4.0 of 15.4 s under cProfile).
+:func:`mc_slopes` is the same selection cell by cell, in the same order of operations, so its
+slopes are pyro's bit for bit (a test compares them with ``==``); the limiter 0 (unlimited) stays
+pyro's.
 """
 from __future__ import annotations
 
@@ -16,6 +24,7 @@ import math
 
 import numba as nb
 import numpy as np
+from pyro.compressible.riemann import estimate_wave_speed
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -85,16 +94,126 @@ def states(idir, ng, dx, dloga, dt, irho, iu, iv, ip, ix, nspec, gamma, qv, dqv)
     return q_l, q_r
 
 
+@nb.njit(cache=True, inline="always")
+def _mc(dc, dl, dr):
+    """pyro's selection: 2 min(|dl|, |dr|) with their sign against dc, zero at an extremum (dl dr <= 0)."""
+    d1 = 2.0 * (dl if abs(dl) < abs(dr) else dr)
+    d = dc if abs(dc) < abs(d1) else d1
+    return d if dl * dr > 0.0 else 0.0
+
+
+@nb.njit(cache=True)
+def mc_slopes(a, ng, idir, fourth):
+    """``pyro.mesh.reconstruction.limit2`` (``fourth`` False) or ``limit4`` (True) of the 2-d array
+    ``a`` (ng ghost cells per side) in direction ``idir``: limited slopes on the valid region with two
+    ghost cells around it, zero elsewhere, as pyro's."""
+    qx, qy = a.shape
+    two = np.zeros((qx, qy))
+    for i in range(ng - 2, qx - ng + 2):
+        for j in range(ng - 2, qy - ng + 2):
+            ap, am = (a[i + 1, j], a[i - 1, j]) if idir == 1 else (a[i, j + 1], a[i, j - 1])
+            two[i, j] = _mc(0.5 * (ap - am), ap - a[i, j], a[i, j] - am)
+    if not fourth:
+        return two
+    out = np.zeros((qx, qy))
+    for i in range(ng - 2, qx - ng + 2):
+        for j in range(ng - 2, qy - ng + 2):
+            if idir == 1:
+                ap, am, lp, lm = a[i + 1, j], a[i - 1, j], two[i + 1, j], two[i - 1, j]
+            else:
+                ap, am, lp, lm = a[i, j + 1], a[i, j - 1], two[i, j + 1], two[i, j - 1]
+            dc = (2.0 / 3.0) * (ap - am - 0.25 * (lp + lm))
+            out[i, j] = _mc(dc, ap - a[i, j], a[i, j] - am)
+    return out
+
+
+@nb.njit(cache=True, inline="always")
+def _flux(idir, gamma, idens, ixmom, iymom, iener, irhoX, nspec, U, F, i, j, S, W):
+    """F[i, j] = pyro's ``consFlux`` of the state U (Cartesian), plus S (W - U) where W is given (a
+    star state, the HLLC correction); written in place, the operations in pyro's order."""
+    u = v = 0.0
+    if U[idens] != 0.0:
+        u = U[ixmom] / U[idens]
+        v = U[iymom] / U[idens]
+    p = (U[iener] - 0.5 * U[idens] * (u * u + v * v)) * (gamma - 1.0)
+    un = u if idir == 1 else v
+    for m in range(U.shape[0]):
+        F[i, j, m] = U[m] * un
+    if idir == 1:
+        F[i, j, ixmom] += p
+    else:
+        F[i, j, iymom] += p
+    F[i, j, iener] = (U[iener] + p) * un
+    if W.shape[0] > 0:
+        for m in range(U.shape[0]):
+            F[i, j, m] = F[i, j, m] + S * (W[m] - U[m])
+
+
+@nb.njit(cache=True)
+def hllc(idir, ng, idens, ixmom, iymom, iener, irhoX, nspec, lower_solid, upper_solid, gamma, U_l, U_r):
+    """``pyro.compressible.riemann.riemann_hllc`` (same arguments, same fluxes bit for bit): Toro's
+    HLLC with pyro's wave-speed estimate (``estimate_wave_speed``, called as it is), without the
+    three small arrays pyro's flux function allocates at every face."""
+    qx, qy, nvar = U_l.shape
+    F = np.zeros((qx, qy, nvar))
+    smallc = smallp = 1.e-10
+    star = np.zeros(nvar)
+    none = np.zeros(0)
+    for i in range(ng - 1, qx - ng + 1):
+        for j in range(ng - 1, qy - ng + 1):
+            rho_l = U_l[i, j, idens]
+            un_l = U_l[i, j, ixmom] / rho_l if idir == 1 else U_l[i, j, iymom] / rho_l
+            ut_l = U_l[i, j, iymom] / rho_l if idir == 1 else U_l[i, j, ixmom] / rho_l
+            rhoe_l = U_l[i, j, iener] - 0.5 * rho_l * (un_l**2 + ut_l**2)
+            p_l = max(rhoe_l * (gamma - 1.0), smallp)
+            rho_r = U_r[i, j, idens]
+            un_r = U_r[i, j, ixmom] / rho_r if idir == 1 else U_r[i, j, iymom] / rho_r
+            ut_r = U_r[i, j, iymom] / rho_r if idir == 1 else U_r[i, j, ixmom] / rho_r
+            rhoe_r = U_r[i, j, iener] - 0.5 * rho_r * (un_r**2 + ut_r**2)
+            p_r = max(rhoe_r * (gamma - 1.0), smallp)
+            c_l = max(smallc, np.sqrt(gamma * p_l / rho_l))
+            c_r = max(smallc, np.sqrt(gamma * p_r / rho_r))
+            S_l, S_r = estimate_wave_speed(rho_l, un_l, p_l, c_l, rho_r, un_r, p_r, c_r, gamma)
+            S_c = (p_r - p_l + rho_l * un_l * (S_l - un_l) - rho_r * un_r * (S_r - un_r)) / \
+                (rho_l * (S_l - un_l) - rho_r * (S_r - un_r))
+            if S_r <= 0.0:
+                _flux(idir, gamma, idens, ixmom, iymom, iener, irhoX, nspec, U_r[i, j], F, i, j, 0.0, none)
+            elif S_c <= 0.0 < S_r or S_l < 0.0 < S_c:
+                # the star state on the face's side of the contact: R* (pyro's test first), else L*
+                right = S_c <= 0.0 < S_r
+                U, rho, un, ut, p, S = (U_r[i, j], rho_r, un_r, ut_r, p_r, S_r) if right else \
+                    (U_l[i, j], rho_l, un_l, ut_l, p_l, S_l)
+                f = rho * (S - un) / (S - S_c)
+                star[idens] = f
+                star[ixmom] = f * S_c if idir == 1 else f * ut
+                star[iymom] = f * ut if idir == 1 else f * S_c
+                star[iener] = f * (U[iener] / rho + (S_c - un) * (S_c + p / (rho * (S - un))))
+                for m in range(irhoX, irhoX + nspec):
+                    star[m] = f * U[m] / rho
+                _flux(idir, gamma, idens, ixmom, iymom, iener, irhoX, nspec, U, F, i, j, S, star)
+            else:
+                _flux(idir, gamma, idens, ixmom, iymom, iener, irhoX, nspec, U_l[i, j], F, i, j, 0.0, none)
+    return F
+
+
 class use:
-    """Context: pyro's unsplit fluxes call :func:`states` instead of their own while inside."""
+    """Context: pyro's unsplit fluxes call :func:`states`, :func:`mc_slopes` and :func:`hllc`
+    instead of their own while inside."""
 
     def __enter__(self):
         import pyro.compressible.unsplit_fluxes as uf
-        self._ifc = uf.ifc
-        self._orig = uf.ifc.states
-        uf.ifc.states = states
+        self._ifc, self._rec, self._riemann = uf.ifc, uf.reconstruction, uf.riemann
+        self._orig = uf.ifc.states, uf.reconstruction.limit, uf.riemann.riemann_hllc
+        pyro_limit = self._orig[1]
+
+        def limit(data, myg, idir, limiter):
+            if limiter not in (1, 2):
+                return pyro_limit(data, myg, idir, limiter)
+            return mc_slopes(np.asarray(data), myg.ng, idir, limiter == 2)
+
+        uf.ifc.states, uf.reconstruction.limit, uf.riemann.riemann_hllc = states, limit, hllc
         return self
 
     def __exit__(self, *exc):
-        self._ifc.states = self._orig
+        self._ifc.states, self._rec.limit, self._riemann.riemann_hllc = self._orig
         return False
