@@ -307,7 +307,7 @@ def finished(folder: str | os.PathLike, method: str, scene: Scene, stale: bool =
 def checkpointed(folder: str | os.PathLike, method: str, n: int, scene: Scene, problem: dict | None = None,
                  **params) -> Record | None:
     """The history so far of an unfinished run whose results folder is ``folder``: the time series its
-    checkpoint holds (every sample up to the checkpoint's time) as a Record whose meta has the
+    checkpoint holds (every kept sample up to the checkpoint's time) as a Record whose meta has the
     method, n, L, M, params, ``status`` 'partial', the checkpoint's ``t_end`` and ``steps``; None if
     there is no checkpoint. Reads only (the run may still be going: its checkpoints are replaced by
     a rename). InputError if the checkpoint is of other settings. Each step depends on the past
