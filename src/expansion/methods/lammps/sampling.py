@@ -159,9 +159,9 @@ class _History:
         self.thin.flush()
         self.seconds += time.perf_counter() - t0
 
-    def columns(self, rows=None) -> dict:
-        rows = self.thin.rows if rows is None else rows
-        return {k: np.asarray([r[k] for r in rows], dtype=float) for k in self.obs.columns()}
+    def columns(self) -> dict:
+        """The kept samples' columns."""
+        return {k: np.asarray([r[k] for r in self.thin.rows], dtype=float) for k in self.obs.columns()}
 
 
 @contextlib.contextmanager
