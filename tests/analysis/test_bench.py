@@ -159,3 +159,20 @@ def test_the_reference_ticker_logs_progress_at_its_interval_with_what_is_left():
     now[0] = 3700.0
     tick(470.0, 1000.0)
     assert len(said) == 1
+
+
+@pytest.mark.lammps
+def test_the_cadence_measurement_reads_runs_with_k_at_every_sample(tmp_path):
+    # the Table I scene keeps K at every 4th sample and around its turns; the defaults bench takes
+    # its coarser cadences from every sample, so it runs the Table I scene with k_every 1, in
+    # folders of its own (never the Table I rows')
+    from expansion.studies.bench import defaults
+    rows = defaults.particle_defaults(sizes=(16,), dts=(0.2, 0.3), seeds=(7,), root=tmp_path, out=lambda s: None)
+    assert len(rows) == 2 * 2 * 3 and {r["cadence"] for r in rows} == {"tau/200", "tau/100", "tau/50"}
+    assert not (tmp_path / "table1").exists()
+    summaries = [json.loads(p.read_text()) for p in (tmp_path / "table1-every-sample").glob("*/summary.json")]
+    assert len(summaries) == 2 * 3                     # two methods: two time steps and one nudged lattice
+    assert all(s["samples_kept"] == s["samples_taken"] and s["scene_settings"]["k_every"] == 1 for s in summaries)
+    for r in rows:                                     # the base run at full cadence is its own baseline
+        if r["dt"] == 0.2 and r["cadence"] == "tau/200":
+            assert all(r[f"err_{k}"] == 0 for k in defaults.KEYS4)
