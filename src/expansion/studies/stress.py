@@ -120,7 +120,8 @@ def _long_runs(add) -> None:
     for method in ("spam", "spam_m", "euler", "lagrange"):
         n = SMALL[method]
         L = _L(method, n)
-        rec = _run(method, n, Scene.table1().with_(t_end=10 * L, sample_every_tau=1 / 50))
+        # K at every sample (k_every 1): "bounded" is a statement about all of them, not the extrema
+        rec = _run(method, n, Scene.table1().with_(t_end=10 * L, sample_every_tau=1 / 50, k_every=1))
         m = rec.meta
         bounded = max(rec["K"]) <= rec["E"][0]
         add("(c) 10 tau", method, f"{m['status']}: energy drift {m['energy_drift']:.2g}, K bounded: {bounded}, "
