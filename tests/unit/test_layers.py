@@ -27,7 +27,8 @@ LOCAL_OK = {  # (module, imported) -> why the import waits for its function
     ("expansion.plotting", "matplotlib.collections"): "the same",
     ("expansion.methods.lammps.runner", "lammps"): "liblammps.so needs libmpi.so.12 loaded with RTLD_GLOBAL first",
     ("expansion.methods.fv.solver", "pyro"): "0.44 s to import (it loads matplotlib); only fv runs need it",
-    ("expansion.methods.fv.tracing", "pyro"): "the same: the drop-in is put in place only while fv runs",
+    ("expansion.methods.fv.solver", "expansion.methods.fv.tracing"): "the drop-ins import pyro at module level (1 s "
+    "with matplotlib): only a run of fv's default solver loads them",
     ("expansion.studies.bench.speed", "expansion.analysis.dumps"): "MDAnalysis takes a second to import; the CLI "
     "loads this module for every command",
 }
@@ -121,6 +122,14 @@ def test_each_allowed_local_import_still_exists(mod, why):
     path, is_pkg = _modules()[module]
     assert any(local and (name == imported or name.startswith(imported + "."))
                for name, _, local in _imports(module, path, is_pkg, _modules())), (module, imported, why)
+
+
+def test_the_cli_and_the_methods_do_not_import_pyro_or_matplotlib():
+    # about 1 s of every run's start-up: only fv (pyro) and drawing (matplotlib) may load them
+    code = ("import sys, expansion.cli, expansion.methods; "
+            "print(sorted(m for m in ('pyro', 'matplotlib', 'MDAnalysis') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]"
 
 
 def test_threads_sleep_when_idle_unless_the_user_says_otherwise():

@@ -45,7 +45,6 @@ import numpy as np
 
 from expansion.core.params import check, option
 from expansion.core.problem import GAMMA
-from expansion.methods.fv import tracing
 from expansion.methods.grid_driver import ConservedTotals, run_grid
 
 SOLVERS = ("compressible", "compressible_rk", "compressible_fv4")
@@ -160,6 +159,8 @@ class FVSolver(ConservedTotals):
         self.sim.dt = dt
         try:
             compiled = self.p.tracing == "compiled" and self.p.solver == "compressible"
+            if compiled:
+                from expansion.methods.fv import tracing   # deferred: it imports pyro (1 s with matplotlib)
             with tracing.use() if compiled else contextlib.nullcontext():
                 self.sim.evolve()
         except AssertionError as exc:   # pyro asserts rho > 0 and e > 0 on the state it starts from

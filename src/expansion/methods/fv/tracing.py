@@ -24,6 +24,7 @@ import math
 
 import numba as nb
 import numpy as np
+import pyro.compressible.unsplit_fluxes as uf
 from pyro.compressible.riemann import estimate_wave_speed
 
 
@@ -201,7 +202,6 @@ class use:
     instead of their own while inside."""
 
     def __enter__(self):
-        import pyro.compressible.unsplit_fluxes as uf
         self._ifc, self._rec, self._riemann = uf.ifc, uf.reconstruction, uf.riemann
         self._orig = uf.ifc.states, uf.reconstruction.limit, uf.riemann.riemann_hllc
         pyro_limit = self._orig[1]
