@@ -74,16 +74,13 @@ class Thinning:
             self._commit(s)
         self.spans = []
 
-    def evaluate_held(self) -> None:
-        """Evaluate every held sample now, without deciding whether it is kept (for a checkpoint,
-        which stores numbers, not states; the history comes out the same as without it)."""
+    def state(self) -> dict:
+        """The held samples and the turn detector, as JSON, for a checkpoint. A checkpoint stores
+        numbers, not states, so every held sample is evaluated now, without deciding whether it is
+        kept: the history comes out the same as without the checkpoint."""
         for s in self.spans:
             for f in s["fine"]:
                 self._evaluate(f)
-
-    def state(self) -> dict:
-        """The held samples and the turn detector, as JSON (after :meth:`evaluate_held`)."""
-        self.evaluate_held()
         return dict(count=self.count, turns=self.turns, evaluations=self.evaluations,
                     spans=[dict(fine=[f[0] for f in s["fine"]], coarse=s["coarse"], keep=s["keep"])
                            for s in self.spans])

@@ -1,5 +1,8 @@
-"""Compiled drop-ins for pyro-hydro's characteristic tracing (``pyro.compressible.interface.states``)
-and its monotonised-central slope limiters (``pyro.mesh.reconstruction.limit``).
+"""Compiled drop-ins for three kernels of pyro-hydro's unsplit CTU solver: its characteristic tracing
+(``pyro.compressible.interface.states``), its monotonised-central slope limiters
+(``pyro.mesh.reconstruction.limit``) and its HLLC Riemann solver
+(``pyro.compressible.riemann.riemann_hllc``). Everything else (reconstruction driver, flattening,
+transverse corrections, update) stays pyro's; ``--tracing pyro`` runs pyro's own for all three.
 
 pyro's unsplit CTU scheme predicts each cell's primitive state (rho, u, v, p and any species) to its
 faces with the limited slopes, keeping only the characteristic waves that reach the face within
@@ -7,9 +10,8 @@ the step (Colella 1990; the equations are in pyro's docstring of ``states``). py
 eigenvectors into small arrays from Python lists and takes the projections with ``np.dot`` in every
 cell, so the call allocates a dozen arrays per cell: half of an fv step at 96^2 (2.5 s of 4.9 s,
 measured with cProfile). :func:`states` below is the same arithmetic with the eigenvectors written
-out as scalars; every other part of the scheme (reconstruction, limiter, flattening, transverse
-corrections, Riemann solver, update) stays pyro's. Tests hold it to 1e-13 of pyro's own function in
-both directions, and whole runs to 1e-12; ``--tracing pyro`` runs pyro's own.
+out as scalars. Tests hold it to 1e-13 of pyro's own function in both directions, and whole runs
+to 1e-12.
 
 pyro's limiters build each of the 4 variables' slopes in both directions from a dozen whole-array
 NumPy temporaries (``np.where`` over the grid, twice for the 4th-order limiter, which calls the
@@ -17,6 +19,11 @@ NumPy temporaries (``np.where`` over the grid, twice for the 4th-order limiter, 
 :func:`mc_slopes` is the same selection cell by cell, in the same order of operations, so its
 slopes are pyro's bit for bit (a test compares them with ``==``); the limiter 0 (unlimited) stays
 pyro's.
+
+pyro's HLLC allocates three small arrays at every face (its flux function's result and the
+temporaries of the star-state correction): a third of a step at 96^2. :func:`hllc` writes each
+face's flux in place, in pyro's order of operations, calling pyro's own wave-speed estimate; its
+fluxes are pyro's bit for bit (tested on states that reach all four of its regions).
 """
 from __future__ import annotations
 
@@ -129,7 +136,7 @@ def mc_slopes(a, ng, idir, fourth):
 
 
 @nb.njit(cache=True, inline="always")
-def _flux(idir, gamma, idens, ixmom, iymom, iener, irhoX, nspec, U, F, i, j, S, W):
+def _flux(idir, gamma, idens, ixmom, iymom, iener, U, F, i, j, S, W):
     """F[i, j] = pyro's ``consFlux`` of the state U (Cartesian), plus S (W - U) where W is given (a
     star state, the HLLC correction); written in place, the operations in pyro's order."""
     u = v = 0.0
@@ -178,7 +185,7 @@ def hllc(idir, ng, idens, ixmom, iymom, iener, irhoX, nspec, lower_solid, upper_
             S_c = (p_r - p_l + rho_l * un_l * (S_l - un_l) - rho_r * un_r * (S_r - un_r)) / \
                 (rho_l * (S_l - un_l) - rho_r * (S_r - un_r))
             if S_r <= 0.0:
-                _flux(idir, gamma, idens, ixmom, iymom, iener, irhoX, nspec, U_r[i, j], F, i, j, 0.0, none)
+                _flux(idir, gamma, idens, ixmom, iymom, iener, U_r[i, j], F, i, j, 0.0, none)
             elif S_c <= 0.0 < S_r or S_l < 0.0 < S_c:
                 # the star state on the face's side of the contact: R* (pyro's test first), else L*
                 right = S_c <= 0.0 < S_r
@@ -191,9 +198,9 @@ def hllc(idir, ng, idens, ixmom, iymom, iener, irhoX, nspec, lower_solid, upper_
                 star[iener] = f * (U[iener] / rho + (S_c - un) * (S_c + p / (rho * (S - un))))
                 for m in range(irhoX, irhoX + nspec):
                     star[m] = f * U[m] / rho
-                _flux(idir, gamma, idens, ixmom, iymom, iener, irhoX, nspec, U, F, i, j, S, star)
+                _flux(idir, gamma, idens, ixmom, iymom, iener, U, F, i, j, S, star)
             else:
-                _flux(idir, gamma, idens, ixmom, iymom, iener, irhoX, nspec, U_l[i, j], F, i, j, 0.0, none)
+                _flux(idir, gamma, idens, ixmom, iymom, iener, U_l[i, j], F, i, j, 0.0, none)
     return F
 
 
@@ -202,7 +209,6 @@ class use:
     instead of their own while inside."""
 
     def __enter__(self):
-        self._ifc, self._rec, self._riemann = uf.ifc, uf.reconstruction, uf.riemann
         self._orig = uf.ifc.states, uf.reconstruction.limit, uf.riemann.riemann_hllc
         pyro_limit = self._orig[1]
 
@@ -215,5 +221,5 @@ class use:
         return self
 
     def __exit__(self, *exc):
-        self._ifc.states, self._rec.limit, self._riemann.riemann_hllc = self._orig
+        uf.ifc.states, uf.reconstruction.limit, uf.riemann.riemann_hllc = self._orig
         return False

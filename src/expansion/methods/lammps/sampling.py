@@ -133,8 +133,9 @@ class _History:
         """Record the wanted quantities at time t; the reason to stop, or None."""
         t0 = time.perf_counter()
         try:
-            self.fresh_k = self.thin.next_is_coarse() and "K" in self.obs.wanted
-            values, E, held = self.obs.sample(t, hold=not self.thin.next_is_coarse())
+            coarse = self.thin.next_is_coarse()
+            self.fresh_k = coarse and "K" in self.obs.wanted
+            values, E, held = self.obs.sample(t, hold=not coarse)
             self.thin.add(values, held)
         except _NonFinite as exc:
             return str(exc)
