@@ -24,7 +24,7 @@ from expansion.core.errors import InputError
 from expansion.core.params import check, option
 from expansion.methods.lammps.decks import deck_variables, resume_from, write_data
 from expansion.methods.lammps.runner import LammpsSession
-from expansion.methods.lammps.sampling import numba_threads, run_lammps_method
+from expansion.methods.lammps.sampling import numba_threads, run_lammps_method, sample_steps
 from expansion.methods.lammps.tables import lucy_table
 
 PAIR_STYLES = ("table", "lepton")
@@ -61,8 +61,10 @@ def memory_bytes(problem, params) -> float:
     return 2.5e8 + 1.0e3 * problem.N
 
 
-def run(problem, scene, params: Params, workdir, progress=None, checkpoint=None):
-    """Advance the particles in LAMMPS, recording what ``scene`` asks for."""
+def open_session(problem, scene, params: Params, workdir, checkpoint=None, hooked: bool = True):
+    """(session, resumed): LAMMPS set up on the lattice (or the checkpoint's restart) at t = 0 forces,
+    with the sampling hook at the scene's cadence (``hooked``; without it a caller steps and reads
+    between runs)."""
     x, L = problem.lattice()
     data = str(workdir / f"spam-n{problem.n}.data")
     write_data(data, x, L, f"{problem.name} lattice, n = {problem.n}, L = {L:g} (expansion)")
@@ -72,9 +74,15 @@ def run(problem, scene, params: Params, workdir, progress=None, checkpoint=None)
         deck["table_file"] = str(table)   # the cached table: the deck skips pair_write
     variables = deck_variables(problem, scene, data, params.dt, params.threads, **deck)
     resumed, variables = resume_from(checkpoint, variables)
+    hook = sample_steps(scene, L, params.dt) if hooked else None
+    return LammpsSession("in.spam", variables, workdir, hook_every=hook), resumed
+
+
+def run(problem, scene, params: Params, workdir, progress=None, checkpoint=None):
+    """Advance the particles in LAMMPS, recording what ``scene`` asks for."""
     with numba_threads(params.threads):   # the K deposits on the run's threads too
-        session = LammpsSession("in.spam", variables, workdir)
-        record = run_lammps_method(session, problem, scene, params, L, progress=progress,
+        session, resumed = open_session(problem, scene, params, workdir, checkpoint)
+        record = run_lammps_method(session, problem, scene, params, problem.box("particles"), progress=progress,
                                    checkpoint=checkpoint, resumed=resumed)
     record.meta["threads"] = max(1, params.threads)   # OpenMP threads (0: the plain styles, one)
     return record

@@ -1,16 +1,19 @@
 """The sampling loop shared by the LAMMPS particle methods.
 
-LAMMPS owns the time loop; this hands it the scene's cadence: advance to the next sample, evaluate
-only the quantities the scene lists (one observer each), test the stop rule and the stability
-guard. The guard (total-energy drift above ``params.max_drift``, non-finite positions or velocities,
-a LAMMPS ERROR during the run) stops the run, keeps its history and says when and why in
-``meta['status'] / ['message']``.
+LAMMPS owns the time loop; this hands it the scene's cadence. The samples are taken inside one
+LAMMPS run, by the session's hook (``LammpsSession(hook_every=...)``) at every sample step: evaluate
+only the quantities the scene lists (one observer each), test the stop rule and the stability guard,
+and end the run there if either says so. A run is broken only where LAMMPS must stand still: a
+snapshot, a checkpoint (a restart file), the end. The guard (total-energy drift above
+``params.max_drift``, non-finite positions or velocities, a LAMMPS ERROR during the run) stops the
+run, keeps its history and says when and why in ``meta['status'] / ['message']``.
 
 Interrupts: SIGINT and SIGTERM only note themselves while LAMMPS runs (:class:`DeferredInterrupt`);
-the loop stops at the end of the current chunk with KeyboardInterrupt. A signal that arrived inside a
-Python fix's ctypes callback would otherwise be printed and swallowed by ctypes, leaving a
-half-finished callback behind. A Python error inside such a callback is kept by the fix and raised
-here, after the chunk, as the bug it is (never reported as an instability).
+the hook ends the run at the next sample step and the loop raises KeyboardInterrupt there. A signal
+that arrived inside a ctypes callback would otherwise be printed and swallowed by ctypes, leaving a
+half-finished callback behind. A Python error inside a callback (a Python fix's, or the sampler's)
+is kept, ends the run at the next sample step and is raised here as the bug it is (never reported
+as an instability).
 """
 from __future__ import annotations
 
@@ -84,7 +87,7 @@ class Observers:
         if not np.all(np.isfinite(v)):
             raise _NonFinite("non-finite velocities")
         kp = dg.particle_ke(v)
-        U = s.variable("U")
+        U = s.internal_energy()
         out, held = {"t": t}, None
         for q in self.wanted:
             if q == "K":
@@ -178,64 +181,110 @@ def numba_threads(n: int | None = None):
         numba.set_num_threads(previous)
 
 
+def sample_steps(scene, L: float, dt: float) -> int:
+    """Steps between samples (1 if the scene samples only its end)."""
+    interval = scene.sample_interval(L)
+    return max(1, int(round(interval / dt))) if interval is not None else 1
+
+
+class _Loop:
+    """What happens at a sample step: the sample, the stability guard, the checkpoint's and the stop
+    rule's verdicts. It runs inside LAMMPS's run (the session's hook) and, for a run's last step that
+    is no hook step, after it; :meth:`at` returns whether the run must end at this step."""
+
+    def __init__(self, h: _History, scene, L, dt, every, nmax, ck_every, progress, interrupt):
+        self.h, self.scene, self.L, self.dt, self.every, self.nmax = h, scene, L, dt, every, nmax
+        self.ck_every, self.progress, self.interrupt = ck_every, progress, interrupt
+        self.next_sample, self.next_ck, self.why = every, math.inf, None
+        self.seen = None            # the last step sampled
+        self.checkpoint_due = self.done = False
+
+    def clock(self, step: int) -> float:
+        return float(f"{step * self.dt:.12g}")
+
+    def due(self, step: int) -> bool:
+        return step != self.seen and (step == self.next_sample or step == self.nmax)
+
+    def at(self, step: int) -> bool:
+        if not self.due(step):
+            return self.interrupt.pending is not None
+        self.seen = step
+        self.next_sample = (step // self.every + 1) * self.every
+        self.why = self.h.sample(self.clock(step))
+        if self.why is not None:
+            return True
+        if step * self.dt >= self.next_ck * (1 - 1e-12):
+            self.checkpoint_due = True      # LAMMPS writes restarts between runs only
+        if self.progress is not None:
+            self.progress(step * self.dt, self.scene.progress_total(self.L, step * self.dt))
+        self.done = self.scene.stop == "first-min" and self.h.min_confirmed(self.scene.rise)
+        return self.done or self.checkpoint_due or self.interrupt.pending is not None
+
+
 def run_lammps_method(session, problem, scene, params, L, progress=None, internal_energy=None,
                       checkpoint=None, resumed=None, raise_if_failed=None) -> Record:
     """Sample the running ``session`` until ``scene`` is satisfied; return a Record.
 
-    ``internal_energy(session)``, if given, returns the per-particle internal energy by atom ID,
+    The session must have been made with ``hook_every = sample_steps(scene, L, dt)``: the samples
+    are taken inside LAMMPS's run, which goes on in one piece to the next snapshot, checkpoint or
+    stop. ``internal_energy(session)``, if given, returns the per-particle internal energy by atom ID,
     for the entropy (SPAM_M); SPAM's is rho/2. ``checkpoint`` saves a LAMMPS restart and the
     history every ``scene.checkpoint_every``; ``resumed`` = (loop, cols, snaps) continues one (the
     session was started from its restart file). ``raise_if_failed()`` re-raises an error a Python
     fix met inside LAMMPS.
     """
     dt = params.dt
-    every = max(1, int(round(scene.sample_interval(L) / dt))) if scene.sample_interval(L) is not None else 1
+    every = sample_steps(scene, L, dt)
+    if session.hook_every != every:
+        raise ValueError(f"the session samples every {session.hook_every} steps, the scene every {every}")
     t_stop = scene.end_time(L)
     nmax = int(math.ceil(t_stop / dt - 1e-9))
     h = _History(Observers(session, problem, scene, L, internal_energy), params.max_drift, scene.k_every)
     snap_steps = sorted({int(round(x * L / dt)) for x in scene.snapshots_tau if x * L <= t_stop + 1e-9})
     loop_start = time.perf_counter()
     ck_every = scene.checkpoint_every if checkpoint is not None else None
-    clock = lambda: float(f"{session.step * dt:.12g}")
     with DeferredInterrupt() as interrupt, session:
+        loop = _Loop(h, scene, L, dt, every, nmax, ck_every, progress, interrupt)
         if resumed is None:
-            why = h.sample(clock())
+            loop.seen, loop.why = session.step, h.sample(loop.clock(session.step))
             if 0 in snap_steps:
                 h.snaps["X_t0"] = session.positions()
-            next_sample = every
         else:
-            next_sample, why = _resume(session, h, resumed), None
-        next_ck = (math.floor(session.step * dt / ck_every + 1e-9) + 1) * ck_every if ck_every else math.inf
-        while why is None and session.step < nmax:
-            target = min([next_sample, nmax] + [k for k in snap_steps if k > session.step])
+            loop.next_sample = _resume(session, h, resumed)
+        loop.next_ck = (math.floor(session.step * dt / ck_every + 1e-9) + 1) * ck_every if ck_every else math.inf
+
+        def hook(step: int) -> bool:
+            if raise_if_failed is not None:
+                raise_if_failed()       # a Python fix's error ends the run at the next sample step
+            return loop.at(step)
+
+        session.on_step = hook
+        while loop.why is None and not loop.done and session.step < nmax:
+            target = min([nmax] + [k for k in snap_steps if k > session.step])
             try:
                 session.run(target - session.step)
             except LammpsError as exc:
-                why = f"LAMMPS: {exc}"
+                loop.why = f"LAMMPS: {exc}"
                 break
             interrupt.check()
             if raise_if_failed is not None:
                 raise_if_failed()
             if session.step in snap_steps:
                 h.snaps[f"X_t{session.step * dt:.6g}"] = session.positions()
-            if session.step not in (next_sample, nmax):
-                continue  # a snapshot between samples
-            next_sample += every
-            why = h.sample(clock())
-            if why is None and session.step * dt >= next_ck * (1 - 1e-12):
-                checkpoint.save({}, dict(step=session.step, next_sample=next_sample, E0=h.E0, drift=h.drift,
+            loop.at(session.step)       # the run's last step, if it is a sample the hook did not see
+            if loop.checkpoint_due and loop.why is None:
+                checkpoint.save({}, dict(step=session.step, next_sample=loop.next_sample, E0=h.E0, drift=h.drift,
                                          thinning=h.thin.state()),
                                 h.columns(), h.snaps, write_restart=session.write_restart)
-                next_ck += ck_every
-            if progress is not None:
-                progress(session.step * dt, scene.progress_total(L, session.step * dt))
-            if scene.stop == "first-min" and h.min_confirmed(scene.rise):
-                break
+                loop.checkpoint_due, loop.next_ck = False, loop.next_ck + ck_every
+        session.on_step = None
     h.finish()
+    why = loop.why
     status, message = ("ok", "") if why is None else ("unstable", f"stopped at t = {session.step * dt:.6g}: {why}")
     meta = dict(status=status, message=message, steps=session.step, dt=dt, t_end=session.step * dt,
                 sample_every_steps=every, loop_s=time.perf_counter() - loop_start, sample_s=h.seconds,
-                E0=h.E0, energy_drift=h.drift, samples_taken=h.thin.count, samples_kept=len(h.thin.rows))
+                E0=h.E0, energy_drift=h.drift, samples_taken=h.thin.count, samples_kept=len(h.thin.rows),
+                lammps_runs=session.runs)
     return Record(h.columns(), meta, h.snaps)
 
 

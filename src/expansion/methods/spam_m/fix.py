@@ -49,7 +49,7 @@ from expansion.core.errors import InputError
 from expansion.core.params import check, option
 from expansion.methods.lammps.decks import deck_variables, resume_from, write_data
 from expansion.methods.lammps.runner import LammpsSession
-from expansion.methods.lammps.sampling import numba_threads, run_lammps_method
+from expansion.methods.lammps.sampling import numba_threads, run_lammps_method, sample_steps
 from expansion.methods.spam_m import equations
 from expansion.methods.spam_m.equations import MOTIONS
 
@@ -209,8 +209,10 @@ def _finish(a, edot, dv, e, edot_old, dv_now, dv_old, e_fwd, c_x, a_fwd, f, dt, 
         f[i, 0], f[i, 1], f[i, 2] = m * a[i, 0], m * a[i, 1], 0.0
 
 
-def run(problem, scene, params: Params, workdir, progress=None, checkpoint=None):
-    """SPAM_M in LAMMPS with the Monaghan fix; records what ``scene`` asks for."""
+def open_session(problem, scene, params: Params, workdir, checkpoint=None, hooked: bool = True):
+    """(session, resumed, fix): LAMMPS set up on the lattice (or the checkpoint's restart) with the
+    Monaghan fix attached and the sampling hook at the scene's cadence (``hooked``; without it a
+    caller steps and reads between runs)."""
     x, L = problem.lattice()
     e = 0.5 * kernels.summation_density(x, L, problem.h)  # e = rho/2 at rest (SPEC.md 2)
     data = str(workdir / f"spam_m-n{problem.n}.data")
@@ -223,10 +225,16 @@ def run(problem, scene, params: Params, workdir, progress=None, checkpoint=None)
         holder["fix"] = MonaghanFix(lmp, problem.h, params, resumed=resumed is not None)
         holder["fix"].attach(lmp)
 
+    hook = sample_steps(scene, L, params.dt) if hooked else None
+    session = LammpsSession("in.spam_m", variables, workdir, before_setup=attach, hook_every=hook)
+    return session, resumed, holder["fix"]
+
+
+def run(problem, scene, params: Params, workdir, progress=None, checkpoint=None):
+    """SPAM_M in LAMMPS with the Monaghan fix; records what ``scene`` asks for."""
     with numba_threads():   # the fix sets them (its threads, fewer if ranks share the cores)
-        session = LammpsSession("in.spam_m", variables, workdir, before_setup=attach)
-        fix = holder["fix"]
-        record = run_lammps_method(session, problem, scene, params, L, progress=progress,
+        session, resumed, fix = open_session(problem, scene, params, workdir, checkpoint)
+        record = run_lammps_method(session, problem, scene, params, problem.box("particles"), progress=progress,
                                    internal_energy=lambda s: s.gather_scalar("d_e"), checkpoint=checkpoint,
                                    resumed=resumed, raise_if_failed=fix.raise_if_failed)
         threads = numba.get_num_threads()
