@@ -147,10 +147,10 @@ class LammpsSession:
         self._stale = False
 
     def _add_hook(self, every: int) -> None:
-        """The in-run hook: a ``fix external`` (it adds no force: its force array is kept zero)
-        called every ``every`` steps, after the deck's fixes (so after a Python fix's forces), and a
-        ``fix halt`` checked at the end of the same steps."""
-        self.lmp.command(f"fix {self.HOOK} all external pf/callback {every} 1")
+        """The in-run hook: a ``fix external`` called every ``every`` steps, after the deck's fixes
+        (so after a Python fix's forces), and a ``fix halt`` checked at the end of the same steps.
+        The hook adds no force: its force array is kept zero, and added (zeros) on its own steps only."""
+        self.lmp.command(f"fix {self.HOOK} all external pf/callback {every} {every}")
         self.lmp.command(f"variable {self.HALT} internal 0")
         self.lmp.command(f"fix {self.HALT} all halt {every} v_{self.HALT} > 0.5 error continue message no")
         self.lmp.set_fix_external_callback(self.HOOK, self._post_force)
