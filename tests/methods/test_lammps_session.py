@@ -79,3 +79,27 @@ def test_an_error_in_the_hook_ends_the_run_and_is_raised_after_it(tmp_path):
         with pytest.raises(ArithmeticError, match="from the hook"):
             session.run(10 * every)
         assert session.step == 2 * every
+
+
+def test_an_error_in_a_python_fix_ends_the_run_at_the_next_sample_and_is_raised(monkeypatch):
+    """A Python fix's error inside LAMMPS is the bug it is: raised, not an instability, and the run
+    does not go on to its end with a fix that does nothing."""
+    from expansion.methods.lammps.sampling import sample_steps
+    steps, advance = [], spam_m.MonaghanFix._advance
+    callback = spam_m.MonaghanFix.callback
+
+    def failing(self, step, nlocal, f):
+        if step >= 20:
+            raise ZeroDivisionError("in the fix")
+        return advance(self, step, nlocal, f)
+
+    def counted(self, caller, step, *rest):
+        steps.append(step)
+        return callback(self, caller, step, *rest)
+
+    monkeypatch.setattr(spam_m.MonaghanFix, "_advance", failing)
+    monkeypatch.setattr(spam_m.MonaghanFix, "callback", counted)
+    with pytest.raises(ZeroDivisionError, match="in the fix"):
+        expansion.run("spam_m", N, save=False)
+    every = sample_steps(Scene.table1(), Problem(N).box("particles"), spam_m.Params().dt)
+    assert max(steps) == -(-20 // every) * every    # the first sample step at or after the failure

@@ -113,7 +113,7 @@ class MonaghanFix:
     def callback(self, caller, step, nlocal, tag, x, f):
         """LAMMPS's post_force hook. An exception here would be printed and dropped by ctypes and the
         run would go on from a half-finished step: it is kept instead, later steps do nothing, and the
-        sampling loop raises it after the chunk (:meth:`raise_if_failed`)."""
+        sampler raises it at the next sample step, which ends the run (:meth:`raise_if_failed`)."""
         if self.error is not None:
             return
         try:
