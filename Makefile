@@ -25,7 +25,7 @@ test-slow: $(STAMP)       ## only the slow physics checks
 bench: $(STAMP)            ## run time against error, throughput -> results/bench/BENCH.md (reuses finished runs)
 	.venv/bin/expansion bench
 
-table1: $(STAMP)          ## every Table I row (about 8 minutes on two cores; finished rows are reused)
+table1: $(STAMP)          ## every Table I row (about 4 minutes on two cores from nothing; finished rows are reused)
 	.venv/bin/expansion table1
 
 figures: $(STAMP)         ## the paper's figures and results/REPORT.md (after table1 for the convergence plot)
