@@ -259,10 +259,6 @@ class LammpsSession:
         v = self._gather("v")
         return v + self._dtfm() * self._gather("f") if self._in_hook else v
 
-    def variable(self, name: str) -> float:
-        """An equal-style variable of the deck (e.g. ``U``, the internal energy)."""
-        return float(self.lmp.extract_variable(name))
-
     def close(self) -> None:
         lmp = getattr(self, "lmp", None)
         if lmp is not None:
