@@ -182,7 +182,7 @@ def numba_threads(n: int | None = None):
 
 
 def sample_steps(scene, L: float, dt: float) -> int:
-    """Steps between samples (1 if the scene samples only its end)."""
+    """Steps between samples (1: every step, for a scene without a sample interval)."""
     interval = scene.sample_interval(L)
     return max(1, int(round(interval / dt))) if interval is not None else 1
 
@@ -192,9 +192,9 @@ class _Loop:
     rule's verdicts. It runs inside LAMMPS's run (the session's hook) and, for a run's last step that
     is no hook step, after it; :meth:`at` returns whether the run must end at this step."""
 
-    def __init__(self, h: _History, scene, L, dt, every, nmax, ck_every, progress, interrupt):
+    def __init__(self, h: _History, scene, L, dt, every, nmax, progress, interrupt):
         self.h, self.scene, self.L, self.dt, self.every, self.nmax = h, scene, L, dt, every, nmax
-        self.ck_every, self.progress, self.interrupt = ck_every, progress, interrupt
+        self.progress, self.interrupt = progress, interrupt
         self.next_sample, self.next_ck, self.why = every, math.inf, None
         self.seen = None            # the last step sampled
         self.checkpoint_due = self.done = False
@@ -244,7 +244,7 @@ def run_lammps_method(session, problem, scene, params, L, progress=None, interna
     loop_start = time.perf_counter()
     ck_every = scene.checkpoint_every if checkpoint is not None else None
     with DeferredInterrupt() as interrupt, session:
-        loop = _Loop(h, scene, L, dt, every, nmax, ck_every, progress, interrupt)
+        loop = _Loop(h, scene, L, dt, every, nmax, progress, interrupt)
         if resumed is None:
             loop.seen, loop.why = session.step, h.sample(loop.clock(session.step))
             if 0 in snap_steps:
