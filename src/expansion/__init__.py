@@ -6,7 +6,9 @@ Scene (what to record, when, and when to stop), Record (what came out), and
 the diagnostics, plain functions. ``expansion.run(method, n, scene=...)`` is
 the one entry point (:func:`expansion.api.run`).
 """
+import importlib.abc
 import os
+import sys
 
 import numba
 
@@ -28,6 +30,28 @@ os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 import llvmlite.binding  # noqa: E402
 
 llvmlite.binding.set_option("expansion", "-vectorize-memory-check-threshold=1024")
+
+
+class _HoldBackScipy(importlib.abc.MetaPathFinder):
+    """Makes scipy unimportable while it is on ``sys.meta_path``."""
+
+    def find_spec(self, name, path=None, target=None):
+        if name == "scipy" or name.startswith("scipy."):
+            raise ModuleNotFoundError(f"{name} is held back while numba.np.arraymath loads", name=name)
+        return None
+
+
+# numba's first compile or cache load imports numba.np.arraymath, which imports scipy.linalg (0.3-0.6 s
+# here, a third of a short run's start-up) only to learn whether np.correlate and np.convolve may call
+# BLAS. No kernel of the package uses either; np.dot and np.linalg ask for scipy again when they compile,
+# so they are unaffected. Load arraymath here without scipy, unless scipy.linalg is already loaded.
+if "numba.np.arraymath" not in sys.modules and "scipy.linalg" not in sys.modules:
+    _finder = _HoldBackScipy()
+    sys.meta_path.insert(0, _finder)
+    try:
+        import numba.np.arraymath  # noqa: E402,F401
+    finally:
+        sys.meta_path.remove(_finder)
 
 from expansion.api import run  # noqa: E402
 from expansion.core.problem import Problem  # noqa: E402

@@ -142,3 +142,19 @@ def test_threads_sleep_when_idle_unless_the_user_says_otherwise():
     env.update(OMP_WAIT_POLICY="ACTIVE", NUMBA_THREADING_LAYER="omp")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True).stdout
     assert out.split() == ["ACTIVE", "omp"]
+
+
+def test_numba_loads_without_scipy_linalg_and_np_dot_still_compiles():
+    # expansion/__init__.py loads numba.np.arraymath with scipy held back: a kernel's first call (a cache
+    # load) then imports no scipy.linalg; the hold-back is gone afterwards, so a numba np.dot still
+    # compiles (it imports scipy's BLAS itself) and scipy imports as usual
+    code = (
+        "import sys, numpy as np, numba, expansion\n"
+        "from expansion.core import kernels\n"
+        "x = np.zeros((4, 2)); kernels.grid_fields(x, x, 20.0, 20, 6.0)\n"
+        "print('scipy.linalg' in sys.modules, any(type(f).__name__ == '_HoldBackScipy' for f in sys.meta_path))\n"
+        "dot = numba.njit(lambda a, b: np.dot(a, b))\n"
+        "print(dot(np.ones(3), np.ones(3)), 'scipy.linalg' in sys.modules)\n"
+        "import scipy.linalg; print(scipy.linalg.norm(np.ones(4)))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.split() == ["False", "False", "3.0", "True", "2.0"]
