@@ -10,6 +10,7 @@ $(STAMP): pyproject.toml
 	test -x $(PY) || python3 -m venv .venv
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e '.[test]'
+	$(PY) -m compileall -q src           # bytecode now: with PYTHONDONTWRITEBYTECODE set, every process compiled 60 modules (0.1-0.2 s)
 	.venv/bin/expansion warmup           # compile the numba kernels once, into their on-disk cache
 	touch $(STAMP)
 
