@@ -191,3 +191,17 @@ def test_the_early_history_is_extrapolated_with_its_own_order():
     assert ref["history_order"] == pytest.approx(1.0, abs=0.05) and ref["early_order"] == pytest.approx(3.0, abs=0.05)
     assert np.max(np.abs(ref["k"][early] - F(ref["s"][early]))) < 1e-7
     assert ref["early_err"] < 1e-5 < ref["history_err"]
+
+
+def test_the_speed_tables_give_the_alternating_pairs_ratios_beside_the_best_ones():
+    from expansion.studies.bench import speed
+
+    # SPAM 10, 20, 11 s and SPAM_M 15, 21, 16 s, alternating: best-of ratio 15/10, pairs 1.5, 1.05, 1.45
+    p = speed.pairwise([10.0, 20.0, 11.0], [15.0, 21.0, 16.0])
+    assert p == pytest.approx(dict(pair_ratio_median=16.0 / 11.0, pair_ratio_min=1.05, pair_ratio_max=1.5))
+    row = dict(n=64, dt=0.2, steps=304, spam_s=10.0, spam_m_s=15.0, spam_ms_per_step=32.9, spam_m_ms_per_step=49.3,
+               ratio=1.5, **p)
+    old = {k: v for k, v in row.items() if not k.startswith("pair_")}   # a speed.json from before the pairs
+    md = "\n".join(bench_report.speed_md({"spam_m_vs_spam": [row, dict(old, n=128)]}))
+    assert "| 64 | 0.2 | 304 | 10.00 | 15.00 | 32.90 | 49.30 | 1.50 | 1.45 (1.05-1.50) |" in md
+    assert "| 128 | 0.2 | 304 | 10.00 | 15.00 | 32.90 | 49.30 | 1.50 | - |" in md

@@ -3,9 +3,9 @@
 * ``spam_vs_lmp``: ``lmp -in lammps_inputs/in.spam`` (the deck builds its own lattice) against
   ``expansion run spam`` on the same deck, dt, threads and pair style, each a fresh process timed
   from start to exit, to t = 190 n/128 (t/L = 0.78); atom-steps per second of each and their ratio.
-  Neither writes Lucy's table in the timed runs that count: ``lmp``'s first repeat writes it into the
-  temporary folder and the later ones find it there (the best repeat is kept), as the driver finds
-  its cached one (``methods/lammps/tables.py``).
+  Neither writes Lucy's table in a timed run: an untimed ``lmp`` set-up (no steps) writes it into
+  the temporary folder first, where the timed ones find it, as the driver finds its cached one
+  (``methods/lammps/tables.py``).
 * ``spam_m_vs_spam``: ``expansion run spam_m`` against ``expansion run spam``, whole process, wall
   time per step, warm (the numba cache filled), three alternating pairs, the best of each.
 * ``cold_start``: a first run with an empty numba cache against the next one.
@@ -17,6 +17,8 @@
   median of three: how a run degrades on a busy two-core machine.
 
 Speeds are printed and stored, never asserted; each ratio compares figures measured in the same run.
+Beside the ratio of the bests, the alternating pairs give a ratio each (:func:`pairwise`): their
+median and range say how far one run's ratio can be trusted on a machine whose speed drifts.
 """
 from __future__ import annotations
 
@@ -53,6 +55,17 @@ def _timed(cmd: list[str], cwd: str, env: dict | None = None) -> float:
     return wall
 
 
+def pairwise(base: list[float], other: list[float]) -> dict:
+    """The ratios other[k] / base[k] of the alternating repeats: their median, least and largest."""
+    ratios = [b / a for a, b in zip(base, other)]
+    return dict(pair_ratio_median=statistics.median(ratios), pair_ratio_min=min(ratios), pair_ratio_max=max(ratios))
+
+
+def _spread(row: dict) -> str:
+    return (f"(pairs: median {row['pair_ratio_median']:.2f}, {row['pair_ratio_min']:.2f}-"
+            f"{row['pair_ratio_max']:.2f})")
+
+
 def lmp_cmd(n: int, t_end: float, dt: float, threads: int, folder: str) -> list[str]:
     return [_exe("lmp"), "-in", str(DECKS / "in.spam"), "-var", "decks", str(DECKS), "-var", "n", str(n),
             "-var", "t_end", repr(t_end), "-var", "dt", repr(dt), "-var", "threads", str(threads),
@@ -76,6 +89,7 @@ def spam_vs_lmp(sizes=(64, 128, 256), dt: float = 0.2, threads: int = 2, repeat:
         N = n * n
         with tempfile.TemporaryDirectory(prefix="expansion-speed-") as d:
             walls = {"lmp": [], "expansion": []}
+            _timed(lmp_cmd(n, 0.0, dt, threads, d), d, _env(threads))    # writes Lucy's table, untimed
             for _ in range(repeat):   # alternate, so a change of the machine's load hits both
                 walls["lmp"].append(_timed(lmp_cmd(n, t_end, dt, threads, d), d, _env(threads)))
                 shutil.rmtree(f"{d}/spam-{n}", ignore_errors=True)
@@ -84,9 +98,10 @@ def spam_vs_lmp(sizes=(64, 128, 256), dt: float = 0.2, threads: int = 2, repeat:
         lmp, ours = min(walls["lmp"]), min(walls["expansion"])
         row = dict(n=n, N=N, steps=steps, t_end=t_end, lmp_s=lmp, expansion_s=ours,
                    lmp_atom_steps_per_s=N * steps / lmp, expansion_atom_steps_per_s=N * steps / ours,
-                   ratio=lmp / ours)
+                   ratio=lmp / ours, walls=walls, **pairwise(walls["expansion"], walls["lmp"]))
         rows.append(row)
-        out(f"speed: SPAM n = {n}: lmp {lmp:.2f} s, expansion run spam {ours:.2f} s: {row['ratio']:.2f} of lmp's rate")
+        out(f"speed: SPAM n = {n}: lmp {lmp:.2f} s, expansion run spam {ours:.2f} s: {row['ratio']:.2f} of lmp's rate "
+            f"{_spread(row)}")
     return rows
 
 
@@ -107,9 +122,10 @@ def spam_m_vs_spam(sizes=(64, 128, 256), dt: float = 0.2, repeat: int = 3, out=p
                     walls[m].append(_timed(run_cmd(m, n, t_end, d, "--dt", repr(dt)), d))
         a, b = min(walls["spam"]), min(walls["spam_m"])
         rows.append(dict(n=n, dt=dt, steps=steps, t_end=t_end, spam_s=a, spam_m_s=b,
-                         spam_ms_per_step=1e3 * a / steps, spam_m_ms_per_step=1e3 * b / steps, ratio=b / a))
+                         spam_ms_per_step=1e3 * a / steps, spam_m_ms_per_step=1e3 * b / steps, ratio=b / a,
+                         walls=walls, **pairwise(walls["spam"], walls["spam_m"])))
         out(f"speed: n = {n}, dt = {dt}, {steps} steps: SPAM {a:.2f} s, SPAM_M {b:.2f} s, whole process: "
-            f"SPAM_M / SPAM per step = {b / a:.2f}")
+            f"SPAM_M / SPAM per step = {b / a:.2f} {_spread(rows[-1])}")
     return rows
 
 
