@@ -16,6 +16,7 @@ import expansion.plotting as plotting
 from expansion.core.errors import InputError
 
 from expansion.core.record import atomic_write
+from expansion.studies.bench.speed import pair_text
 from expansion.studies.bench.viscosity import dash_or
 from expansion.studies.bench.sweep import (EARLY, METHOD_LABEL, METRICS, TARGETS, WINDOW, cheapest, load_reference,
                                            pareto_front, read_csv, uncertainty)
@@ -253,13 +254,6 @@ def cfl_md(speed: dict) -> list[str]:
     return md
 
 
-def _pairs(r: dict) -> str:
-    """The alternating pairs' ratios (median, range); '-' for a file from before they were stored."""
-    if "pair_ratio_median" not in r:
-        return "-"
-    return f"{r['pair_ratio_median']:.2f} ({r['pair_ratio_min']:.2f}-{r['pair_ratio_max']:.2f})"
-
-
 def speed_md(speed: dict) -> list[str]:
     """Whole-process speed (``--part speed``) and the busy-machine table (``--part busy``)."""
     md = []
@@ -268,14 +262,14 @@ def speed_md(speed: dict) -> list[str]:
                "| n | steps | lmp s | expansion run spam s | lmp atom-steps/s | ours | ours / lmp | pairs: median (range) |",
                "|---" * 8 + "|"]
         md += [f"| {r['n']} | {r['steps']} | {r['lmp_s']:.2f} | {r['expansion_s']:.2f} | {r['lmp_atom_steps_per_s']:.3g} | "
-               f"{r['expansion_atom_steps_per_s']:.3g} | {r['ratio']:.2f} | {_pairs(r)} |" for r in speed["spam_vs_lmp"]]
+               f"{r['expansion_atom_steps_per_s']:.3g} | {r['ratio']:.2f} | {pair_text(r)} |" for r in speed["spam_vs_lmp"]]
         md.append("")
     if "spam_m_vs_spam" in speed:
         md += ["## SPAM_M against SPAM, whole process, warm, the same dt", "",
                "| n | dt | steps | SPAM s | SPAM_M s | SPAM ms/step | SPAM_M ms/step | SPAM_M / SPAM | pairs: median (range) |",
                "|---" * 9 + "|"]
         md += [f"| {r['n']} | {r['dt']} | {r['steps']} | {r['spam_s']:.2f} | {r['spam_m_s']:.2f} | "
-               f"{r['spam_ms_per_step']:.2f} | {r['spam_m_ms_per_step']:.2f} | {r['ratio']:.2f} | {_pairs(r)} |"
+               f"{r['spam_ms_per_step']:.2f} | {r['spam_m_ms_per_step']:.2f} | {r['ratio']:.2f} | {pair_text(r)} |"
                for r in speed["spam_m_vs_spam"] if "steps" in r]
         md.append("")
     if "cold_start" in speed:

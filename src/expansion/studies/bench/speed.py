@@ -61,9 +61,11 @@ def pairwise(base: list[float], other: list[float]) -> dict:
     return dict(pair_ratio_median=statistics.median(ratios), pair_ratio_min=min(ratios), pair_ratio_max=max(ratios))
 
 
-def _spread(row: dict) -> str:
-    return (f"(pairs: median {row['pair_ratio_median']:.2f}, {row['pair_ratio_min']:.2f}-"
-            f"{row['pair_ratio_max']:.2f})")
+def pair_text(row: dict) -> str:
+    """A row's pairs as 'median (least-largest)'; '-' for a row from before they were stored."""
+    if "pair_ratio_median" not in row:
+        return "-"
+    return f"{row['pair_ratio_median']:.2f} ({row['pair_ratio_min']:.2f}-{row['pair_ratio_max']:.2f})"
 
 
 def lmp_cmd(n: int, t_end: float, dt: float, threads: int, folder: str) -> list[str]:
@@ -101,7 +103,7 @@ def spam_vs_lmp(sizes=(64, 128, 256), dt: float = 0.2, threads: int = 2, repeat:
                    ratio=lmp / ours, walls=walls, **pairwise(walls["expansion"], walls["lmp"]))
         rows.append(row)
         out(f"speed: SPAM n = {n}: lmp {lmp:.2f} s, expansion run spam {ours:.2f} s: {row['ratio']:.2f} of lmp's rate "
-            f"{_spread(row)}")
+            f"(pairs: {pair_text(row)})")
     return rows
 
 
@@ -125,7 +127,7 @@ def spam_m_vs_spam(sizes=(64, 128, 256), dt: float = 0.2, repeat: int = 3, out=p
                          spam_ms_per_step=1e3 * a / steps, spam_m_ms_per_step=1e3 * b / steps, ratio=b / a,
                          walls=walls, **pairwise(walls["spam"], walls["spam_m"])))
         out(f"speed: n = {n}, dt = {dt}, {steps} steps: SPAM {a:.2f} s, SPAM_M {b:.2f} s, whole process: "
-            f"SPAM_M / SPAM per step = {b / a:.2f} {_spread(rows[-1])}")
+            f"SPAM_M / SPAM per step = {b / a:.2f} (pairs: {pair_text(rows[-1])})")
     return rows
 
 
