@@ -43,7 +43,8 @@ def test_hourglass_rate_ignores_linear_velocity_fields():
     assert np.abs(np.sum(gam[..., None] * hg, axis=0)).min() > 0.1
     # and the solver's own hourglass rate uses these vectors: zero for a linear field on the nodes
     u = X @ np.array([[0.3, -0.2], [0.5, 0.1]]).T
-    _, aux = s.forces_numpy(s.init()["X"], u * 0 + s.init()["X"] @ np.array([[0.3, -0.2], [0.5, 0.1]]).T, s.init()["e"])
+    _, aux = s.forces_numpy(s.init()["X"], u * 0 + s.init()["X"] @ np.array([[0.3, -0.2], [0.5, 0.1]]).T, s.init()["e"],
+                              s.init()["M"])
     assert np.abs(aux["qhg"]).max() < 1e-12
 
 
@@ -81,7 +82,7 @@ def test_inverted_zones_are_counted():
     st = s.init()
     X = st["X"].copy()
     X[5, 5] = X[6, 6] + 0.3   # drag a node past its diagonal neighbour
-    obs = s.observers["health"](dict(X=X, u=st["u"], e=st["e"]))
+    obs = s.observers["health"](dict(st, X=X))
     assert obs["inverted"] >= 1
 
 

@@ -79,8 +79,8 @@ def test_compiled_lagrange_forces_equal_the_numpy_form(params):
     st = s.init()
     for _ in range(15):
         st, _ = s.advance(st, s.max_dt(st))
-    ref, aux_ref = s.forces_numpy(st["X"], st["u"], st["e"])
-    got, aux = s.forces(st["X"], st["u"], st["e"])
+    ref, aux_ref = s.forces_numpy(st["X"], st["u"], st["e"], st["M"])
+    got, aux = s.forces(st["X"], st["u"], st["e"], st["M"])
     assert np.max(np.abs(got - ref)) <= 1e-12 * np.max(np.abs(ref))
     assert set(aux) == set(aux_ref)
     for k in aux:

@@ -64,3 +64,23 @@ def hourglass_vectors(C, A, B):
     hx = np.tensordot(HG, C[..., 0], axes=1)
     hy = np.tensordot(HG, C[..., 1], axes=1)
     return 0.25 * (HG[:, None, None] - (hx / A)[None] * B[..., 0] - (hy / A)[None] * B[..., 1])
+
+
+def corner_quality(C):
+    """Per zone, kappa (n, n): the largest condition number (|a|^2 + |b|^2) / (2 a x b) of its four
+    corners (a, b the corner's two edges; Knupp's quadrilateral condition number: 1 for a square,
+    (r + 1/r)/2 for an r:1 rectangle, infinite where a corner is re-entrant or the zone inverted);
+    jac (n, n): the smallest corner Jacobian a x b over the zone's area (1 for a parallelogram,
+    <= 0 where a corner is re-entrant). C: corners (4, n, n, 2)."""
+    A, _ = area_and_gradient(C)
+    kappa = np.zeros(A.shape)
+    jac = np.full(A.shape, np.inf)
+    for k in range(4):
+        a = C[(k + 1) % 4] - C[k]
+        b = C[(k - 1) % 4] - C[k]
+        J = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            kk = np.where(J > 0, (np.sum(a * a, axis=-1) + np.sum(b * b, axis=-1)) / (2.0 * J), np.inf)
+        kappa = np.maximum(kappa, kk)
+        jac = np.minimum(jac, J / A)
+    return np.where(A > 0, kappa, np.inf), np.where(A > 0, jac, -np.inf)

@@ -157,7 +157,9 @@ def _edge_q(xa, ya, xb, yb, ua, va, ub, vb, cx, cy, psi, rho, g, c1c):
 def _zone_forces(visc, mode, P, e, M, c1, c2, c_lin, c_quad, kappa, S, F, Z, U):  # noqa: C901
     """``LagrangeSolver.forces_numpy`` from the padded nodes P and the limiter's psi S (zeros: no
     limiter). ``mode`` STATE: f into F (4, 2, n, n: corner k, component d, zone) and the zone rows
-    into Z (8, n, n: A, rho, q, ell, dA/dt, aspect, and the hourglass rate qhg x, y); HALF: F alone
+    into Z (11, n, n: A, rho, q, ell, dA/dt, aspect, the hourglass rate qhg x, y, the hourglass
+    control's stiffness bound ``hg_rate`` (see :func:`stable_dt`), and the zone's quality kappa and
+    jac, ``core.mesh.corner_quality``); HALF: F alone
     (the predictor's forces); WORK: nothing stored, returns the work of the viscous and of the
     hourglass forces on the padded node velocities U (2, n+1, n+1), sum f . u over all corners (the
     dissipation accounts; (0, 0) in the other modes). ``visc`` and ``mode`` are constants of each
@@ -220,6 +222,9 @@ def _zone_forces(visc, mode, P, e, M, c1, c2, c_lin, c_quad, kappa, S, F, Z, U):
             hgy = ((g0 * v0 + g1 * v1) + g2 * v2) + g3 * v3
             coef = 4.0 * kappa * rho * c * math.sqrt(abs(A))      # kappa = 0: no hourglass force
             kx, ky = -(coef * hgx), -(coef * hgy)
+            # the control's stiffness on a node: coef |gamma_k| sum_l |gamma_l|, at most (stable_dt)
+            gmax = max(abs(g0), abs(g1), abs(g2), abs(g3))
+            hg_rate = coef * gmax * (((abs(g0) + abs(g1)) + abs(g2)) + abs(g3))
             if mode == WORK:
                 u0, v0, u1, v1 = U[0, i, j], U[1, i, j], U[0, i + 1, j], U[1, i + 1, j]
                 u2, v2, u3, v3 = U[0, i + 1, j + 1], U[1, i + 1, j + 1], U[0, i, j + 1], U[1, i, j + 1]
@@ -243,6 +248,22 @@ def _zone_forces(visc, mode, P, e, M, c1, c2, c_lin, c_quad, kappa, S, F, Z, U):
                 Z[5, i, j] = l2 / abs(A)
                 Z[6, i, j] = hgx
                 Z[7, i, j] = hgy
+                Z[8, i, j] = hg_rate
+                # mesh quality (core.mesh.corner_quality): the worst corner condition number and the
+                # smallest corner Jacobian over the area
+                J0 = (x1 - x0) * (y3 - y0) - (y1 - y0) * (x3 - x0)
+                J1 = (x2 - x1) * (y0 - y1) - (y2 - y1) * (x0 - x1)
+                J2 = (x3 - x2) * (y1 - y2) - (y3 - y2) * (x1 - x2)
+                J3 = (x0 - x3) * (y2 - y3) - (y0 - y3) * (x2 - x3)
+                e01 = (x1 - x0) ** 2 + (y1 - y0) ** 2
+                e12 = (x2 - x1) ** 2 + (y2 - y1) ** 2
+                e23 = (x3 - x2) ** 2 + (y3 - y2) ** 2
+                e30 = (x0 - x3) ** 2 + (y0 - y3) ** 2
+                jmin = min(J0, J1, J2, J3)
+                kap = max((e01 + e30) / (2.0 * J0), (e12 + e01) / (2.0 * J1), (e23 + e12) / (2.0 * J2),
+                          (e30 + e23) / (2.0 * J3))
+                Z[9, i, j] = kap if (jmin > 0 and A > 0) else np.inf
+                Z[10, i, j] = jmin / A if A > 0 else -np.inf
     return wq, wh
 
 
@@ -275,7 +296,7 @@ class Workspace:
         self.S = np.zeros((2, n + 1, n + 1))                    # the limiter's psi (zeros: none)
         self.G = self.D = None                                  # the limiter's scratch: made when first needed
         self.F = np.zeros((4, 2, n, n))
-        self.Z = np.zeros((8, n, n))
+        self.Z = np.zeros((11, n, n))
         self.U = np.zeros((2, n + 1, n + 1))                    # the corrector's padded ubar
         self.limited = False                                    # S holds a limiter's psi
 
@@ -297,11 +318,11 @@ class Workspace:
 
     def forces(self, X, u, e, M, L, visc, c1, c2, c_lin, c_quad, kappa, limit):
         """The compiled ``forces_numpy`` into this workspace: f (4, n, n, 2; a view of its (4, 2, n, n)
-        array), A, rho, q, qhg (n, n, 2; a view), ell, dAdt, aspect."""
+        array), A, rho, q, qhg (n, n, 2; a view), ell, dAdt, aspect, hg_rate, kappa, jac."""
         pad_nodes(X, u, L, self.P)
         self._run(STATE, e, M, visc, c1, c2, c_lin, c_quad, kappa, limit)
         Z = self.Z
-        return self.F.transpose(_VIEW), Z[0], Z[1], Z[2], Z[6:8].transpose(1, 2, 0), Z[3], Z[4], Z[5]
+        return self.F.transpose(_VIEW), Z[0], Z[1], Z[2], Z[6:8].transpose(1, 2, 0), Z[3], Z[4], Z[5], Z[8], Z[9], Z[10]
 
     def half_forces(self, e, M, visc, c1, c2, c_lin, c_quad, kappa, limit):
         """f alone (the predictor's forces: none of the zone rows) into :attr:`F` (4, 2, n, n), on
@@ -396,17 +417,26 @@ def corrector(X, u, e, F, m, M, dt, U):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def stable_dt(e, q, rho, ell, dAdt, A, cfl, max_dvol):
-    """``LagrangeSolver.max_dt``: cfl min ell / sqrt(c^2 + 2|q|/|rho|), and at most max_dvol / max |dA/dt / A|."""
+def stable_dt(e, q, rho, ell, dAdt, A, hg_rate, m, cfl, max_dvol):
+    """``LagrangeSolver.max_dt``: cfl min ell / sqrt(c^2 + 2|q|/|rho|); at most max_dvol / max |dA/dt / A|;
+    and at most cfl 2 / lambda, lambda the largest damping rate of the hourglass control, bounded by
+    Gershgorin's theorem: lambda <= max_p sum_{z at p} hg_rate_z / m_p (hg_rate_z = coef |gamma|_max
+    sum |gamma|, the largest row sum of zone z's damping matrix coef gamma gamma^T)."""
     n = e.shape[0]
     best = np.inf
     rate = 0.0
+    lam = 0.0
     for i in range(n):
+        im = i - 1 if i > 0 else n - 1
         for j in range(n):
+            jm = j - 1 if j > 0 else n - 1
             cs = math.sqrt(GAMMA * (GAMMA - 1.0) * max(e[i, j], 0.0) + 2.0 * abs(q[i, j]) / abs(rho[i, j]))
             best = min(best, ell[i, j] / max(cs, 1e-300))
             rate = max(rate, abs(dAdt[i, j] / A[i, j]))
+            lam = max(lam, ((hg_rate[i, j] + hg_rate[im, j]) + (hg_rate[im, jm] + hg_rate[i, jm])) / m[i, j])
     dt = cfl * best
     if rate > 0:
         dt = min(dt, max_dvol / rate)
+    if lam > 0:
+        dt = min(dt, cfl * 2.0 / lam)
     return dt

@@ -74,13 +74,15 @@ from expansion.core import diagnostics as dg
 from expansion.core.params import check, option
 from expansion.core.problem import GAMMA, pressure, sound_speed
 from expansion.methods.grid_driver import run_grid
+from expansion.methods.lagrange import ale
 from expansion.methods.lagrange import kernels as compiled
-from expansion.core.mesh import Mesh, area_and_gradient, hourglass_vectors
+from expansion.core.mesh import Mesh, area_and_gradient, corner_quality, hourglass_vectors
 
 VISCOSITIES = ("none", "edge", "zone")   # the kernel's viscosity modes 0, 1, 2
 CFL_EDGE = 0.6    # by the time-step rule (module docstring); 1.2 fails at 192^2
 CFL_ZONE = 0.3    # the zone viscosity goes unstable at 96^2 from cfl 0.4 on (0.3 runs to the minimum)
 LIMITERS = ("christensen", "none")
+REZONES = ("winslow", "none")
 
 
 @dataclass(frozen=True)
@@ -103,6 +105,12 @@ class Params:
                              low_open=True)
     rho_floor: float = option(1e-3, "density of the gas that stands in for vacuum (free expansion)",
                               low=0.0, low_open=True)
+    rezone: str = option("winslow", "ALE: Winslow rezone of the zones whose condition number exceeds --rezone-kappa "
+                         "and a conservative remap; none: the pure Lagrangian mesh", choices=REZONES)
+    rezone_kappa: float = option(20.0, "condition number above which a zone is rezoned (1: square; "
+                                 "the initial mesh's worst is 9.5)", low=1.0, low_open=True)
+    rezone_sweeps: int = option(2, "Winslow sweeps per rezone", low=1, high=100)
+    remap_order: int = option(2, "remap: 2, limited linear reconstructions; 1, donor cell", low=1, high=2)
     compiled: bool = option(True, "compiled (numba) forces; off: the NumPy definition", run_only=True)
 
     def __post_init__(self):
@@ -120,6 +128,11 @@ class Params:
     @property
     def active_hourglass(self) -> float:
         return self.hourglass if self.controls else 0.0
+
+    @property
+    def active_rezone(self) -> str:
+        """``rezone``, or none with the controls off (Fig. 1 left shows the bare Lagrangian mesh)."""
+        return self.rezone if self.controls else "none"
 
 
 class LagrangeSolver:
@@ -141,7 +154,7 @@ class LagrangeSolver:
         else:                            # uniform mesh; vacuum is gas at rho_floor (no empty zones)
             c = self.mesh.corners(self.X0).mean(axis=0)
             self.M = np.maximum(problem.density(c[..., 0], c[..., 1], self.L), params.rho_floor) * A
-        self.m = self.mesh.gather(np.broadcast_to(0.25 * self.M[None, ..., None], (4, self.n, self.n, 1)))[..., 0]
+        self.m = ale.node_mass(self.M)
         self.observers = dict(K=self._K, energy=self._energy, momentum=self._momentum, mass=self._mass,
                               entropy=self._entropy, health=self._health, dissipation=self._dissipation)
         self.accounts = False   # keep the dissipation accounts (run() turns it on when the scene asks)
@@ -155,37 +168,40 @@ class LagrangeSolver:
         A, _ = area_and_gradient(C)
         rho = self.M / A
         return dict(X=self.X0.copy(), u=np.zeros_like(self.X0), e=0.5 * rho,  # e = rho/2 (SPEC.md 2)
-                    W_q=np.float64(0.0), W_hg=np.float64(0.0))
+                    M=self.M.copy(), m=self.m.copy(), W_q=np.float64(0.0), W_hg=np.float64(0.0),
+                    ale=np.zeros(3))   # ALE events, mass moved, kinetic energy turned into heat
 
     # -- forces -------------------------------------------------------------------
-    def forces(self, X, u, e, parts: bool = False, slot: str = "half"):
-        """Corner forces f (4, n, n, 2) and per-zone quantities (see :meth:`forces_numpy`): the
-        compiled kernel (``params.compiled``, the default) or the NumPy definition. ``parts``: also
-        the viscous and hourglass shares of f (``f_q``, ``f_hg``), from the NumPy definition: the
-        compiled step sums their work directly (:meth:`_advance_compiled`). The compiled results
-        live in the workspace ``slot`` and are valid until its next call."""
+    def forces(self, X, u, e, M, parts: bool = False, slot: str = "half"):
+        """Corner forces f (4, n, n, 2) and per-zone quantities (see :meth:`forces_numpy`) for zone
+        masses M: the compiled kernel (``params.compiled``, the default) or the NumPy definition.
+        ``parts``: also the viscous and hourglass shares of f (``f_q``, ``f_hg``), from the NumPy
+        definition: the compiled step sums their work directly (:meth:`_advance_compiled`). The
+        compiled results live in the workspace ``slot`` and are valid until its next call."""
         if parts or not self.p.compiled:
-            return self.forces_numpy(X, u, e, parts)
-        f, A, rho, q, qhg, ell, dAdt, aspect = self._workspace(slot).forces(X, u, e, self.M, self.L,
-                                                                             *self._kernel_args)
-        return f, dict(A=A, rho=rho, q=q, qhg=qhg, ell=ell, dAdt=dAdt, aspect=aspect)
+            return self.forces_numpy(X, u, e, M, parts)
+        f, A, rho, q, qhg, ell, dAdt, aspect, hg, kappa, jac = self._workspace(slot).forces(X, u, e, M, self.L,
+                                                                                             *self._kernel_args)
+        return f, dict(A=A, rho=rho, q=q, qhg=qhg, ell=ell, dAdt=dAdt, aspect=aspect, hg_rate=hg, kappa=kappa, jac=jac)
 
     def _workspace(self, slot):
         if slot not in self._workspaces:
             self._workspaces[slot] = compiled.Workspace(self.n)
         return self._workspaces[slot]
 
-    def forces_numpy(self, X, u, e, parts: bool = False):
+    def forces_numpy(self, X, u, e, M, parts: bool = False):
         """``forces`` in NumPy: the definition (module docstring) and the kernel's test oracle.
 
         Returns f (4, n, n, 2) and, per zone (n, n): A, rho, q (the largest viscous pressure),
         qhg (n, n, 2, the hourglass rate), ell (the shortest height, A over the longest edge),
-        dAdt, aspect (longest edge^2 / A, 1 for a square); with ``parts``, f_q and f_hg.
+        dAdt, aspect (longest edge^2 / A, 1 for a square), hg_rate (the hourglass control's
+        stiffness bound, :meth:`max_dt`), kappa and jac (the zone's quality,
+        :func:`expansion.core.mesh.corner_quality`); with ``parts``, f_q and f_hg.
         """
         p = self.p
         C = self.mesh.corners(X)
         A, B = area_and_gradient(C)
-        rho = self.M / A
+        rho = M / A
         c = sound_speed(e)
         U = self.mesh.corner_values(u)
         f = pressure(rho, e)[None, ..., None] * B
@@ -218,13 +234,15 @@ class LagrangeSolver:
         gam = hourglass_vectors(C, A, B)
         qhg = np.sum(gam[..., None] * U, axis=0)             # (n, n, 2)
         f_hg = np.zeros_like(f)
+        coef = 4.0 * p.active_hourglass * rho * c * np.sqrt(np.abs(A))
         if p.active_hourglass > 0:
-            coef = 4.0 * p.active_hourglass * rho * c * np.sqrt(np.abs(A))
             f_hg = -(coef[..., None] * qhg)[None] * gam[..., None]
         f = f + f_q + f_hg
         longest = np.max(np.stack([np.sqrt(np.sum((C[(k + 1) % 4] - C[k]) ** 2, axis=-1)) for k in range(4)]), axis=0)
+        kappa, jac = corner_quality(C)
         aux = dict(A=A, rho=rho, q=q, qhg=qhg, ell=np.abs(A) / longest, dAdt=np.sum(B * U, axis=(0, -1)),
-                   aspect=longest ** 2 / np.abs(A))
+                   aspect=longest ** 2 / np.abs(A),
+                   hg_rate=coef * np.max(np.abs(gam), axis=0) * np.sum(np.abs(gam), axis=0), kappa=kappa, jac=jac)
         if parts:
             aux.update(f_q=f_q, f_hg=f_hg)
         return f, aux
@@ -233,24 +251,32 @@ class LagrangeSolver:
         """``forces`` of state ``s``, computed once: the time-step limit, the step's
         predictor and the diagnostics all need the forces of the same state."""
         if self._cached is None or self._cached[0] is not s:
-            self._cached = (s, self.forces(s["X"], s["u"], s["e"], slot="state"))
+            self._cached = (s, self.forces(s["X"], s["u"], s["e"], s["M"], slot="state"))
         return self._cached[1]
 
     # -- time step ----------------------------------------------------------------
     def max_dt(self, s) -> float:
-        """cfl * shortest zone height / viscous sound speed, and at most ``max_dvol`` area change.
-
-        """
+        """The smallest of three limits (:func:`kernels.stable_dt`): cfl times the shortest zone
+        height over the viscous sound speed; ``max_dvol`` area change per step; and cfl times the
+        stability limit 2 / lambda of the hourglass control's damping, lambda bounded by Gershgorin's
+        theorem (per node, the sum of its zones' hg_rate over its mass). The third binds only in
+        distorted zones, whose hourglass vectors grow as the zone departs from a parallelogram: a
+        step beyond it makes the damping overshoot, and the heat it makes alternates in sign and
+        grows until the zone's energy turns negative (docs/methods/lagrange.md, "Why ALE")."""
         _, aux = self.forces_at(s)
         if self.p.compiled:
             return float(compiled.stable_dt(s["e"], aux["q"], aux["rho"], aux["ell"], aux["dAdt"], aux["A"],
-                                            self.p.step_cfl, self.p.max_dvol))
+                                            aux["hg_rate"], s["m"], self.p.step_cfl, self.p.max_dvol))
         c2 = GAMMA * (GAMMA - 1.0) * np.maximum(s["e"], 0.0)
         cs = np.sqrt(c2 + 2.0 * np.abs(aux["q"]) / np.abs(aux["rho"]))
         dt = self.p.step_cfl * np.min(aux["ell"] / np.maximum(cs, 1e-300))   # ell: the zone's shortest height
         rate = np.max(np.abs(aux["dAdt"] / aux["A"]))
         if rate > 0:
             dt = min(dt, self.p.max_dvol / rate)
+        lam = np.max(self.mesh.gather(np.broadcast_to(aux["hg_rate"][None, ..., None], (4, self.n, self.n, 1)))[..., 0]
+                     / s["m"])
+        if lam > 0:
+            dt = min(dt, self.p.step_cfl * 2.0 / lam)
         return float(dt)
 
     def _work(self, f, u):
@@ -258,83 +284,109 @@ class LagrangeSolver:
         return np.sum(f * self.mesh.corner_values(u), axis=(0, -1))
 
     def advance(self, s, dt):
-        """One predictor-corrector step (module docstring); the viscous and hourglass work of the
-        corrector's forces on ubar is added to the state's running accounts W_q, W_hg."""
-        if self.p.compiled:
-            return self._advance_compiled(s, dt), 2
-        X, u, e = s["X"], s["u"], s["e"]
-        M, m = self.M, self.m[..., None]
+        """One predictor-corrector step (module docstring), then, with ``rezone`` on, an ALE event
+        if the new mesh has a zone whose condition number exceeds ``rezone_kappa`` (:mod:`ale`).
+        The viscous and hourglass work of the corrector's forces on ubar is added to the state's
+        running accounts W_q, W_hg; the ALE's to ``ale`` (events, mass moved, heat made)."""
+        out = self._advance_compiled(s, dt) if self.p.compiled else self._advance_numpy(s, dt)
+        if self.p.active_rezone != "none":
+            out = self._ale(out)
+        return out, 2
+
+    def _ale(self, s):
+        """``s``, or where its mesh quality fails, ``s`` rezoned and remapped (:func:`ale.step`). The
+        quality comes from the forces of ``s``, which the next step needs anyway."""
+        _, aux = self.forces_at(s)
+        flagged = aux["kappa"] > self.p.rezone_kappa
+        if not flagged.any():
+            return s
+        done = ale.step(s["X"], s["u"], s["e"], s["M"], self.L, flagged, self.p.rezone_sweeps, self.p.remap_order)
+        if done is None:
+            return s
+        return dict(s, X=done["X"], u=done["u"], e=done["e"], M=done["M"], m=ale.node_mass(done["M"]),
+                    ale=s["ale"] + np.array([1.0, done["mass"], done["dK"]]))
+
+    def _advance_numpy(self, s, dt):
+        X, u, e, M, m = s["X"], s["u"], s["e"], s["M"], s["m"][..., None]
         f, _ = self.forces_at(s)
         F = self.mesh.gather(f)
         # predictor: half step with the forces at t^n
         uh = u + 0.5 * dt * F / m
         Xh = X + 0.5 * dt * u
         eh = e - 0.5 * dt * self._work(f, u) / M
-        fh, aux = self.forces(Xh, uh, eh, parts=self.accounts)
+        fh, aux = self.forces(Xh, uh, eh, M, parts=self.accounts)
         Fh = self.mesh.gather(fh)
         u1 = u + dt * Fh / m
         ubar = 0.5 * (u + u1)
         X1 = X + dt * ubar
         e1 = e - dt * self._work(fh, ubar) / M
-        out = dict(X=X1, u=u1, e=e1, W_q=s["W_q"], W_hg=s["W_hg"])
+        out = dict(s, X=X1, u=u1, e=e1)
         if self.accounts:   # the work the controls did: heat in the zones, taken from the flow
             out["W_q"] = s["W_q"] - dt * float(np.sum(self._work(aux["f_q"], ubar)))
             out["W_hg"] = s["W_hg"] - dt * float(np.sum(self._work(aux["f_hg"], ubar)))
-        return out, 2
+        return out
 
     def _advance_compiled(self, s, dt):
-        """:meth:`advance` in compiled passes, the same arithmetic: the predictor reads the state's
-        forces and padded velocities from the "state" workspace and writes the half step's nodes,
-        padded, into the "half" one; the half step needs f alone, and the accounts only the work
-        of its viscous and hourglass shares on ubar (a zone loop that stores nothing)."""
-        X, u, e = s["X"], s["u"], s["e"]
+        """:meth:`_advance_numpy` in compiled passes, the same arithmetic: the predictor reads the
+        state's forces and padded velocities from the "state" workspace and writes the half step's
+        nodes, padded, into the "half" one; the half step needs f alone, and the accounts only the
+        work of its viscous and hourglass shares on ubar (a zone loop that stores nothing)."""
+        X, u, e, M, m = s["X"], s["u"], s["e"], s["M"], s["m"]
         self.forces_at(s)
         st, half = self._workspace("state"), self._workspace("half")
-        eh = compiled.predictor(X, u, e, st.F, st.P[2:], self.m, self.M, dt, self.L, half.P)
-        half.half_forces(eh, self.M, *self._kernel_args)
-        X1, u1, e1 = compiled.corrector(X, u, e, half.F, self.m, self.M, dt, half.U)
-        out = dict(X=X1, u=u1, e=e1, W_q=s["W_q"], W_hg=s["W_hg"])
+        eh = compiled.predictor(X, u, e, st.F, st.P[2:], m, M, dt, self.L, half.P)
+        half.half_forces(eh, M, *self._kernel_args)
+        X1, u1, e1 = compiled.corrector(X, u, e, half.F, m, M, dt, half.U)
+        out = dict(s, X=X1, u=u1, e=e1)
         if self.accounts:   # the half step's viscous and hourglass forces on ubar, as in advance()
-            w_q, w_hg = half.work(eh, self.M, *self._kernel_args[:-1])   # psi: the half step's, kept
+            w_q, w_hg = half.work(eh, M, *self._kernel_args[:-1])   # psi: the half step's, kept
             out["W_q"], out["W_hg"] = s["W_q"] - dt * w_q, s["W_hg"] - dt * w_hg
         return out
 
     # -- what the scene records (one observer per quantity) ---------------------------------------
     def _K(self, s) -> dict:
         """K = sum_p m_p |u_p|^2 / 2 over the nodes."""
-        return dict(K=dg.grid_ke(self.m, s["u"][..., 0], s["u"][..., 1]))
+        return dict(K=dg.grid_ke(s["m"], s["u"][..., 0], s["u"][..., 1]))
 
     def energy(self, s) -> float:
-        return dg.grid_ke(self.m, s["u"][..., 0], s["u"][..., 1]) + float(np.sum(self.M * s["e"]))
+        return dg.grid_ke(s["m"], s["u"][..., 0], s["u"][..., 1]) + float(np.sum(s["M"] * s["e"]))
 
     def _energy(self, s) -> dict:
-        Ui = float(np.sum(self.M * s["e"]))
+        Ui = float(np.sum(s["M"] * s["e"]))
         return dict(U=Ui, E=self._K(s)["K"] + Ui)
 
     def _momentum(self, s) -> dict:
-        u = s["u"]
-        return dict(px=float(np.sum(self.m * u[..., 0])), py=float(np.sum(self.m * u[..., 1])))
+        u, m = s["u"], s["m"]
+        return dict(px=float(np.sum(m * u[..., 0])), py=float(np.sum(m * u[..., 1])))
 
     def _mass(self, s) -> dict:
-        return dict(mass=float(np.sum(self.M)))
+        return dict(mass=float(np.sum(s["M"])))
 
     def _entropy(self, s) -> dict:
         """S/M = sum_z M_z ln(e_z / rho_z) / sum_z M_z (SPEC.md 6's s = ln(e/rho) per unit mass)."""
         _, aux = self.forces_at(s)
-        return dict(S=float(np.sum(self.M * np.log(np.maximum(s["e"], 1e-300) / np.abs(aux["rho"]))) / np.sum(self.M)))
+        M = s["M"]
+        return dict(S=float(np.sum(M * np.log(np.maximum(s["e"], 1e-300) / np.abs(aux["rho"]))) / np.sum(M)))
 
     def _health(self, s) -> dict:
         """E_hg: kinetic energy in the zones' two zero-energy modes; inverted: zones of area <= 0;
-        aspect_max: the worst zone's longest edge^2 / area (1 for a square)."""
+        aspect_max: the worst zone's longest edge^2 / area (1 for a square); kappa_max: the worst
+        corner condition number, jac_min: the smallest corner Jacobian over its zone's area
+        (:func:`expansion.core.mesh.corner_quality`); e_min: the smallest specific internal energy."""
         _, aux = self.forces_at(s)
-        qhg = aux["qhg"]
-        return dict(E_hg=float(0.5 * np.sum(self.M[..., None] * qhg * qhg)), inverted=float(np.sum(aux["A"] <= 0)),
-                    aspect_max=float(np.max(np.where(aux["A"] > 0, aux["aspect"], np.inf))))
+        qhg, kappa, jac = aux["qhg"], aux["kappa"], aux["jac"]
+        return dict(E_hg=float(0.5 * np.sum(s["M"][..., None] * qhg * qhg)), inverted=float(np.sum(aux["A"] <= 0)),
+                    aspect_max=float(np.max(np.where(aux["A"] > 0, aux["aspect"], np.inf))),
+                    kappa_max=float(kappa.max()), jac_min=float(jac.min()), e_min=float(s["e"].min()))
 
     def _dissipation(self, s) -> dict:
         """W_q, W_hg: the work the artificial viscosity and the hourglass control have turned from
-        flow into heat so far (>= 0: both only dissipate)."""
-        return dict(W_q=float(s["W_q"]), W_hg=float(s["W_hg"]))
+        flow into heat so far (>= 0: both only dissipate); ale_events, ale_mass, W_ale: the ALE events
+        so far, the mass they moved between zones, and the kinetic energy their remaps turned into
+        heat."""
+        a = s["ale"]
+        return dict(W_q=float(s["W_q"]), W_hg=float(s["W_hg"]), ale_events=float(a[0]), ale_mass=float(a[1]),
+                    W_ale=float(a[2]))
 
     def snapshot(self, s):
         return s["X"]
@@ -360,9 +412,14 @@ def run(problem, scene, params: Params, workdir=None, progress=None, checkpoint=
     if problem.name == "free-expansion":
         record.meta["vacuum"] = f"density floor {params.rho_floor:g} (e = rho/2 there)"
     record.meta.update(viscosity=params.active_viscosity, hourglass=params.active_hourglass,
-                       limiter=params.limiter if params.active_viscosity != "none" else None, cfl=params.step_cfl)
+                       limiter=params.limiter if params.active_viscosity != "none" else None, cfl=params.step_cfl,
+                       rezone=params.active_rezone)
     if "aspect_max" in record.columns and len(record.t):
-        record.meta["aspect_max"] = float(np.max(record["aspect_max"]))
+        record.meta.update(aspect_max=float(np.max(record["aspect_max"])), kappa_max=float(np.max(record["kappa_max"])),
+                           jac_min=float(np.min(record["jac_min"])), e_min=float(np.min(record["e_min"])))
+    if "ale_events" in record.columns and len(record.t):
+        record.meta.update(ale_events=int(record["ale_events"][-1]), ale_mass=float(record["ale_mass"][-1]),
+                           W_ale=float(record["W_ale"][-1]))
     if "inverted" in record.columns:
         inv = record["inverted"]
         hit = np.nonzero(inv > 0)[0]

@@ -220,8 +220,8 @@ def grid_rows(sizes=(96, 192), t_end_tau: float = 0.25, repeat: int = 2) -> list
         s = ls.init()
         for _ in range(20):
             s, _ = ls.advance(s, ls.max_dt(s))
-        tk = _time_calls(lambda: ls.forces(s["X"], s["u"], s["e"]), rep)
-        tk_np = _time_calls(lambda: ls.forces_numpy(s["X"], s["u"], s["e"]), max(3, rep // 4))
+        tk = _time_calls(lambda: ls.forces(s["X"], s["u"], s["e"], s["M"]), rep)
+        tk_np = _time_calls(lambda: ls.forces_numpy(s["X"], s["u"], s["e"], s["M"]), max(3, rep // 4))
         m_np, m = loops("lagrange", L)
         r = row("lagrange", m_np, m, m["evaluations"] * tk)
         r.update(eval_ms=1e3 * tk, numpy_eval_ms=1e3 * tk_np)
