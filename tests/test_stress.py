@@ -34,3 +34,38 @@ def test_stress_report(tmp_path):
     text = path.read_text()
     assert text.count("\n| (") >= 25 and "NOT" not in text
     assert (tmp_path / "stress" / "stress.csv").exists()
+
+
+# -- the envelope (issue 27) ---------------------------------------------------------------------
+
+def test_envelope_rows_cover_the_sizes_and_the_quick_subset_is_a_subset():
+    from expansion.studies import envelope
+    full, quick = envelope.rows(full=True), envelope.rows()
+    key = lambda r: (r["method"], r["n"], r["kind"])
+    assert {key(r) for r in quick} < {key(r) for r in full}
+    grid = {r["n"] for r in full if r["method"] == "lagrange" and r["kind"] == "first-min"}
+    assert max(grid) == 384 and min(grid) == 12
+    assert max(r["n"] for r in full if r["method"] == "spam" and r["kind"] == "first-min") == 256
+    assert ("lagrange", 96, "5tau") in {key(r) for r in quick}
+    assert all(r["n"] <= 96 for r in full if r["kind"] == "10tau" and r["layout"] == "grid")
+    assert all(r["n"] <= 64 for r in full if r["kind"] == "10tau" and r["layout"] == "particles")
+
+
+def test_envelope_writes_its_table_from_the_runs_and_reuses_finished_rows(tmp_path, monkeypatch):
+    from expansion.studies import envelope
+    small = [dict(method="lagrange", params={}, n=12, kind="first-min", layout="grid"),
+             dict(method="euler", params={"eta": 0.05}, n=12, kind="10tau", layout="grid")]
+    monkeypatch.setattr(envelope, "rows", lambda full=False: [dict(r) for r in small])
+    lines = []
+    path = envelope.run_envelope(root=str(tmp_path), jobs=1, out=lines.append)
+    text = path.read_text()
+    assert "2 of 2 rows ok" in text and "first minimum confirmed" in text and "end time reached" in text
+    import csv
+    got = list(csv.DictReader(open(tmp_path / "stress" / "envelope.csv")))
+    lag = next(r for r in got if r["params"] == "lagrange")
+    summary = __import__("json").loads((tmp_path / "envelope" / "lagrange-n12" / "summary.json").read_text())
+    assert float(lag["K_max/M"]) == summary["K_max"] / summary["M"] and float(lag["aspect_max"]) > 1
+    assert abs(float(lag["mass_drift"])) < 1e-14 and float(lag["energy_drift"]) < 1e-14
+    lines.clear()
+    envelope.run_envelope(root=str(tmp_path), jobs=1, out=lines.append)
+    assert sum("reused" in line for line in lines) == 2

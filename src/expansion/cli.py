@@ -26,6 +26,7 @@ from expansion.methods import METHODS
 from expansion.methods.lammps.runner import LammpsUnavailable, mpi_rank
 from expansion.studies.bench.main import run_bench
 from expansion.studies.table1 import run_table
+from expansion.studies.envelope import run_envelope
 from expansion.studies.stress import run_stress
 from expansion.studies.figures import make_figures
 from expansion.studies.report import write_report
@@ -161,10 +162,18 @@ def _add_studies(sub) -> None:
     st = sub.add_parser("stress", help="numerical stability stress tests -> results/stress/STRESS.md",
                         description="Small sizes: the largest stable time step (CFL number) of each method by "
                         "bisection, dissipation off, 10 tau runs, perturbed initial states; with --part input, the "
-                        "table of bad and odd input (each case a fresh process: exit code, message, what was left).")
+                        "table of bad and odd input (each case a fresh process: exit code, message, what was left); "
+                        "with --part envelope, every method beyond Table I's sizes and times (grids to 384^2, "
+                        "particles to 256^2, long runs to 10 tau) -> ENVELOPE.md and envelope.csv.")
     st.add_argument("--root", default="results", help="results folder [results]")
-    st.add_argument("--part", choices=("all", "input"), default="all",
-                    help="all: the stability cases; input: only the table of bad and odd input -> INPUT.md [all]")
+    st.add_argument("--part", choices=("all", "input", "envelope"), default="all",
+                    help="all: the stability cases; input: only the table of bad and odd input -> INPUT.md; "
+                    "envelope: the size and time envelope -> ENVELOPE.md [all]")
+    st.add_argument("--full", action="store_true",
+                    help="envelope: every row (about an hour on 2 cores) instead of the quick subset (minutes)")
+    st.add_argument("--force", action="store_true", help="envelope: rerun rows whose results exist")
+    st.add_argument("--reuse-stale", action="store_true", help="envelope: reuse finished rows of other code versions too")
+    st.add_argument("--jobs", type=_integer, default=2, help="envelope: rows run at once [2]")
 
 
 def _add_bench(sub) -> None:
@@ -325,7 +334,11 @@ def _dispatch(args, rest) -> int:
     if args.command == "table1":
         run_table(root=args.root, quick=args.quick, force=args.force, jobs=args.jobs, stale=args.reuse_stale)
     elif args.command == "stress":
-        run_stress(root=args.root, part=args.part)
+        if args.part == "envelope":
+            run_envelope(root=args.root, full=args.full, jobs=args.jobs, force=args.force, stale=args.reuse_stale,
+                         out=lambda line: print(line, flush=True))
+        else:
+            run_stress(root=args.root, part=args.part)
     elif args.command == "bench":
         return cmd_bench(args)
     elif args.command == "figures":
