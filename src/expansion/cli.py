@@ -27,6 +27,7 @@ from expansion.methods.lammps.runner import LammpsUnavailable, mpi_rank
 from expansion.studies.bench.main import run_bench
 from expansion.studies.table1 import run_table
 from expansion.studies.envelope import run_envelope
+from expansion.studies.lagrange_failure import run_failure
 from expansion.studies.stress import run_stress
 from expansion.studies.figures import make_figures
 from expansion.studies.report import write_report
@@ -166,9 +167,11 @@ def _add_studies(sub) -> None:
                         "with --part envelope, every method beyond Table I's sizes and times (grids to 384^2, "
                         "particles to 256^2, long runs to 10 tau) -> ENVELOPE.md and envelope.csv.")
     st.add_argument("--root", default="results", help="results folder [results]")
-    st.add_argument("--part", choices=("all", "input", "envelope"), default="all",
+    st.add_argument("--part", choices=("all", "input", "envelope", "lagrange-failure"), default="all",
                     help="all: the stability cases; input: only the table of bad and odd input -> INPUT.md; "
-                    "envelope: the size and time envelope -> ENVELOPE.md [all]")
+                    "envelope: the size and time envelope -> ENVELOPE.md; lagrange-failure: how the pure "
+                    "Lagrangian mesh fails, on one run -> lagrange-failure/FAILURE.md and failure.png [all]")
+    st.add_argument("--n", type=_integer, default=48, help="lagrange-failure: zones per side [48]")
     st.add_argument("--full", action="store_true",
                     help="envelope: every row (about an hour on 2 cores) instead of the quick subset (minutes)")
     st.add_argument("--force", action="store_true", help="envelope: rerun rows whose results exist")
@@ -334,7 +337,9 @@ def _dispatch(args, rest) -> int:
     if args.command == "table1":
         run_table(root=args.root, quick=args.quick, force=args.force, jobs=args.jobs, stale=args.reuse_stale)
     elif args.command == "stress":
-        if args.part == "envelope":
+        if args.part == "lagrange-failure":
+            run_failure(root=args.root, n=args.n, out=lambda line: print(line, flush=True))
+        elif args.part == "envelope":
             run_envelope(root=args.root, full=args.full, jobs=args.jobs, force=args.force, stale=args.reuse_stale,
                          out=lambda line: print(line, flush=True))
         else:

@@ -105,6 +105,8 @@ class Params:
                              low_open=True)
     rho_floor: float = option(1e-3, "density of the gas that stands in for vacuum (free expansion)",
                               low=0.0, low_open=True)
+    hourglass_dt: bool = option(True, "limit the step by the stability bound of the hourglass damping (off: the "
+                                "step of the code before ALE, with which distorted zones fail)")
     rezone: str = option("winslow", "ALE: Winslow rezone of the zones whose condition number exceeds --rezone-kappa "
                          "and a conservative remap; none: the pure Lagrangian mesh", choices=REZONES)
     rezone_kappa: float = option(20.0, "condition number above which a zone is rezoned (1: square; "
@@ -264,16 +266,17 @@ class LagrangeSolver:
         step beyond it makes the damping overshoot, and the heat it makes alternates in sign and
         grows until the zone's energy turns negative (docs/methods/lagrange.md, "Why ALE")."""
         _, aux = self.forces_at(s)
+        hg_rate = aux["hg_rate"] if self.p.hourglass_dt else np.zeros_like(aux["A"])
         if self.p.compiled:
             return float(compiled.stable_dt(s["e"], aux["q"], aux["rho"], aux["ell"], aux["dAdt"], aux["A"],
-                                            aux["hg_rate"], s["m"], self.p.step_cfl, self.p.max_dvol))
+                                            hg_rate, s["m"], self.p.step_cfl, self.p.max_dvol))
         c2 = GAMMA * (GAMMA - 1.0) * np.maximum(s["e"], 0.0)
         cs = np.sqrt(c2 + 2.0 * np.abs(aux["q"]) / np.abs(aux["rho"]))
         dt = self.p.step_cfl * np.min(aux["ell"] / np.maximum(cs, 1e-300))   # ell: the zone's shortest height
         rate = np.max(np.abs(aux["dAdt"] / aux["A"]))
         if rate > 0:
             dt = min(dt, self.p.max_dvol / rate)
-        lam = np.max(self.mesh.gather(np.broadcast_to(aux["hg_rate"][None, ..., None], (4, self.n, self.n, 1)))[..., 0]
+        lam = np.max(self.mesh.gather(np.broadcast_to(hg_rate[None, ..., None], (4, self.n, self.n, 1)))[..., 0]
                      / s["m"])
         if lam > 0:
             dt = min(dt, self.p.step_cfl * 2.0 / lam)
@@ -322,8 +325,10 @@ class LagrangeSolver:
         e1 = e - dt * self._work(fh, ubar) / M
         out = dict(s, X=X1, u=u1, e=e1)
         if self.accounts:   # the work the controls did: heat in the zones, taken from the flow
-            out["W_q"] = s["W_q"] - dt * float(np.sum(self._work(aux["f_q"], ubar)))
-            out["W_hg"] = s["W_hg"] - dt * float(np.sum(self._work(aux["f_hg"], ubar)))
+            w_q, w_hg = self._work(aux["f_q"], ubar), self._work(aux["f_hg"], ubar)
+            out["W_q"] = s["W_q"] - dt * float(np.sum(w_q))
+            out["W_hg"] = s["W_hg"] - dt * float(np.sum(w_hg))
+            out["zone_heat"] = (-dt * w_q / M, -dt * w_hg / M)   # this step's viscous and hourglass shares of e1 - e
         return out
 
     def _advance_compiled(self, s, dt):
