@@ -2,13 +2,14 @@
 """K(t) from a LAMMPS dump, through MDAnalysis: a results folder of `expansion run --dump-every`, or
 a dump that plain `lmp -in lammps_inputs/in.spam -var dump_every DT` wrote.
 
-    python analysis/ke_history.py results/table1/spam-n64            (a run with --dump-every)
-    python analysis/ke_history.py spam-n32.lammpsdump.gz --dt 0.05   (a dump alone)
+    python analysis/ke_history.py results/table1/spam-n64     (a run with --dump-every)
+    python analysis/ke_history.py spam-n32.lammpsdump.gz      (a dump of plain lmp)
 
 From a results folder: the run's dt, h and L come from its summary.json, K(t) goes to
 RUN_DIR/ke_history.csv and is compared with the in-situ history.csv at the shared times. From a
-dump alone: L and N come from the dump, dt and h from the options (the decks' defaults unless
-given), K(t) goes to DUMP.ke_history.csv beside it (or --out). A truncated or corrupt dump: one
+dump alone: L and N come from the dump, dt and h from DUMP.info, which the decks write beside
+their dump (or from --dt and --h; a dump with neither is refused: its frames hold steps, not
+times), K(t) goes to DUMP.ke_history.csv beside it (or --out). A truncated or corrupt dump: one
 line naming the first bad frame, the frames before it kept and written, exit code 2.
 """
 from __future__ import annotations
@@ -25,7 +26,6 @@ from expansion.core import folders
 from expansion.core.problem import H
 from expansion.core.record import Record
 
-DECK_DT = 0.05   # lammps_inputs/in.spam's default time step
 HEADER = "t,K,K_particles"
 
 
@@ -40,14 +40,36 @@ def _inputs(args):
         h = (meta.get("problem_settings") or {}).get("h", H)
         return dump_of(src), args.dt or meta["dt"], args.h or h, meta.get("L"), src, Path(args.out or src / "ke_history.csv")
     out = Path(args.out) if args.out else src.with_name(src.name.split(".")[0] + ".ke_history.csv")
-    return src, args.dt or DECK_DT, args.h or H, None, None, out
+    info = _info(src)
+    dt = args.dt or info.get("dt")
+    if dt is None:
+        raise DumpError(f"no time step for {src}: its frames hold steps, not times, and there is no "
+                        f"{src.name}.info beside it (the decks write one); give the run's --dt")
+    return src, dt, args.h or info.get("h", H), None, None, out
+
+
+def _info(dump: Path) -> dict:
+    """dt and h from DUMP.info (lines 'dt 0.2', 'h 6'), {} if there is none."""
+    try:
+        lines = (dump.parent / (dump.name + ".info")).read_text().splitlines()
+    except OSError:
+        return {}
+    out = {}
+    for line in lines:
+        parts = line.split()
+        if len(parts) == 2 and parts[0] in ("dt", "h"):
+            try:
+                out[parts[0]] = float(parts[1])
+            except ValueError:
+                raise DumpError(f"{dump.name}.info: {parts[0]} is not a number: {parts[1]!r}") from None
+    return out
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("source", help="a results folder (summary.json, traj.lammpsdump.gz) or a dump file")
-    ap.add_argument("--dt", type=float, default=None, help=f"time step of the run [the run's; a dump alone: {DECK_DT}]")
-    ap.add_argument("--h", type=float, default=None, help=f"Lucy range [the run's; a dump alone: {H:g}]")
+    ap.add_argument("--dt", type=float, default=None, help="time step of the run [the run's summary.json, or DUMP.info beside a dump]")
+    ap.add_argument("--h", type=float, default=None, help=f"Lucy range [the run's, or DUMP.info's; else {H:g}]")
     ap.add_argument("--out", default=None, help="CSV to write [RUN_DIR/ke_history.csv or DUMP.ke_history.csv]")
     ap.add_argument("--workers", type=int, default=1, help="MDAnalysis parallel workers (multiprocessing) [1]")
     args = ap.parse_args(argv)

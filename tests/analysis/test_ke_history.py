@@ -107,3 +107,25 @@ def test_gzip_cut_short_keeps_the_frames_before_the_damage(dumped_run, tmp_path)
     assert kept is not None and 0 < len(kept.t) < len(rec.t)
     np.testing.assert_allclose(kept.K, rec["K"][: len(kept.t)], rtol=1e-8)
     assert f"frame {len(kept.t)}" in str(err.value)
+
+
+def test_plain_lmp_dump_gets_its_times_from_the_decks_info_file(tmp_path):
+    # issue 29: the script assumed dt = 0.05 for a dump alone while in.spam steps at 0.2, so the
+    # README's own plain-lmp command got times four times too short; now the deck says its dt
+    from expansion.methods.lammps.runner import DECKS
+    from expansion.studies.bench.throughput import lmp_executable
+    r = subprocess.run([lmp_executable(), "-in", str(DECKS / "in.spam"), "-var", "decks", str(DECKS), "-var", "n", "16",
+                        "-var", "t_end", "6", "-var", "dump_every", "2", "-var", "threads", "0", "-log", "none",
+                        "-screen", "none"], cwd=tmp_path, capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout + r.stderr
+    dump = tmp_path / "spam-n16.lammpsdump.gz"
+    assert (tmp_path / "spam-n16.lammpsdump.gz.info").read_text().split() == ["dt", "0.2", "h", "6.0"]
+    r = subprocess.run([sys.executable, str(SCRIPT), str(dump)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    t = np.loadtxt(tmp_path / "spam-n16.ke_history.csv", delimiter=",", skiprows=1, usecols=0)
+    np.testing.assert_allclose(t, [0.0, 2.0, 4.0, 6.0], rtol=1e-12)
+    (tmp_path / "spam-n16.lammpsdump.gz.info").unlink()
+    (tmp_path / "spam-n16.ke_history.csv").unlink()
+    r = subprocess.run([sys.executable, str(SCRIPT), str(dump)], capture_output=True, text=True)
+    assert r.returncode == 2 and "no time step" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "spam-n16.ke_history.csv").exists()
