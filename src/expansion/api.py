@@ -60,8 +60,11 @@ def checkpoint_file(out: str | os.PathLike) -> Path:
 def default_out(method: str, n: int, scene: Scene, root: str | os.PathLike = "results", problem: dict | None = None,
                 **params) -> Path:
     """``results/<scene>/<tag>-n<N>``: the one name of a run's folder (:meth:`Method.tag`), with any
-    change of the Problem (``-jitter_0.1``) after it."""
+    change of the Problem (``-jitter_0.1``) after it, and ``-dumpDT`` for a run that writes a LAMMPS
+    dump every DT (so that a plain run never replaces a folder holding a dump, or its analysis)."""
     extra = "".join(f"-{k}_{v:g}" if isinstance(v, float) else f"-{k}_{v}" for k, v in sorted((problem or {}).items()))
+    if scene.dump_every is not None:
+        extra += f"-dump{scene.dump_every:g}"
     return Path(root) / scene.name / f"{get(method).tag(make_params(method, **params))}-n{n}{extra}"
 
 
@@ -117,7 +120,7 @@ def plan(method: str, n: int, scene: Scene | None = None, out: str | os.PathLike
         shown = str(out) if out is not None else str(default_out(method, n, scene, problem=problem, **params))
         target = Path(shown).absolute()
         if writer:
-            folders.check_out(target, shown)
+            folders.check_out(target, shown, dumps=scene.dump_every is not None)
     return Plan(m, p, prob, scene, target, shown, resume, writer)
 
 
@@ -178,13 +181,16 @@ def execute(pl: Plan, progress=None) -> Record:
     created = folders.make_parents(pl.out)
     try:
         with folders.OutputLock(pl.out):
-            folders.check_out(pl.out, pl.shown)    # again, under the lock
+            folders.check_out(pl.out, pl.shown, dumps=pl.scene.dump_every is not None)   # again, under the lock
+            replaced = folders.read_marker(pl.out) if pl.out.is_dir() else None
             stage = folders.make_stage(pl.out)
             checkpoint = _checkpoint(pl, stage)
             try:
                 record = _run_method(pl, stage, progress, checkpoint)
                 _save(record, pl, stage)
                 left = folders.replace_folder(stage / "record", pl.out)
+                if replaced is not None:   # said, never silent: the CLI prints it
+                    record.meta["replaced"] = f"{pl.shown} (the results written {replaced.get('written', '?')})"
                 for path in left:
                     warnings.warn(f"files added to {pl.shown} during the run were kept in {path}", ExpansionWarning)
                 if checkpoint is not None and record.meta["status"] == "ok":

@@ -272,6 +272,8 @@ def cmd_run(args, rest) -> int:
     if mpi_rank() != 0:
         return EXIT_UNSTABLE if meta["status"] == "unstable" else EXIT_OK
     print(to_json(meta) if args.json else summary_line(meta))
+    if meta.get("replaced") and not args.json:
+        print(f"replaced {meta['replaced']}")
     if args.compare:
         print("\n".join(comparison_lines(meta, method.reference_key(pl.params))),
               file=sys.stderr if args.json else sys.stdout)

@@ -110,3 +110,31 @@ def test_parents_made_for_a_refused_run_are_removed(tmp_path):
     assert [p.name for p in made] == ["a", "b"]
     folders.remove_if_empty(made)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_folder_holding_a_dump_or_an_analysis_output_is_not_replaced_by_a_run_that_drops_them(tmp_path):
+    # issue 29: `run spam --dump-every 5`, then ke_history.py, then a plain run into the same folder
+    # replaced the dump and the analysis without a word
+    out = _results(tmp_path / "r", extra=(folders.DUMP,))
+    with pytest.raises(InputError, match="traj.lammpsdump.gz, which this run would not write again"):
+        folders.check_out(out)
+    folders.check_out(out, dumps=True)             # a run that writes its dump again may replace it
+    (out / "ke_history.csv").write_text("t,K,K_particles\n")
+    folders.add_to_marker(out, "ke_history.csv")
+    with pytest.raises(InputError, match="ke_history.csv"):
+        folders.check_out(out, dumps=True)         # the analysis would go: refused either way
+    assert (out / "ke_history.csv").exists() and (out / folders.DUMP).exists()
+
+
+def test_a_dump_run_has_its_own_folder_and_a_replacement_is_said(tmp_path):
+    import expansion
+    from expansion import api
+    from expansion.core.scene import Scene
+    plain, dumped = Scene.table1(), Scene.table1().with_(dump_every=5.0)
+    assert api.default_out("spam", 32, plain, tmp_path) != api.default_out("spam", 32, dumped, tmp_path)
+    assert api.default_out("spam", 32, dumped, tmp_path).name == "spam-n32-dump5"
+    scene = Scene.table1().with_(t_end=2.0)
+    first = expansion.run("euler", 12, scene=scene, out=tmp_path / "e")
+    assert "replaced" not in first.meta
+    again = expansion.run("euler", 12, scene=scene, out=tmp_path / "e")
+    assert again.meta["replaced"].startswith(str(tmp_path / "e")) and "written" in again.meta["replaced"]

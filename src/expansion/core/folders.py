@@ -75,9 +75,14 @@ def foreign_entries(folder: Path) -> list[str]:
     return sorted(p.name for p in Path(folder).iterdir() if p.name not in ours)
 
 
-def check_out(out: Path, shown: str | None = None) -> None:
+DUMP = "traj.lammpsdump.gz"
+
+
+def check_out(out: Path, shown: str | None = None, dumps: bool = False) -> None:
     """Refuse ``out`` (InputError) unless a results folder may be written or replaced there;
-    ``shown`` is the folder as the user wrote it, for the message."""
+    ``shown`` is the folder as the user wrote it, for the message. A results folder is not replaced
+    by a run that would not write again what it holds beyond the record: its LAMMPS dump (unless
+    the new run ``dumps`` too) and the files an analysis added (:func:`add_to_marker`)."""
     out = Path(out)
     name = shown or str(out)
     why = _forbidden(out)
@@ -93,6 +98,11 @@ def check_out(out: Path, shown: str | None = None) -> None:
                 f"is not a results folder written by expansion (no {MARKER})"
             raise InputError(f"refusing to replace {name}: it {what} ({listed}); choose another --out "
                              "or move them away yourself")
+        meta = read_marker(out) or {}
+        kept = sorted(set(meta.get("added", [])) | ({DUMP} & set(meta.get("files", [])) if not dumps else set()))
+        if kept:
+            raise InputError(f"refusing to replace {name}: it holds {', '.join(kept)}, which this run would not "
+                             "write again; choose another --out or move them away yourself")
     probe = out.parent
     while not probe.exists():
         probe = probe.parent
@@ -113,8 +123,9 @@ def add_to_marker(folder: Path, name: str) -> None:
     meta = read_marker(folder)
     if meta is None:
         return
-    if name not in meta["files"]:
-        meta["files"] = sorted(meta["files"] + [name])
+    if name not in meta["files"] or name not in meta.get("added", []):
+        meta["files"] = sorted(set(meta["files"]) | {name})
+        meta["added"] = sorted(set(meta.get("added", [])) | {name})   # protected: check_out
         atomic_write(Path(folder) / MARKER, lambda f: f.write(json.dumps(meta, indent=2) + "\n"))
 
 

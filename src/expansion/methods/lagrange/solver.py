@@ -28,6 +28,12 @@ J. Comput. Phys. 146, 227, 1998):
   keeps 0.3: at 96^2 it goes unstable (negative e near t = 60) from cfl 0.4
   on, with or without its limiter, and runs to its first minimum at 0.3.
 
+Beyond the paper's sizes and times the pure Lagrangian mesh fails (docs/methods/lagrange.md,
+"Why ALE"); two additions, each switchable, keep it going: the time step also respects the
+stability limit of the explicit hourglass damping (``--no-hourglass-dt`` drops it), and zones
+whose quality fails are rezoned and remapped (``ale.py``; ``--rezone none`` is the pure
+Lagrangian method).
+
 Dissipation, each switchable (``--viscosity``, ``--hourglass``, ``--no-controls``):
 
 * ``edge`` viscosity (default; Caramana, Shashkov & Whalen, J. Comput. Phys. 144,
@@ -92,7 +98,7 @@ class Params:
     viscosity: str = option("edge", "artificial viscosity: edge (Caramana, Shashkov & Whalen), zone "
                             "(Wilkins), or none", choices=VISCOSITIES)
     hourglass: float = option(0.1, "Flanagan-Belytschko hourglass coefficient kappa (0: off)", low=0.0)
-    controls: bool = option(True, "viscosity and hourglass control on (off: both off, the paper's Fig. 1 left)")
+    controls: bool = option(True, "viscosity, hourglass control and ALE on (off: all off, the paper's Fig. 1 left)")
     c1: float = option(1.0, "edge viscosity: linear coefficient", low=0.0)
     c2: float = option(1.0, "edge viscosity: quadratic coefficient", low=0.0)
     c_lin: float = option(1.0, "zone viscosity: linear coefficient", low=0.0)
