@@ -218,3 +218,45 @@ def record_images(record, scene, folder: Path) -> list[Path]:
                     f"hourglass {meta.get('hourglass')}"
             out.append(mesh_png(X, meta["L"], Path(folder) / f"mesh-{key[2:]}.png", title))
     return out
+
+
+def failure_png(hist: list, z: dict, L: float, path: Path) -> Path:
+    """The Lagrange failure study's figure (:mod:`expansion.studies.lagrange_failure`): the failing
+    zone ``z`` on the mesh 60 steps before and at the failure, its e(t), and the pressure, viscous
+    and hourglass parts of its change of e over its last 40 steps (``hist``: per step t, X, e, de,
+    de_q, de_hg)."""
+    plt = _pyplot()
+    n = hist[-1]["X"].shape[0]
+    i, j = z["zone"]
+    fig, axes = plt.subplots(1, 4, figsize=(19, 4.6))
+    cx, cy = z["centre"]
+    half = max(4.0, 2.0 * max(z["edges"]))
+    for ax, frame, label in ((axes[0], hist[max(0, len(hist) - 60)], "60 steps before"), (axes[1], hist[-1], "at the failure")):
+        _draw_mesh(ax, frame["X"], L, lw=0.6)
+        C = Mesh(n, L).corners(frame["X"])[:, i, j]
+        ax.fill(C[:, 0], C[:, 1], color="tab:red", alpha=0.7)
+        ax.set_xlim(cx - half, cx + half)
+        ax.set_ylim(cy - half, cy + half)
+        ax.set_aspect("equal")
+        ax.set_title(f"zone {z['zone']} {label}, t = {frame['t']:.4g}")
+        ax.set_xlabel("x")
+        ax.set_ylabel("y")
+    t = np.array([h["t"] for h in hist])
+    axes[2].plot(t, [h["e"][i, j] for h in hist], "k")
+    axes[2].axhline(0, color="0.6", lw=0.8)
+    axes[2].set_xlabel("t")
+    axes[2].set_ylabel("e of the zone (energy per unit mass)")
+    axes[2].set_title("its internal energy")
+    last = hist[-40:]
+    de, dq, dh = (np.array([h[k][i, j] for h in last]) for k in ("de", "de_q", "de_hg"))
+    steps = np.arange(len(last)) - len(last) + 1
+    axes[3].plot(steps, de - dq - dh, ".-", label="pressure work", lw=1)
+    axes[3].plot(steps, dq, ".-", label="viscous heating", lw=1)
+    axes[3].plot(steps, dh, ".-", label="hourglass heating", lw=1)
+    axes[3].set_yscale("symlog", linthresh=1e-5)
+    axes[3].set_xlabel("step, counted back from the failure")
+    axes[3].set_ylabel("change of e in the step")
+    axes[3].set_title("what changes it, over its last 40 steps")
+    axes[3].legend(fontsize=8)
+    fig.tight_layout()
+    return save_png(fig, path)

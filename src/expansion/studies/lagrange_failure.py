@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 import expansion.api as api
+import expansion.plotting as plotting
 from expansion.core.mesh import corner_quality
 from expansion.core.problem import Problem
 from expansion.core.provenance import git, machine
@@ -64,45 +65,6 @@ def zone_report(s, frame) -> dict:
                 aspect=float(max(edges) ** 2 / abs(A[i, j])), edges=edges)
 
 
-def _figure(res, z, path: Path) -> Path:
-    from expansion import plotting
-    plt = plotting._pyplot()
-    s, hist = res["solver"], res["hist"]
-    i, j = z["zone"]
-    fig, axes = plt.subplots(1, 4, figsize=(19, 4.6))
-    cx, cy = z["centre"]
-    half = max(4.0, 2.0 * max(z["edges"]))
-    for ax, frame, label in ((axes[0], hist[max(0, len(hist) - 60)], "60 steps before"), (axes[1], hist[-1], "at the failure")):
-        plotting._draw_mesh(ax, frame["X"], s.L, lw=0.6)
-        C = s.mesh.corners(frame["X"])[:, i, j]
-        ax.fill(C[:, 0], C[:, 1], color="tab:red", alpha=0.7)
-        ax.set_xlim(cx - half, cx + half)
-        ax.set_ylim(cy - half, cy + half)
-        ax.set_aspect("equal")
-        ax.set_title(f"zone {z['zone']} {label}, t = {frame['t']:.4g}")
-        ax.set_xlabel("x")
-        ax.set_ylabel("y")
-    t = np.array([h["t"] for h in hist])
-    axes[2].plot(t, [h["e"][i, j] for h in hist], "k")
-    axes[2].axhline(0, color="0.6", lw=0.8)
-    axes[2].set_xlabel("t")
-    axes[2].set_ylabel("e of the zone (energy per unit mass)")
-    axes[2].set_title("its internal energy")
-    last = hist[-40:]
-    de, dq, dh = (np.array([h[k][i, j] for h in last]) for k in ("de", "de_q", "de_hg"))
-    steps = np.arange(len(last)) - len(last) + 1
-    axes[3].plot(steps, de - dq - dh, ".-", label="pressure work", lw=1)
-    axes[3].plot(steps, dq, ".-", label="viscous heating", lw=1)
-    axes[3].plot(steps, dh, ".-", label="hourglass heating", lw=1)
-    axes[3].set_yscale("symlog", linthresh=1e-5)
-    axes[3].set_xlabel("step, counted back from the failure")
-    axes[3].set_ylabel("change of e in the step")
-    axes[3].set_title("what changes it, over its last 40 steps")
-    axes[3].legend(fontsize=8)
-    fig.tight_layout()
-    return plotting.save_png(fig, path)
-
-
 def run_failure(root: str = "results", n: int = 48, t_end_tau: float = 10.0, out=print) -> Path:
     """The study (module docstring) -> results/stress/lagrange-failure/FAILURE.md and failure.png."""
     start = time.perf_counter()
@@ -112,7 +74,7 @@ def run_failure(root: str = "results", n: int = 48, t_end_tau: float = 10.0, out
     s, hist = res["solver"], res["hist"]
     z = zone_report(s, hist[-1])
     i, j = z["zone"]
-    png = _figure(res, z, folder / "failure.png")
+    png = plotting.failure_png(hist, z, s.L, folder / "failure.png")
     last = hist[-12:]
     rows = [f"| {h['t']:.5g} | {h['e'][i, j]:.4g} | {h['de'][i, j] - h['de_q'][i, j] - h['de_hg'][i, j]:.3g} "
             f"| {h['de_q'][i, j]:.3g} | {h['de_hg'][i, j]:.3g} |" for h in last]
