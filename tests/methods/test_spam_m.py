@@ -88,3 +88,23 @@ def test_two_ranks_give_one_ranks_history(tmp_path):
 def test_too_small_box_is_refused():
     with pytest.raises(ValueError, match="too small"):
         expansion.run("spam_m", 6, save=False)
+
+
+def test_a_particle_whose_energy_would_turn_negative_stops_the_run_as_unstable_and_names_it(monkeypatch):
+    # issue 27: at 512^2 a particle's e crossed zero and LAMMPS stopped with "Variable U:
+    # Non-numeric variable value"; the deck's guard now halts at the step whose predicted e <= 0,
+    # before anything is non-finite, and the run says which particle and why, its history kept
+    from expansion.methods.spam_m import fix as smfix
+    original = smfix.MonaghanFix._advance
+
+    def cold(self, step, nlocal, f):
+        original(self, step, nlocal, f)
+        if step == 40:   # particle 40's energy set below zero: the next prediction is negative
+            ids = self.lmp.numpy.extract_atom("id", nelem=nlocal)
+            self.lmp.numpy.extract_atom("d_e", nelem=nlocal)[ids == 40] = -1e-3
+
+    monkeypatch.setattr(smfix.MonaghanFix, "_advance", cold)
+    rec = expansion.run("spam_m", 16, scene=Scene.table1(), save=False)
+    m = rec.meta
+    assert m["status"] == "unstable" and "particle 40's internal energy would fall to" in m["message"]
+    assert m["steps"] == 41 and len(rec.t) > 0 and np.all(np.isfinite(rec["E"]))

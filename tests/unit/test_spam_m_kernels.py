@@ -133,3 +133,47 @@ def test_rates_over_the_density_pass_pairs_inside_h_are_the_same_bit_for_bit(clo
     assert int(vl._buf["count"].sum()) < vl.start[-1]           # the skin's pairs were skipped
     with pytest.raises(ValueError, match="density"):
         vl.rates(x.copy(), v, rho, e, 1.0, 2.0, "xsph", 1.0, inside=True)   # other positions than density's
+
+
+# -- the energy equation's split and positivity (issue 27: SPAM_M at 512^2) ---------------------
+
+def test_own_energy_split_matches_its_direct_sum_and_conserves_the_same_total(cloud):
+    x, v, e = cloud
+    vl = equations.VerletList(H, 1.0)
+    vl.update(x, np.arange(len(x)))
+    rho = vl.density(x).copy()
+    a_sym, ed_sym, _ = (r.copy() for r in vl.rates(x, v, rho, e, 1.0, 2.0, "xsph", energy="symmetric"))
+    a_own, ed_own, _ = (r.copy() for r in vl.rates(x, v, rho, e, 1.0, 2.0, "xsph", energy="own"))
+    np.testing.assert_array_equal(a_own, a_sym)                  # the forces do not change
+    d = x[:, None, :] - x[None, :, :]
+    r = np.sqrt((d ** 2).sum(-1))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        grad = np.where(r[..., None] > 0, kernels.lucy_dwdr(r, H)[..., None] * d / r[..., None], 0.0)
+    vij = v[:, None, :] - v[None, :, :]
+    vr = (vij * d).sum(-1)
+    mu = H * vr / (r ** 2 + 0.01 * H * H)
+    c = np.sqrt(2 * e)
+    Pi = np.where(vr < 0, (-0.5 * (c[:, None] + c[None, :]) * mu + 2.0 * mu ** 2)
+                  / (0.5 * (rho[:, None] + rho[None, :])), 0.0)
+    direct = (((e / rho)[:, None] + 0.5 * Pi) * (vij * grad).sum(-1)).sum(1)
+    np.testing.assert_allclose(ed_own, direct, rtol=1e-9, atol=1e-14)
+    # the same total: sum edot = -sum v.a in both splits
+    assert abs(ed_own.sum() - ed_sym.sum()) < 1e-12 * np.abs(ed_sym).sum()
+    assert abs((v * a_own).sum() + ed_own.sum()) < 1e-12 * np.abs(v * a_own).sum()
+
+
+def test_a_cold_particle_outrunning_its_neighbours_is_cooled_through_zero_only_by_the_symmetric_split():
+    # what stopped SPAM_M at 512^2 (t = 451.2): particle 13, with 4 to 7 neighbours within h in the
+    # rarefied corner, 0.7 faster than their mean; its own P/rho^2 term vanished with its e while
+    # the neighbours' term kept de/dt at -0.016. Here: a particle moving away from a small cluster.
+    x = np.array([[0.0, 0.0], [-2.0, 0.5], [-2.0, -0.5], [-3.0, 0.0], [-1.5, 1.5]])
+    v = np.array([[0.7, 0.0], [0.0, 0.0], [0.0, 0.0], [0.0, 0.0], [0.0, 0.0]])
+    vl = equations.VerletList(H, 1.0)
+    vl.update(x, np.arange(len(x)))
+    rho = vl.density(x).copy()
+    for e0 in (1e-2, 1e-6, 1e-10):
+        e = np.array([e0, 0.2, 0.2, 0.2, 0.2])
+        sym = vl.rates(x, v, rho, e, 1.0, 2.0, "xsph", energy="symmetric")[1][0]
+        own = vl.rates(x, v, rho, e, 1.0, 2.0, "xsph", energy="own")[1][0]
+        assert sym < -1e-3                    # cooled at a rate that does not vanish with e0
+        assert own < 0 and abs(own) <= 10 * e0   # cooled in proportion to its own e

@@ -222,7 +222,7 @@ class _Loop:
 
 
 def run_lammps_method(session, problem, scene, params, L, progress=None, internal_energy=None,
-                      checkpoint=None, resumed=None, raise_if_failed=None) -> Record:
+                      checkpoint=None, resumed=None, raise_if_failed=None, guard=None) -> Record:
     """Sample the running ``session`` until ``scene`` is satisfied; return a Record.
 
     The session must have been made with ``hook_every = sample_steps(scene, L, dt)``: the samples
@@ -231,7 +231,8 @@ def run_lammps_method(session, problem, scene, params, L, progress=None, interna
     for the entropy (SPAM_M); SPAM's is rho/2. ``checkpoint`` saves a LAMMPS restart and the
     history every ``scene.checkpoint_every``; ``resumed`` = (loop, cols, snaps) continues one (the
     session was started from its restart file). ``raise_if_failed()`` re-raises an error a Python
-    fix met inside LAMMPS.
+    fix met inside LAMMPS. ``guard(session)``, called on every rank whenever a run returns, says why
+    the state can go no further (a deck's ``fix halt`` stopped it), or None.
     """
     dt = params.dt
     every = sample_steps(scene, L, dt)
@@ -266,6 +267,10 @@ def run_lammps_method(session, problem, scene, params, L, progress=None, interna
             except LammpsError as exc:
                 loop.why = f"LAMMPS: {exc}"
                 break
+            if guard is not None:
+                loop.why = guard(session)
+                if loop.why is not None:
+                    break
             interrupt.check()
             if raise_if_failed is not None:
                 raise_if_failed()

@@ -163,11 +163,16 @@ def _density_csr(x, start, nbr, h, m, rho, acc, inside, count):
 
 
 @nb.njit(cache=True, fastmath=True, parallel=True)
-def _rates_csr(x, v, rho, e, start, count, nbr, h, m, alpha, beta, eps, mode, a, edot, dv, acc, A):  # noqa: C901
+def _rates_csr(x, v, rho, e, start, count, nbr, h, m, alpha, beta, eps, mode, own, a, edot, dv, acc, A):  # noqa: C901
     """SPAM_M accelerations, internal-energy rates and motion correction (SPEC.md 3), one pass.
 
     dv_i/dt = -m sum_j (P_i/rho_i^2 + P_j/rho_j^2 + Pi_ij) grad_i w_ij
-    de_i/dt = (m/2) sum_j (P_i/rho_i^2 + P_j/rho_j^2 + Pi_ij) v_ij . grad_i w_ij
+    de_i/dt = (m/2) sum_j (P_i/rho_i^2 + P_j/rho_j^2 + Pi_ij) v_ij . grad_i w_ij   (symmetric, the default)
+    de_i/dt = m sum_j (P_i/rho_i^2 + Pi_ij/2) v_ij . grad_i w_ij                   (``own``)
+    Both split each pair's work (P_i/rho_i^2 + P_j/rho_j^2 + Pi_ij) v_ij . grad_i w_ij between i
+    and j, so both conserve the total energy the same way; the symmetric split heats or cools i by
+    its neighbours' pressure too, whatever e_i, and can drive e_i through zero; in the ``own`` form
+    the pressure part of de_i/dt is proportional to e_i (docs/methods/spam_m.md, "Positivity").
     P/rho^2 = e/rho; Pi_ij = (-alpha cbar mu + beta mu^2)/rhobar when v_ij.r_ij < 0,
     mu = h v_ij.r_ij / (r^2 + 0.01 h^2), c = sqrt(2 e); grad_i w = (dw/dr) r_ij / r.
 
@@ -225,20 +230,27 @@ def _rates_csr(x, v, rho, e, start, count, nbr, h, m, alpha, beta, eps, mode, a,
                 vy = viy - A[j, 3]
                 vr = vx * dx + vy * dy
                 coef = ei_rho + A[j, 4]
+                piv = 0.0
                 if viscous and vr < 0.0:   # a branch: neighbours in a flow mostly approach or mostly
                     # recede together (branch-free, the pass took 9.1-10.2 s against 8.0 s at n = 128)
                     mu = h * vr / (r2 + eta2)
-                    coef += (-alpha * 0.5 * (ci + A[j, 5]) * mu + beta * mu * mu) / (0.5 * (rhoi + A[j, 6]))
+                    piv = (-alpha * 0.5 * (ci + A[j, 5]) * mu + beta * mu * mu) / (0.5 * (rhoi + A[j, 6]))
+                    coef += piv
                 gx = coef * dwr * dx
                 gy = coef * dwr * dy
-                de = 0.5 * m * (vx * gx + vy * gy)  # v_ij . grad_i w_ij = v_ji . grad_j w_ji
                 si0 -= m * gx
                 si1 -= m * gy
-                si2 += de
+                if own:
+                    work = m * dwr * vr            # m v_ij . grad_i w_ij
+                    de_i = (ei_rho + 0.5 * piv) * work
+                    de_j = (A[j, 4] + 0.5 * piv) * work
+                else:
+                    de_i = de_j = 0.5 * m * (vx * gx + vy * gy)  # v_ij . grad_i w_ij = v_ji . grad_j w_ji
+                si2 += de_i
                 if local_j:
                     acc[t, j, 0] += m * gx
                     acc[t, j, 1] += m * gy
-                    acc[t, j, 2] += de
+                    acc[t, j, 2] += de_j
                 if mode == 2:
                     continue
                 w = lucy_w_q(q, cw)
@@ -283,6 +295,7 @@ def _rates_csr(x, v, rho, e, start, count, nbr, h, m, alpha, beta, eps, mode, a,
 
 
 MOTIONS = {"xsph": 0, "smoothed": 1, "none": 2}   # motion equation -> kernel mode
+ENERGIES = ("symmetric", "own")                      # the energy equation's split of a pair's work
 
 
 class VerletList:
@@ -327,14 +340,14 @@ class VerletList:
         return rho
 
     def rates(self, x, v, rho, e, alpha: float, beta: float, motion: str = "none", eps: float = 1.0,
-              nlocal: int | None = None, inside: bool = False):
+              nlocal: int | None = None, inside: bool = False, energy: str = "symmetric"):
         """SPAM_M accelerations (nl, 2), internal-energy rates (nl,) and dr/dt - v (nl, 2) of the first
         ``nlocal`` atoms (default all); x, v (N, >= 2), rho, e (N,) of all atoms, ghosts included.
 
         ``inside``: visit only the pairs inside h that the last :meth:`density` found. The caller
         vouches that x has not moved since (the fix calls both on the same positions in one step);
         the same array and list are checked. The sums are the same, bit for bit: the skipped pairs
-        add nothing."""
+        add nothing. ``energy``: the energy equation's split, ``symmetric`` or ``own`` (:func:`_rates_csr`)."""
         nl = len(x) if nlocal is None else int(nlocal)
         a, edot, dv = self._out("a", (nl, 2)), self._out("edot", (nl,)), self._out("dv", (nl, 2))
         if inside:
@@ -344,6 +357,7 @@ class VerletList:
         else:
             nbr, count = self.nbr, np.diff(self.start)
         _rates_csr(x, v, rho, e, self.start, count, nbr, self.h, self.m, float(alpha), float(beta), float(eps),
-                   MOTIONS[motion], a, edot, dv, self._out("acc6", (nb.get_num_threads(), nl, 6)),
+                   MOTIONS[motion], ENERGIES.index(energy) == 1, a, edot, dv,
+                   self._out("acc6", (nb.get_num_threads(), nl, 6)),
                    self._out("atoms8", (len(x), 8)))
         return a, edot, dv

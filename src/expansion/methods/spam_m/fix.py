@@ -51,7 +51,7 @@ from expansion.methods.lammps.decks import deck_variables, resume_from, write_da
 from expansion.methods.lammps.runner import LammpsSession
 from expansion.methods.lammps.sampling import numba_threads, run_lammps_method, sample_steps
 from expansion.methods.spam_m import equations
-from expansion.methods.spam_m.equations import MOTIONS
+from expansion.methods.spam_m.equations import ENERGIES, MOTIONS
 
 
 @dataclass(frozen=True)
@@ -64,6 +64,9 @@ class Params:
     xsph_eps: float = option(1.0, "XSPH coefficient epsilon of the motion correction", low=0.0)
     motion: str = option("xsph", "motion equation: XSPH, the smoothed velocity <v>, or dr/dt = v",
                          choices=tuple(MOTIONS))
+    energy: str = option("symmetric", "energy equation: symmetric (each pair's work split equally: the paper's "
+                         "and the default) or own (each particle heated by its own P/rho^2 and half the viscosity: "
+                         "the same total energy, and e stays positive)", choices=ENERGIES)
     skin: float = option(2.0, "Verlet-list skin (the list reaches h + skin; the README's measurement)",
                          low=0.0, low_open=True)
     threads: int = option(2, "numba threads of the fix's pair loops and the K samples", low=1, run_only=True)
@@ -159,7 +162,7 @@ class MonaghanFix:
         rho = vl.density(X)
         t3 = time.perf_counter()
         a, edot, dv = vl.rates(X, v_pred, rho, e_fwd, p.alpha, p.beta, p.motion, p.xsph_eps, nlocal=nlocal,
-                               inside=True)   # the pairs inside h the density pass just found
+                               inside=True, energy=p.energy)   # the pairs inside h the density pass just found
         t4 = time.perf_counter()
         self.split["list"] += t2 - t1
         self.split["density"] += t3 - t2
@@ -209,6 +212,29 @@ def _finish(a, edot, dv, e, edot_old, dv_now, dv_old, e_fwd, c_x, a_fwd, f, dt, 
         f[i, 0], f[i, 1], f[i, 2] = m * a[i, 0], m * a[i, 1], 0.0
 
 
+def energy_guard(session, L: float, h: float) -> str | None:
+    """Why the run must stop, if the deck's positivity guard halted it (``pair_external.lmp``: some
+    particle's predicted e^(n+1) <= 0), else None; on every rank (the gathers are collective). Names
+    the particle, its neighbours within h and its speed against theirs: the energy equation's
+    neighbour term cools a particle that runs ahead of a few neighbours whatever its own e, so e
+    crosses zero in the equations themselves, not by the time step (docs/methods/spam_m.md)."""
+    if float(session.lmp.extract_variable("e_floor")) > 0.0:
+        return None
+    e = session.gather_scalar("esph")
+    x, v = session.positions(), session.velocities()
+    i = int(np.argmin(e))
+    d = x - x[i]
+    d -= L * np.round(d / L)
+    r = np.hypot(d[:, 0], d[:, 1])
+    near = (r < h) & (r > 0)
+    speed = float(np.hypot(*v[i]))
+    theirs = float(np.hypot(*v[near].mean(axis=0))) if near.any() else math.nan
+    return (f"particle {i + 1}'s internal energy would fall to {e[i]:.3g} at ({x[i, 0]:.5g}, {x[i, 1]:.5g}): "
+            f"{int(near.sum())} neighbours within h, speed {speed:.3g} against their mean velocity's {theirs:.3g} "
+            "(the energy equation cools a particle that outruns its neighbours by their pressure, "
+            "whatever its own e)")
+
+
 def open_session(problem, scene, params: Params, workdir, checkpoint=None, hooked: bool = True):
     """(session, resumed, fix): LAMMPS set up on the lattice (or the checkpoint's restart) with the
     Monaghan fix attached and the sampling hook at the scene's cadence (``hooked``; without it a
@@ -234,9 +260,11 @@ def run(problem, scene, params: Params, workdir, progress=None, checkpoint=None)
     """SPAM_M in LAMMPS with the Monaghan fix; records what ``scene`` asks for."""
     with numba_threads():   # the fix sets them (its threads, fewer if ranks share the cores)
         session, resumed, fix = open_session(problem, scene, params, workdir, checkpoint)
-        record = run_lammps_method(session, problem, scene, params, problem.box("particles"), progress=progress,
+        L = problem.box("particles")
+        record = run_lammps_method(session, problem, scene, params, L, progress=progress,
                                    internal_energy=lambda s: s.gather_scalar("d_e"), checkpoint=checkpoint,
-                                   resumed=resumed, raise_if_failed=fix.raise_if_failed)
+                                   resumed=resumed, raise_if_failed=fix.raise_if_failed,
+                                   guard=lambda s: energy_guard(s, L, problem.h))
         threads = numba.get_num_threads()
     record.meta.update(threads=threads, callback_s=fix.seconds, verlet_builds=fix.verlet.builds,
                        callback_split_s={**fix.split, "moves": fix.seconds - sum(fix.split.values())})
