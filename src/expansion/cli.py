@@ -151,6 +151,8 @@ def _add_studies(sub) -> None:
                         "code are reused. Writes results/table1.md and .csv beside the paper, and each method's "
                         "extrapolation to 1/L = 0 against the continuum reference.")
     t1.add_argument("--quick", action="store_true", help="only the rows that take seconds (N <= 64^2, V <= 48^2)")
+    t1.add_argument("--extended", action="store_true",
+                    help="add 384^2 to the grid methods and 512^2 to the particle methods (these on 2 MPI ranks)")
     t1.add_argument("--force", action="store_true", help="rerun rows whose results exist")
     t1.add_argument("--reuse-stale", action="store_true", help="reuse finished rows of other code versions too")
     t1.add_argument("--jobs", type=_integer, default=2, help="rows run at once [2]")
@@ -337,7 +339,8 @@ def _dispatch(args, rest) -> int:
     if args.command == "lattice":
         return cmd_lattice(args)
     if args.command == "table1":
-        run_table(root=args.root, quick=args.quick, force=args.force, jobs=args.jobs, stale=args.reuse_stale)
+        run_table(root=args.root, quick=args.quick, force=args.force, jobs=args.jobs, stale=args.reuse_stale,
+                  extended=args.extended)
     elif args.command == "stress":
         if args.part == "lagrange-failure":
             run_failure(root=args.root, n=args.n, out=lambda line: print(line, flush=True))

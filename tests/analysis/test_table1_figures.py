@@ -145,3 +145,50 @@ def test_reuse_needs_the_same_problem(tmp_path):
     api.run("lagrange", 12, scene=Scene.table1(), out=jittered, problem=dict(jitter=0.1, seed=1))
     assert api.finished(jittered, "lagrange", Scene.table1(), problem=dict(jitter=0.1, seed=1)) is not None
     assert api.finished(jittered, "lagrange", Scene.table1()) is None
+
+
+# -- the asymptotic range and --extended (issue 27) ---------------------------------------------
+
+def _series(values, sizes=(12, 24, 48, 96, 192, 384)):
+    """Points whose K_max/M are ``values`` (t_max/L = the same numbers, for simplicity)."""
+    out = []
+    for n, v in zip(sizes, values):
+        L, M = float(n), n * n / 3.61
+        out.append(_meta(n, L, M, v * L, v * M))
+    return out
+
+
+def test_the_limit_is_fitted_on_the_asymptotic_range_and_recovers_a_known_order():
+    # a + b L^-2 from 48 on, preceded by two sizes that do not follow it: the tail is 48..384 and the
+    # limit is a to round-off
+    sizes = (12, 24, 48, 96, 192, 384)
+    vals = [0.05, 0.12] + [0.11 - 40.0 / n ** 2 for n in sizes[2:]]
+    assert table1.asymptotic_tail(vals) == 4
+    lim = table1.continuum_limit(_series(vals, sizes), "K_max/M")
+    assert lim["sizes"] == [48, 96, 192, 384]
+    assert lim["value"] == pytest.approx(0.11, abs=1e-6)
+
+
+def test_a_sequence_that_turns_over_claims_no_limit():
+    # conventional SPAM's K_max/M rises to 256^2 and falls at 512^2: no continuum limit is claimed
+    pts = _series([0.1031, 0.1082, 0.11052, 0.11157, 0.10869], (32, 64, 128, 256, 512))
+    lim = table1.continuum_limit(pts, "K_max/M")
+    assert lim["value"] is None and "turns down at 512^2" in lim["why"] and lim["sizes"] == [256, 512]
+    assert table1.asymptotic_tail([1.0, 2.0, 3.0]) == 2      # changes that do not shrink: no range
+
+
+def test_extended_rows_add_384_grids_and_512_particles_on_mpi():
+    r = table1.rows(extended=True)
+    assert {x["n"] for x in r if x["method"] == "lagrange"} == {12, 24, 48, 96, 192, 384}
+    big = [x for x in r if x["n"] == 512]
+    assert {x["method"] for x in big} == {"spam", "spam_m"} and all(x["mpi"] for x in big)
+    assert not any(x["mpi"] for x in table1.rows())
+
+
+@pytest.mark.lammps
+def test_an_mpi_row_runs_on_two_ranks_and_reads_its_summary_back(tmp_path):
+    row = dict(label="SPAM", method="spam", n=16, params={}, layout="particles", key="spam", mpi=True)
+    meta = table1._run_mpi(row, tmp_path / "spam-n16")
+    assert meta["status"] == "ok" and meta["n"] == 16 and meta["versions"]
+    one = api.run("spam", 16, save=False).meta
+    assert meta["K_max"] == pytest.approx(one["K_max"], rel=1e-12)

@@ -15,9 +15,14 @@ compare.
 """
 from __future__ import annotations
 
-import math
-import time
 import functools
+import json
+import math
+import os
+import shutil
+import subprocess
+import sys
+import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
@@ -25,12 +30,15 @@ import numpy as np
 
 import expansion.api as api
 from expansion.core import reference
+from expansion.core.errors import InputError
 from expansion.core.record import atomic_write, write_csv
 from expansion.core.reference import KEYS, paper_row
 from expansion.core.scene import Scene
 
 PARTICLE_SIZES = (32, 64, 128, 256)
 GRID_SIZES = (12, 24, 48, 96, 192)
+EXTENDED = {"particles": (512,), "grid": (384,)}   # ``--extended``: beyond the paper's sizes
+MPI_RANKS = 2          # an extended particle row runs on this many MPI ranks (LAMMPS's own MPI), one thread each
 QUICK = {"particles": 64, "grid": 48}
 SERIES = [  # (label, method, params)
     ("SPAM", "spam", {}), ("SPAM_M", "spam_m", {}),
@@ -40,16 +48,19 @@ SERIES = [  # (label, method, params)
 CONVERGING = ("SPAM_M", "Euler(0.05)", "Euler(0.10)", "Lagrange", "fv")   # to the inviscid limit (SPEC.md 7)
 
 
-def rows(quick: bool = False) -> list[dict]:
-    """Every row: label, method, n, params, the paper's key, and its folder name under root."""
+def rows(quick: bool = False, extended: bool = False) -> list[dict]:
+    """Every row: label, method, n, params, the paper's key, and its folder name under root;
+    ``extended`` adds EXTENDED's sizes (particle rows there on MPI_RANKS ranks, ``mpi``)."""
     out = []
     for label, method, params in SERIES:
         layout = api.layout(method)
-        for n in (PARTICLE_SIZES if layout == "particles" else GRID_SIZES):
+        sizes = (PARTICLE_SIZES if layout == "particles" else GRID_SIZES) + (EXTENDED[layout] if extended else ())
+        for n in sizes:
             if quick and n > QUICK[layout]:
                 continue
             out.append(dict(label=label, method=method, n=n, params=params, layout=layout,
-                            key=api.reference_key(method, **params)))
+                            key=api.reference_key(method, **params),
+                            mpi=layout == "particles" and n in EXTENDED[layout]))
     return out
 
 
@@ -59,9 +70,30 @@ def folder(root: Path, row: dict) -> Path:
 
 def _run_row(row: dict, root: str, threads: int | None = None) -> dict:
     """One row in its Table I folder (a worker process runs this); ``threads`` (particle rows) overrides
-    the default threads, which only decide how the run executes, not its folder or its physics."""
+    the default threads, which only decide how the run executes, not its folder or its physics. An
+    ``mpi`` row runs as ``mpiexec -np MPI_RANKS expansion run ...`` with one thread per rank (one rank
+    and two give the same numbers: tests); its summary is read back from the folder."""
+    out = folder(Path(root), row)
+    if row.get("mpi"):
+        return _run_mpi(row, out)
     extra = {} if threads is None else {"threads": threads}
-    return api.run(row["method"], row["n"], out=folder(Path(root), row), **row["params"], **extra).meta
+    return api.run(row["method"], row["n"], out=out, **row["params"], **extra).meta
+
+
+def _run_mpi(row: dict, out: Path) -> dict:
+    mpiexec = shutil.which("mpiexec", path=os.path.dirname(sys.executable)) or shutil.which("mpiexec")
+    if mpiexec is None:
+        raise InputError(f"{row['label']} n = {row['n']} runs on {MPI_RANKS} MPI ranks, and there is no mpiexec")
+    flags = [f"--{k.replace('_', '-')}={v}" for k, v in row["params"].items()]
+    cmd = [mpiexec, "-np", str(MPI_RANKS), sys.executable, "-m", "expansion.cli", "run", row["method"],
+           "--n", str(row["n"]), "--threads", "1", "--out", str(out), "--quiet", *flags]
+    done = subprocess.run(cmd, capture_output=True, text=True)
+    try:
+        return json.loads((out / "summary.json").read_text())
+    except (OSError, ValueError):
+        last = (done.stderr.strip().splitlines() or ["no output"])[-1]
+        raise InputError(f"{row['label']} n = {row['n']} on {MPI_RANKS} ranks wrote no result "
+                         f"(exit {done.returncode}: {last})") from None
 
 
 def cost(row: dict) -> float:
@@ -81,7 +113,11 @@ def schedule(pending: list[dict], jobs: int, run, report) -> None:
     up by 1.1-1.3 times at n = 128, and by less than two at 256^2. With one job (or one row) the
     rows run one at a time with their default threads.
     ``run(row, threads=...)`` in a worker process (None, or no threads: the default), ``report(row, meta)`` here."""
-    queue = sorted(pending, key=cost, reverse=True)
+    for r in [r for r in pending if r.get("mpi")]:   # on every core at once: alone, before the rest
+        report(r, run(r))
+    queue = sorted((r for r in pending if not r.get("mpi")), key=cost, reverse=True)
+    if not queue:
+        return
     if jobs <= 1 or len(queue) <= 1:
         for r in queue:
             report(r, run(r))
@@ -93,10 +129,10 @@ def schedule(pending: list[dict], jobs: int, run, report) -> None:
 
 
 def run_table(root: str = "results", quick: bool = False, force: bool = False, jobs: int = 2, stale: bool = False,
-              out=print) -> list[dict]:
+              out=print, extended: bool = False) -> list[dict]:
     """Run (or reuse) the rows, write table1.md and table1.csv; return the rows with results."""
     root_p = Path(root)
-    todo = rows(quick)
+    todo = rows(quick, extended)
     start = time.perf_counter()
     done = []
 
@@ -118,7 +154,7 @@ def run_table(root: str = "results", quick: bool = False, force: bool = False, j
     order = {(r["label"], r["n"]): i for i, r in enumerate(todo)}
     done.sort(key=lambda r: order[(r["label"], r["n"])])
     wall = time.perf_counter() - start
-    write_outputs(done, root_p, wall, quick, jobs=jobs)
+    write_outputs(done, root_p, wall, quick, jobs=jobs, extended=extended)
     out(f"wrote {root_p / 'table1.md'} and {root_p / 'table1.csv'} ({wall:.0f} s, --jobs {jobs})")
     return done
 
@@ -177,12 +213,35 @@ def _fit(form: str, x: np.ndarray, y: np.ndarray) -> tuple[float, float]:
 FORMS = {"linear": 3, "quadratic": 4, "order": 3}   # form -> points it needs
 
 
+def asymptotic_tail(y) -> int:
+    """How many of the largest sizes (y in increasing size, L doubling) are in the asymptotic range:
+    the longest run ending at the largest size over which the successive changes keep one sign and
+    shrink. A limit is fitted on those sizes only; fewer than three, and none is claimed."""
+    d = np.diff(np.asarray(y, dtype=float))
+    k = 1
+    while k < len(d) and np.sign(d[-k - 1]) == np.sign(d[-k]) != 0 and abs(d[-k - 1]) > abs(d[-k]):
+        k += 1
+    return min(len(y), k + 1)
+
+
 def continuum_limit(pts: list[dict], key: str) -> dict:
-    """The limit of ``key`` (K_max/M or t_max/L) over a method's sizes, by the form that best predicts
-    its largest size from the smaller ones (each form's prediction residual shown), +- the larger of
-    the fit's standard error and the spread to the next-best form."""
+    """The limit of ``key`` (K_max/M or t_max/L) over a method's sizes in the asymptotic range
+    (:func:`asymptotic_tail`), by the form that best predicts the largest size from the smaller ones
+    (each form's prediction residual shown), +- the larger of the fit's standard error and the spread
+    to the next-best form. With fewer than three sizes in that range, no limit: ``why`` says whether
+    the sequence turns over (its last change has the other sign) or does not settle."""
+    y_all = np.array([m["K_max"] / m["M"] if key == "K_max/M" else m["t_max"] / m["L"] for m in pts])
+    tail = asymptotic_tail(y_all)
+    sizes = [m["n"] for m in pts[len(pts) - tail:]]
+    if tail < 3:
+        d = np.diff(y_all)
+        turn = len(d) >= 2 and np.sign(d[-1]) != np.sign(d[-2])
+        why = (f"turns {'down' if d[-1] < 0 else 'up'} at {pts[-1]['n']}^2" if turn
+               else "changes do not shrink") + ": no limit claimed"
+        return dict(value=None, err=None, form=None, forms={}, sizes=sizes, why=why)
+    pts = pts[len(pts) - tail:]
     x = np.array([1.0 / m["L"] for m in pts])
-    y = np.array([m["K_max"] / m["M"] if key == "K_max/M" else m["t_max"] / m["L"] for m in pts])
+    y = y_all[len(y_all) - tail:]
     forms = {}
     for form, need in FORMS.items():
         if len(x) < need:
@@ -195,12 +254,12 @@ def continuum_limit(pts: list[dict], key: str) -> dict:
     if not ranked:
         ranked = [f for f in forms if math.isfinite(forms[f]["value"])]
     if not ranked:
-        return dict(value=None, err=None, form=None, forms=forms)
+        return dict(value=None, err=None, form=None, forms=forms, sizes=sizes, why="no form fits: no limit claimed")
     best = ranked[0]
     spread = abs(forms[best]["value"] - forms[ranked[1]]["value"]) if len(ranked) > 1 else math.nan
     candidates = [v for v in (forms[best]["err"], spread) if math.isfinite(v)]
     err = max(candidates) if candidates else abs(forms[best]["residual"])
-    return dict(value=forms[best]["value"], err=float(err), form=best, forms=forms)
+    return dict(value=forms[best]["value"], err=float(err), form=best, forms=forms, sizes=sizes, why=None)
 
 
 def limits(done: list[dict]) -> list[dict]:
@@ -230,20 +289,23 @@ def limit_lines(done: list[dict]) -> list[str]:
         md += ["The continuum (`expansion reference`: fv, Richardson-extrapolated; +- its uncertainty): "
                + ", ".join(f"{k.replace('_L', '/L').replace('_M', '/M')} = {_pm(v['value'], v['err'])}"
                            for k, v in e.items() if v.get("value") is not None) + ".", ""]
-    md += ["Each method's limit of K_max/M and t_max/L in 1/L, by the form (linear over the three largest sizes, "
-           "quadratic over four, or a + b L^-p through three) that best predicts its largest size from the smaller "
-           "ones; +- the larger of the fit's standard error and the spread to the next-best form (a form "
-           "with neither: its prediction residual). 'off by' is the distance from the reference in units of the "
-           "combined uncertainty.", "",
-           "| method | sizes | form | K_max/M limit | vs continuum | off by | form | t_max/L limit | vs continuum | off by |",
-           "|---|---|---|---|---|---|---|---|---|---|"]
+    md += ["Each method's limit of K_max/M and t_max/L in 1/L, fitted only on the sizes in the asymptotic range "
+           "(the largest sizes over which the successive changes keep one sign and shrink; fewer than three, and "
+           "no limit is claimed), by the form (linear over the three largest sizes, quadratic over four, or "
+           "a + b L^-p through three) that best predicts the largest size from the smaller ones; +- the larger of "
+           "the fit's standard error and the spread to the next-best form (a form with neither: its prediction "
+           "residual). 'off by' is the distance from the reference in units of the combined uncertainty.", "",
+           "| method | sizes fitted | form | K_max/M limit | vs continuum | off by "
+           "| sizes fitted | form | t_max/L limit | vs continuum | off by |",
+           "|---|---|---|---|---|---|---|---|---|---|---|"]
     for lim in limits(done):
         cells = []
         for key, rk in (("K", "K_max_M"), ("t", "t_max_L")):
             c = lim[key]
             r = ref.get(rk) if ref else None
+            cells.append(", ".join(map(str, c["sizes"])))
             if c["value"] is None:
-                cells += ["-", "-", "-", "-"]
+                cells += ["-", c["why"], "-", "-"]
                 continue
             if r and r.get("value") is not None:
                 d = (c["value"] - r["value"]) / r["value"]
@@ -251,7 +313,7 @@ def limit_lines(done: list[dict]) -> list[str]:
                 cells += [c["form"], _pm(c["value"], c["err"]), f"{d:+.2%}", f"{sigma:.1f} sigma"]
             else:
                 cells += [c["form"], _pm(c["value"], c["err"]), "-", "-"]
-        md.append(f"| {lim['label']} | {', '.join(map(str, lim['sizes']))} | " + " | ".join(cells) + " |")
+        md.append(f"| {lim['label']} | " + " | ".join(cells) + " |")
     md += ["", "Prediction residuals of each form (its fit without the largest size, minus the largest size's value):", "",
            "| method | quantity | linear | quadratic | order |", "|---|---|---|---|---|"]
     for lim in limits(done):
@@ -312,11 +374,12 @@ def lagrange_clock(done: list[dict]) -> list[str]:
     return lines
 
 
-def write_outputs(done: list[dict], root: Path, wall: float, quick: bool, jobs: int = 1) -> None:
+def write_outputs(done: list[dict], root: Path, wall: float, quick: bool, jobs: int = 1, extended: bool = False) -> None:
     root.mkdir(parents=True, exist_ok=True)
     table = table_rows(done)
     write_csv(root / "table1.csv", table)
-    md = [f"# Table I{' (quick rows)' if quick else ''}: first maximum and minimum of the hydrodynamic kinetic energy",
+    kind = " (quick rows)" if quick else " (extended: grids to 384^2, particles to 512^2)" if extended else ""
+    md = [f"# Table I{kind}: first maximum and minimum of the hydrodynamic kinetic energy",
           "", "Ours beside the paper's value (Hoover, Posch, Castillo, Hoover 2000) where SPEC.md gives one, "
           "and the relative difference. Generated by `expansion table1`.", "",
           "| method | size | t_max | paper | K_max | paper | t_min | paper | K_min | paper | wall s | status |",
