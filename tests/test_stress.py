@@ -91,3 +91,28 @@ def test_lagrange_failure_study_finds_the_hourglass_instability_in_a_seam_zone(t
     text = path.read_text()
     assert f"zone {z['zone']} reached e =" in text and "default settings" in text and ": ok," in text
     assert (path.parent / "failure.png").stat().st_size > 10_000
+
+
+# -- the disorder study (issue 27) ---------------------------------------------------------------
+
+def test_disorder_onset_and_growth_are_recovered_from_a_manufactured_history():
+    from expansion.studies import disorder
+    L = 100.0
+    t = np.linspace(0, 45, 4501)
+    f = 0.01 + np.where(t > 20, 1e-4 * np.exp((t - 20) / 2.5), 1e-4)   # e-folds every 2.5 time units
+    Kp = np.ones_like(t)
+    res = disorder.onset(t, Kp * (1 - f), Kp, L)
+    assert res["f_smooth"] == pytest.approx(0.0101, rel=1e-3) and res["level"] == pytest.approx(0.03)
+    assert res["t_onset"] == pytest.approx(20 + 2.5 * np.log((0.03 - 0.01) / 1e-4), abs=0.02)
+    assert res["efold"] == pytest.approx(2.5, rel=0.01) and res["s_onset"] == pytest.approx(res["t_onset"] / L)
+    flat = disorder.onset(t, Kp * 0.99, Kp, L)
+    assert flat["t_onset"] is None and flat["efold"] is None
+
+
+def test_disorder_rows_quick_and_full():
+    from expansion.studies import disorder
+    quick, full = disorder.rows(), disorder.rows(full=True)
+    assert max(r["n"] for r in quick) == 128 and all(not r["mpi"] for r in quick)
+    big = [r for r in full if r["n"] == 512]
+    assert len(big) == 1 and big[0]["mpi"] and big[0]["method"] == "spam"
+    assert {r["variant"] for r in full if r["problem"]} == {"SPAM, jitter 1e-09", "SPAM, jitter 1e-06", "SPAM, jitter 0.001"}

@@ -26,6 +26,7 @@ from expansion.methods import METHODS
 from expansion.methods.lammps.runner import LammpsUnavailable, mpi_rank
 from expansion.studies.bench.main import run_bench
 from expansion.studies.table1 import run_table
+from expansion.studies.disorder import run_disorder
 from expansion.studies.envelope import run_envelope
 from expansion.studies.lagrange_failure import run_failure
 from expansion.studies.stress import run_stress
@@ -169,13 +170,14 @@ def _add_studies(sub) -> None:
                         "with --part envelope, every method beyond Table I's sizes and times (grids to 384^2, "
                         "particles to 256^2, long runs to 10 tau) -> ENVELOPE.md and envelope.csv.")
     st.add_argument("--root", default="results", help="results folder [results]")
-    st.add_argument("--part", choices=("all", "input", "envelope", "lagrange-failure"), default="all",
+    st.add_argument("--part", choices=("all", "input", "envelope", "lagrange-failure", "disorder"), default="all",
                     help="all: the stability cases; input: only the table of bad and odd input -> INPUT.md; "
                     "envelope: the size and time envelope -> ENVELOPE.md; lagrange-failure: how the pure "
-                    "Lagrangian mesh fails, on one run -> lagrange-failure/FAILURE.md and failure.png [all]")
+                    "Lagrangian mesh fails, on one run -> lagrange-failure/FAILURE.md and failure.png; disorder: the onset of "
+                    "particle disorder in SPAM against size, time step, pair style and a seeded jitter -> DISORDER.md [all]")
     st.add_argument("--n", type=_integer, default=48, help="lagrange-failure: zones per side [48]")
     st.add_argument("--full", action="store_true",
-                    help="envelope: every row (about an hour on 2 cores) instead of the quick subset (minutes)")
+                    help="envelope, disorder: every row (up to an hour on 2 cores) instead of the quick subset (minutes)")
     st.add_argument("--force", action="store_true", help="envelope: rerun rows whose results exist")
     st.add_argument("--reuse-stale", action="store_true", help="envelope: reuse finished rows of other code versions too")
     st.add_argument("--jobs", type=_integer, default=2, help="envelope: rows run at once [2]")
@@ -342,7 +344,9 @@ def _dispatch(args, rest) -> int:
         run_table(root=args.root, quick=args.quick, force=args.force, jobs=args.jobs, stale=args.reuse_stale,
                   extended=args.extended)
     elif args.command == "stress":
-        if args.part == "lagrange-failure":
+        if args.part == "disorder":
+            run_disorder(root=args.root, full=args.full, jobs=args.jobs, out=lambda line: print(line, flush=True))
+        elif args.part == "lagrange-failure":
             run_failure(root=args.root, n=args.n, out=lambda line: print(line, flush=True))
         elif args.part == "envelope":
             run_envelope(root=args.root, full=args.full, jobs=args.jobs, force=args.force, stale=args.reuse_stale,

@@ -260,3 +260,20 @@ def failure_png(hist: list, z: dict, L: float, path: Path) -> Path:
     axes[3].legend(fontsize=8)
     fig.tight_layout()
     return save_png(fig, path)
+
+
+def onset_png(series: dict, path: Path) -> Path:
+    """The disorder study's figure: onset t/L against the box side L, one line per variant
+    (``series``: variant -> [(L, t_onset / L)])."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    for label, pts in series.items():
+        pts = sorted(pts)
+        ax.plot([p[0] for p in pts], [p[1] for p in pts], "o-", label=label)
+    ax.set_xscale("log", base=2)
+    ax.set_xlabel("box side L")
+    ax.set_ylabel("onset of disorder, t / L (t / tau)")
+    ax.set_title("K_particles - K above 3% of K_particles")
+    ax.legend(fontsize=8)
+    _LAST["onset"] = dict(series=series)
+    return save_png(fig, path)

@@ -80,13 +80,15 @@ def _run_row(row: dict, root: str, threads: int | None = None) -> dict:
     return api.run(row["method"], row["n"], out=out, **row["params"], **extra).meta
 
 
-def _run_mpi(row: dict, out: Path) -> dict:
+def _run_mpi(row: dict, out: Path, extra: tuple = ()) -> dict:
+    """``expansion run`` of ``row`` on MPI_RANKS ranks into ``out`` (``extra``: more CLI arguments);
+    its summary."""
     mpiexec = shutil.which("mpiexec", path=os.path.dirname(sys.executable)) or shutil.which("mpiexec")
     if mpiexec is None:
         raise InputError(f"{row['label']} n = {row['n']} runs on {MPI_RANKS} MPI ranks, and there is no mpiexec")
     flags = [f"--{k.replace('_', '-')}={v}" for k, v in row["params"].items()]
     cmd = [mpiexec, "-np", str(MPI_RANKS), sys.executable, "-m", "expansion.cli", "run", row["method"],
-           "--n", str(row["n"]), "--threads", "1", "--out", str(out), "--quiet", *flags]
+           "--n", str(row["n"]), "--threads", "1", "--out", str(out), "--quiet", *extra, *flags]
     done = subprocess.run(cmd, capture_output=True, text=True)
     try:
         return json.loads((out / "summary.json").read_text())
