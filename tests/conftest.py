@@ -1,5 +1,10 @@
 import pytest
 
+import expansion
+
+# the tests call compiled kernels directly too: the process settings every run applies first
+expansion.configure()
+
 
 def lammps_available() -> bool:
     try:

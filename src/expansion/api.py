@@ -25,7 +25,7 @@ import numpy as np
 
 import expansion.plotting as plotting
 from expansion.core import diagnostics as dg
-from expansion.core import folders, provenance
+from expansion.core import folders, provenance, runtime
 from expansion.core import params as options
 from expansion.core.checkpoint import Checkpoint
 from expansion.core.errors import ExpansionWarning, InputError
@@ -175,6 +175,7 @@ def run(method: str, n: int, scene: Scene | None = None, out: str | os.PathLike 
 
 def execute(pl: Plan, progress=None) -> Record:
     """Run a validated :class:`Plan` (see :func:`run`)."""
+    runtime.configure()   # the process settings of the kernels and LAMMPS, before the first of them
     if pl.out is None or not pl.writer:   # nothing saved here (or another MPI rank saves it)
         with tempfile.TemporaryDirectory(prefix="expansion-") as tmp:
             return _run_method(pl, Path(tmp), progress if pl.writer else None, _checkpoint(pl, Path(tmp)))

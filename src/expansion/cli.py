@@ -18,6 +18,7 @@ from tqdm import tqdm
 
 import expansion.api as api
 from expansion.core import params as options
+from expansion.core import runtime
 from expansion.core.errors import ExpansionWarning, InputError
 from expansion.core.record import to_json
 from expansion.core.reference import comparison_lines
@@ -380,6 +381,7 @@ def _warn(message, category, filename, lineno, file=None, line=None):
 
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
+    runtime.configure()
     previous = signal.signal(signal.SIGTERM, _sigterm)
     old_show = warnings.showwarning
     warnings.showwarning = _warn

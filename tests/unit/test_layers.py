@@ -30,6 +30,9 @@ LOCAL_OK = {  # (module, imported) -> why the import waits for its function
     ("expansion.methods.fv.solver", "pyro"): "0.44 s to import (it loads matplotlib); only fv runs need it",
     ("expansion.methods.fv.solver", "expansion.methods.fv.tracing"): "the drop-ins import pyro at module level (1 s "
     "with matplotlib): only a run of fv's default solver loads them",
+    ("expansion.core.runtime", "numba"): "importing expansion leaves numba's configuration alone: configure() sets it",
+    ("expansion.core.runtime", "llvmlite.binding"): "the same, for the LLVM option",
+    ("expansion.core.runtime", "numba.np.arraymath"): "loaded with scipy held back, inside configure() on purpose",
     ("expansion.studies.bench.speed", "expansion.analysis.dumps"): "MDAnalysis takes a second to import; the CLI "
     "loads this module for every command",
 }
@@ -133,24 +136,43 @@ def test_the_cli_and_the_methods_do_not_import_pyro_or_matplotlib():
     assert out.strip() == "[]"
 
 
-def test_threads_sleep_when_idle_unless_the_user_says_otherwise():
-    # set by the package before LAMMPS's libgomp loads (expansion/__init__.py): idle OpenMP threads
-    # sleep; a user's own OMP_WAIT_POLICY / NUMBA_THREADING_LAYER are left alone
-    code = "import os, expansion, numba; print(os.environ['OMP_WAIT_POLICY'], numba.config.THREADING_LAYER)"
+def test_import_changes_nothing_and_configure_sets_what_the_kernels_need():
+    # issue 29: `import expansion` set OMP_WAIT_POLICY, numba's threading layer and an LLVM option and
+    # touched sys.meta_path; now the import leaves the process alone and configure() (which every run
+    # calls first) applies them; a user's own OMP_WAIT_POLICY / NUMBA_THREADING_LAYER are left alone
+    code = ("import os, sys, numba\n"
+            "env, path, layer = dict(os.environ), list(sys.meta_path), numba.config.THREADING_LAYER\n"
+            "import expansion\n"
+            "print(dict(os.environ) == env, list(sys.meta_path) == path, numba.config.THREADING_LAYER == layer,\n"
+            "      'numba.np.arraymath' in sys.modules)\n"
+            "expansion.configure()\n"
+            "print(os.environ['OMP_WAIT_POLICY'], numba.config.THREADING_LAYER, list(sys.meta_path) == path)\n")
     env = {k: v for k, v in os.environ.items() if k not in ("OMP_WAIT_POLICY", "NUMBA_THREADING_LAYER")}
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True).stdout
-    assert out.split() == ["PASSIVE", "workqueue"]
+    assert out.split() == ["True", "True", "True", "False", "PASSIVE", "workqueue", "True"]
     env.update(OMP_WAIT_POLICY="ACTIVE", NUMBA_THREADING_LAYER="omp")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True).stdout
-    assert out.split() == ["ACTIVE", "omp"]
+    assert out.split()[-3:] == ["ACTIVE", "omp", "True"]
+
+
+def test_a_run_configures_the_process_before_its_first_kernel():
+    code = ("import os, numba, expansion\n"
+            "from expansion.core import runtime\n"
+            "print(runtime.configured())\n"
+            "expansion.run('euler', 12, scene=expansion.Scene.table1().with_(t_end=1.0), save=False)\n"
+            "print(runtime.configured(), os.environ['OMP_WAIT_POLICY'], numba.config.THREADING_LAYER)\n")
+    env = {k: v for k, v in os.environ.items() if k not in ("OMP_WAIT_POLICY", "NUMBA_THREADING_LAYER")}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True).stdout
+    assert out.split() == ["False", "True", "PASSIVE", "workqueue"]
 
 
 def test_numba_loads_without_scipy_linalg_and_np_dot_still_compiles():
-    # expansion/__init__.py loads numba.np.arraymath with scipy held back: a kernel's first call (a cache
+    # configure() loads numba.np.arraymath with scipy held back: a kernel's first call (a cache
     # load) then imports no scipy.linalg; the hold-back is gone afterwards, so a numba np.dot still
     # compiles (it imports scipy's BLAS itself) and scipy imports as usual
     code = (
         "import sys, numpy as np, numba, expansion\n"
+        "expansion.configure()\n"
         "from expansion.core import kernels\n"
         "x = np.zeros((4, 2)); kernels.grid_fields(x, x, 20.0, 20, 6.0)\n"
         "print('scipy.linalg' in sys.modules, any(type(f).__name__ == '_HoldBackScipy' for f in sys.meta_path))\n"

@@ -34,6 +34,7 @@ from MDAnalysis.analysis.base import AnalysisBase
 from MDAnalysis.analysis.results import Results, ResultsGroup
 
 from expansion.core import diagnostics as dg
+from expansion.core import runtime
 from expansion.core.errors import InputError
 
 EXTRA = ["v_xd", "v_yd", "v_vxd", "v_vyd"]
@@ -213,7 +214,7 @@ class SpawnedWorkers(BackendMultiprocessing):
     Spawned workers start clean (each imports the package once; the kernels load from the cache)."""
 
     def apply(self, func, computations: list) -> list:
-        with multiprocessing.get_context("spawn").Pool(processes=self.n_workers) as pool:
+        with multiprocessing.get_context("spawn").Pool(processes=self.n_workers, initializer=runtime.configure) as pool:
             return pool.map(func, computations)
 
 
@@ -235,6 +236,7 @@ def ke_history(path, dt: float, h: float, L: float | None = None, backend: str =
     """
     if not os.path.exists(path):
         raise DumpError(f"no dump file {path}")
+    runtime.configure()   # before the K deposit's compiled kernel
     sc = scan(path)
     if sc.frames == 0:
         raise DumpError(f"{path}: no frame found (not a LAMMPS dump?)")

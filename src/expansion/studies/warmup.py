@@ -12,7 +12,7 @@ import time
 import numpy as np
 
 import expansion.api as api
-from expansion.core import diagnostics
+from expansion.core import diagnostics, runtime
 from expansion.core.scene import Scene
 
 CASES = [("spam", 16, {}), ("spam_m", 16, {}), ("spam_m", 16, {"motion": "smoothed"}), ("euler", 12, {}),
@@ -22,6 +22,7 @@ CASES = [("spam", 16, {}), ("spam_m", 16, {}), ("spam_m", 16, {"motion": "smooth
 
 def warmup(out=print) -> float:
     """Run every case briefly (the entropy and dissipation observers too); the seconds it took."""
+    runtime.configure()
     start = time.perf_counter()
     scene = Scene(name="warmup", stop="t-end", t_end_tau=0.05,
                   quantities=("K", "K_particles", "energy", "momentum", "mass", "entropy", "health", "dissipation"))

@@ -33,6 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
+from expansion.core import runtime
 from expansion.core.errors import LammpsError
 
 DECKS = Path(__file__).resolve().parents[4] / "lammps_inputs"
@@ -61,6 +62,7 @@ def lammps_module():
     global _LAMMPS
     if _LAMMPS is not None:
         return _LAMMPS
+    runtime.configure()   # OMP_WAIT_POLICY must be set before LAMMPS's libgomp loads
     errors = []
     for lib in _libmpi_candidates():
         try:
