@@ -37,11 +37,11 @@ from expansion.methods import Method, get
 from expansion.methods.lammps.decks import write_data
 from expansion.methods.lammps.runner import LammpsUnavailable, mpi_rank  # noqa: F401 (re-exported)
 
-SCHEMA = "expansion.summary/1"   # README, "Outputs": every key of summary.json
+SCHEMA = "expansion.summary/1"   # docs/outputs.md: every key of summary.json
 UNITS = dict(length="Lucy range h = 6 (particles); zone width 1 (grids)", mass="particle mass m = 1",
              time="length / (maximum sound speed 1); tau = L", energy="m (length/time)^2, totals over the box")
 DEFINITIONS = dict(
-    K="hydrodynamic kinetic energy, fluctuations excluded (SPEC.md 4): particles, sum over unit cells of "
+    K="hydrodynamic kinetic energy, fluctuations excluded (docs/physics.md 4): particles, sum over unit cells of "
       "|p(r)|^2/(2 rho(r)) dA with Lucy-smoothed rho and p; grids, sum of (1/2) m |v|^2 over the points "
       "that carry the velocity",
     K_particles="sum_i m v_i^2 / 2 over the particles, thermal fluctuations included",

@@ -141,7 +141,7 @@ def _add_studies(sub) -> None:
                    "V = 48^2 on the Table I scene (finished runs of the same code are reused); the extrema "
                    "beside the paper's and results/overview.png, K/M against t/L for all of them.")
     lat = sub.add_parser("lattice", help="write the initial mapped lattice as a LAMMPS data file (for lmp)",
-                         description="The equal-mass mapped n x n lattice of SPEC.md 2 as a LAMMPS data file "
+                         description="The equal-mass mapped n x n lattice of docs/physics.md 2 as a LAMMPS data file "
                          "(in.spam also builds it itself).")
     lat.add_argument("--n", type=_integer, required=True, help="particles per side (N = n^2), at least 4")
     lat.add_argument("--out", required=True, help="data file to write (an existing file only if expansion wrote it)")
@@ -155,6 +155,8 @@ def _add_studies(sub) -> None:
     t1.add_argument("--quick", action="store_true", help="only the rows that take seconds (N <= 64^2, V <= 48^2)")
     t1.add_argument("--extended", action="store_true",
                     help="add 384^2 to the grid methods and 512^2 to the particle methods (these on 2 MPI ranks)")
+    t1.add_argument("--paste", metavar="FILE", default=None,
+                    help="also paste the compact results table into FILE between its table1 markers (the README)")
     t1.add_argument("--force", action="store_true", help="rerun rows whose results exist")
     t1.add_argument("--reuse-stale", action="store_true", help="reuse finished rows of other code versions too")
     t1.add_argument("--jobs", type=_integer, default=2, help="rows run at once [2]")
@@ -343,7 +345,7 @@ def _dispatch(args, rest) -> int:
         return cmd_lattice(args)
     if args.command == "table1":
         run_table(root=args.root, quick=args.quick, force=args.force, jobs=args.jobs, stale=args.reuse_stale,
-                  extended=args.extended)
+                  extended=args.extended, paste_into=args.paste)
     elif args.command == "stress":
         if args.part == "disorder":
             run_disorder(root=args.root, full=args.full, jobs=args.jobs, out=lambda line: print(line, flush=True))

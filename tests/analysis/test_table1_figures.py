@@ -192,3 +192,24 @@ def test_an_mpi_row_runs_on_two_ranks_and_reads_its_summary_back(tmp_path):
     assert meta["status"] == "ok" and meta["n"] == 16 and meta["versions"]
     one = api.run("spam", 16, save=False).meta
     assert meta["K_max"] == pytest.approx(one["K_max"], rel=1e-12)
+
+
+def test_the_results_table_is_pasted_between_the_markers_only(tmp_path):
+    done = []
+    for n in (12, 24, 48, 96):
+        L, M = float(n), n * n / 3.61
+        done.append(dict(label="Euler(0.05)", n=n, key="euler-0.05",
+                         meta=_meta(n, L, M, L * (0.33 + 0.2 / L), M * (0.11 - 0.5 / L))))
+    readme = tmp_path / "README.md"
+    readme.write_text(f"# x\nbefore\n{table1.BEGIN}\nold table\n{table1.END}\nafter\n")
+    table1.paste(done, readme, out=lambda *a: None)
+    text = readme.read_text()
+    assert text.startswith("# x\nbefore\n") and text.endswith(f"{table1.END}\nafter\n") and "old table" not in text
+    row48 = next(line for line in text.splitlines() if line.startswith("| Euler(0.05) | 48^2"))
+    assert f"{0.33 + 0.2 / 48:.4g}" in row48 and "%" in row48       # ours, and the difference from the paper's row
+    assert "| Euler(0.05) | 96^2" in text and "limit 1/L -> 0" in text
+    bare = tmp_path / "NOTES.md"
+    bare.write_text("no markers\n")
+    with pytest.raises(table1.InputError, match="no"):
+        table1.paste(done, bare)
+    assert bare.read_text() == "no markers\n"

@@ -68,7 +68,7 @@ def test_controls_remove_hourglass_energy_within_one_tau():
 
 
 def test_converges_to_the_euler_history_not_the_papers_early_times():
-    # SPEC.md 5: a faithful Lagrangian solver gives the Euler times (the paper's sit ~25% early)
+    # docs/physics.md 5: a faithful Lagrangian solver gives the Euler times (the paper's sit ~25% early)
     lag = expansion.run("lagrange", 48, save=False).meta
     eul = expansion.run("euler", 48, save=False, eta=0.05, integrator="rkl2").meta
     assert lag["status"] == "ok" and lag["min_confirmed"] and lag["inverted_max"] == 0

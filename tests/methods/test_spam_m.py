@@ -31,7 +31,7 @@ def test_conserves_momentum_and_energy():
 
 def test_without_viscosity_and_xsph_it_is_spam():
     # Both integrate the same equations to O(dt^2); at dt = 0.05 SPAM's own dt error in K is ~1e-5
-    # of K_max (README), so 1e-4 allows both errors and still catches any wrong force term.
+    # of K_max (docs/decisions.md), so 1e-4 allows both errors and still catches any wrong force term.
     n, L = 16, Problem(16).box("particles")
     scene = Scene.table1().with_(t_end=1.5 * L)
     a = expansion.run("spam_m", n, scene=scene, save=False, alpha=0.0, beta=0.0, motion="none", dt=0.05)

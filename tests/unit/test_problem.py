@@ -15,7 +15,7 @@ def test_box_sides():
 
 
 def test_continuum_E0_is_the_papers():
-    # SPEC.md 2: E0 = 0.27341 N (5 digits as printed)
+    # docs/physics.md 2: E0 = 0.27341 N (5 digits as printed)
     assert Problem(32).E0_per_mass() == pytest.approx(0.27341, abs=5e-6)
 
 
@@ -46,8 +46,8 @@ def test_lattice_holds_equal_mass():
 
 
 def test_sph_internal_energy_matches_E0_at_n32():
-    # SPEC.md 2 / issue: sum_i rho_i/2 = 0.27341 N within 0.5% (n = 32). At larger n the
-    # self term w(0) in the sparse corners (spacing 19 > h) raises it by ~1% (README).
+    # docs/physics.md 2 / issue: sum_i rho_i/2 = 0.27341 N within 0.5% (n = 32). At larger n the
+    # self term w(0) in the sparse corners (spacing 19 > h) raises it by ~1% (docs/decisions.md, "Initial internal energy").
     p = Problem(32)
     x, L = p.lattice()
     E = kernels.summation_density(x, L, p.h).sum() / 2

@@ -1,4 +1,4 @@
-"""The SPAM_M pair loops against a direct O(N^2) evaluation of SPEC.md's equations."""
+"""The SPAM_M pair loops against a direct O(N^2) evaluation of docs/physics.md's equations."""
 
 import numpy as np
 import pytest

@@ -1,4 +1,4 @@
-"""LAMMPS dumps -> K(t) through MDAnalysis (DESIGN.md, "The MDAnalysis path").
+"""LAMMPS dumps -> K(t) through MDAnalysis (docs/design.md).
 
 :class:`KineticEnergyHistory` is an ``AnalysisBase`` whose ``_single_frame`` calls the package's one
 hydrodynamic-KE function, :func:`expansion.core.diagnostics.hydrodynamic_ke_particles`, on each frame.

@@ -1,7 +1,7 @@
 """Diagnostics: pure array functions shared by every method and the analysis scripts.
 
 The one definition of the hydrodynamic kinetic energy in the code base lives
-here (SPEC.md section 4).
+here (docs/physics.md section 4).
 """
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ from expansion.core import kernels
 
 def hydrodynamic_ke_particles(x: np.ndarray, v: np.ndarray, L: float, h: float,
                               m: float = 1.0, ng: int | None = None) -> float:
-    """Hydrodynamic kinetic energy of particles, fluctuations excluded (SPEC.md 4).
+    """Hydrodynamic kinetic energy of particles, fluctuations excluded (docs/physics.md 4).
 
     K = sum_cells dA |p(r)|^2 / (2 rho(r)) on an ng x ng grid of cells of area
     dA = (L/ng)^2 at the cell centres ((i + 1/2) L/ng - L/2, ...), with
@@ -73,7 +73,7 @@ def first_extrema(t: np.ndarray, K: np.ndarray, rise: float = 0.05) -> dict:
     climbs above K_j + rise * max(K_j, 0.01 K_max). The floor 0.01 K_max keeps
     round-off wiggles of a nearly vanishing K from confirming a minimum. Each
     extremum is then refined by the parabola through the samples around it
-    (SPEC.md 4).
+    (docs/physics.md 4).
 
     Returns a dict with t_max, K_max, t_min, K_min (None where not found) and
     the flags max_confirmed, min_confirmed.
@@ -117,7 +117,7 @@ def relative_drift(E: np.ndarray) -> float:
 
 def coarse_grained_entropy(x: np.ndarray, v: np.ndarray, L: float, h: float, m: float = 1.0,
                            e_internal: np.ndarray | None = None) -> float:
-    """S/N = mean_i ln(e_i / rho_i), from smoothed local fields (SPEC.md 6; Hoover & Posch,
+    """S/N = mean_i ln(e_i / rho_i), from smoothed local fields (docs/physics.md 6; Hoover & Posch,
     Phys. Rev. E 59, 1770, 1999), k = 1.
 
     rho_i is the summation density; e_i = e_int,i + e_eff,i with the thermal part
@@ -155,7 +155,7 @@ def rise_times(t: np.ndarray, S: np.ndarray, fractions=(0.5, 0.9), total: float 
 
 
 def entropy_summary(t: np.ndarray, S: np.ndarray, L: float) -> dict:
-    """The free expansion's entropy figures (SPEC.md 6): S(0), the rise of S/N by tau and by 2 tau
+    """The free expansion's entropy figures (docs/physics.md 6): S(0), the rise of S/N by tau and by 2 tau
     (against the expected ln 4), and when 50% and 90% of ln 4 has arrived (in tau)."""
     t, S = np.asarray(t, float), np.asarray(S, float)
     rise = rise_times(t, S, total=math.log(4.0))

@@ -1,6 +1,6 @@
 """Lucy's weight function and the compiled pair loops shared by all particle code.
 
-Lucy's weight function in two dimensions (SPEC.md section 3)::
+Lucy's weight function in two dimensions (docs/physics.md section 3)::
 
     w(r) = (5 / (pi h^2)) (1 + 3 r/h) (1 - r/h)^3,   r < h;   0 otherwise
          = (5 / (pi h^2)) (1 - 6 x^2 + 8 x^3 - 3 x^4),  x = r/h
@@ -159,7 +159,7 @@ def _density(N, i, j, r, h, m):
 
 
 def summation_density(x: np.ndarray, L: float, h: float, m: float = 1.0, pairs=None) -> np.ndarray:
-    """rho_i = m sum_j w(r_ij), the self term included (SPEC.md 3). Shape (N,)."""
+    """rho_i = m sum_j w(r_ij), the self term included (docs/physics.md 3). Shape (N,)."""
     if pairs is None:
         pairs = pair_list(x, L, h)
     i, j, _, _, r = pairs
@@ -230,7 +230,7 @@ def grid_fields(x: np.ndarray, v: np.ndarray, L: float, ng: int, h: float, m: fl
     """Smoothed density and momentum density on an ng x ng grid of cell centres.
 
     rho(r) = sum_j m w(|r - r_j|), p(r) = sum_j m v_j w(|r - r_j|) at
-    r = ((i + 1/2) L/ng - L/2, (k + 1/2) L/ng - L/2) (SPEC.md 4).
+    r = ((i + 1/2) L/ng - L/2, (k + 1/2) L/ng - L/2) (docs/physics.md 4).
 
     x, v : (N, >= 2) positions (wrapped into the box here) and velocities; views of LAMMPS's
     arrays are read in place. Returns rho (ng, ng), px (ng, ng), py (ng, ng); index [i, k] is (x_i, y_k).

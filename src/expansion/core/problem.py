@@ -1,10 +1,10 @@
-"""Problem: the physics and the initial state (SPEC.md sections 1, 2 and 6).
+"""Problem: the physics and the initial state (docs/physics.md sections 1, 2 and 6).
 
 A :class:`Problem` is frozen: it says *what* is simulated, never *how*. The
 same Problem feeds every method; particle methods ask for :meth:`Problem.lattice`
 and grid methods for :meth:`Problem.grid_points` / :meth:`Problem.mapped_mesh`.
 
-Conventions (SPEC.md section 1): two dimensions, periodic square cell of side
+Conventions (docs/physics.md section 1): two dimensions, periodic square cell of side
 L centred on the origin, coordinates in [-L/2, L/2); ideal gas with gamma = 2,
 P = rho e, initial e = rho/2; particle mass m = 1; Lucy range h = 6.
 """
@@ -17,13 +17,13 @@ import numpy as np
 
 from expansion.core.errors import InputError
 
-H = 6.0      # Lucy smoothing range (SPEC.md section 1)
-GAMMA = 2.0  # ideal-gas exponent: P = (GAMMA - 1) rho e = rho e (SPEC.md section 1)
+H = 6.0      # Lucy smoothing range (docs/physics.md section 1)
+GAMMA = 2.0  # ideal-gas exponent: P = (GAMMA - 1) rho e = rho e (docs/physics.md section 1)
 PROBLEMS = ("sinusoid", "free-expansion")
 
 
 def pressure(rho, e):
-    """Equation of state P = (gamma - 1) rho e; with gamma = 2, P = rho e (SPEC.md 1)."""
+    """Equation of state P = (gamma - 1) rho e; with gamma = 2, P = rho e (docs/physics.md 1)."""
     return (GAMMA - 1.0) * rho * e
 
 
@@ -42,8 +42,8 @@ class Problem:
         Particles per side (N = n^2) or grid zones per side.
     name : {"sinusoid", "free-expansion"}
         ``sinusoid``: rho = f(x) f(y), f = [1 + a cos(kx)] / (1 + a)
-        (SPEC.md section 2). ``free-expansion``: uniform rho0 = 1 in the central
-        square of side L/2, vacuum elsewhere (SPEC.md section 6).
+        (docs/physics.md section 2). ``free-expansion``: uniform rho0 = 1 in the central
+        square of side L/2, vacuum elsewhere (docs/physics.md section 6).
     amplitude : float
         The ``a`` of f; 0.9 in the paper (361-fold density contrast).
     h : float
@@ -84,7 +84,7 @@ class Problem:
         """Cell side L for ``layout`` = "particles" or "grid".
 
         sinusoid: particles of unit mass at mean density 1/(1+a)^2 give
-        L = (1+a) n (= 1.9 n); grids have unit spacing, L = n (SPEC.md 2).
+        L = (1+a) n (= 1.9 n); grids have unit spacing, L = n (docs/physics.md 2).
         free-expansion: particles, a unit lattice filling the central half,
         L = 2 n; grids, unit zones, L = n (the gas fills n/2 x n/2 of them).
         """
@@ -119,7 +119,7 @@ class Problem:
 
         E0 = integral rho^2/2 dA with e = rho/2. For the sinusoid,
         integral f^2 dx = L (1 + a^2/2) / (1+a)^2 and M = L^2 / (1+a)^2, so
-        E0/M = (1 + a^2/2)^2 / (2 (1+a)^2) = 0.27341 for a = 0.9 (SPEC.md 2).
+        E0/M = (1 + a^2/2)^2 / (2 (1+a)^2) = 0.27341 for a = 0.9 (docs/physics.md 2).
         Free expansion: rho = 1, E0/M = 1/2.
         """
         if self.name == "free-expansion":
@@ -132,7 +132,7 @@ class Problem:
         """The equal-mass 1-D map: x_a solves F(x_a) = (a + offset) L/m - L/2.
 
         F(x) = x + a sin(kx)/k is (1+a) times the cumulative of f, so equal
-        steps in F hold equal mass (SPEC.md 2, the paper's Fig. 3). F' >= 1-a
+        steps in F hold equal mass (docs/physics.md 2, the paper's Fig. 3). F' >= 1-a
         > 0, so Newton's iteration from x = s converges monotonically; it is
         run to round-off. Shape (m,).
         """

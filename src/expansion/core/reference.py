@@ -1,9 +1,9 @@
-"""Table I of Hoover, Posch, Castillo and Hoover (2000), as given in SPEC.md section 5.
+"""Table I of Hoover, Posch, Castillo and Hoover (2000), as given in docs/physics.md section 5.
 
 Keys are (method, n): n particles per side (N = n^2) for SPAM and SPAM_M, grid
 zones per side (V = n^2) for the grid methods. Values: t_max, K_max, t_min,
 K_min, total hydrodynamic kinetic energy. The paper's Lagrange times sit about
-a quarter earlier than its Euler and SPAM_M times (SPEC.md 5); they are kept
+a quarter earlier than its Euler and SPAM_M times (docs/physics.md 5); they are kept
 as printed.
 """
 from __future__ import annotations

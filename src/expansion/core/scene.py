@@ -3,19 +3,19 @@
 A scene declares its work; a method computes and writes nothing else: each quantity the scene
 lists has one observer in each method that offers it, called only at sample times, and a quantity
 the scene does not list is never computed. Times given in units of the sound traversal time
-tau = L / c_max = L (SPEC.md 1) are marked ``_tau``; the method turns them into time units with its
+tau = L / c_max = L (docs/physics.md 1) are marked ``_tau``; the method turns them into time units with its
 own L.
 
 Quantities (history columns in brackets)
 ----------------------------------------
 ``K`` (K)
-    the hydrodynamic kinetic energy of SPEC.md 4, every method;
+    the hydrodynamic kinetic energy of docs/physics.md 4, every method;
 ``K_particles`` (K_particles)
     sum_i m v_i^2 / 2, fluctuations included: particle methods only;
 ``energy`` (U, E)
     internal and total energy; ``momentum`` (px, py); ``mass`` (mass): grid methods;
 ``entropy`` (S)
-    the coarse-grained entropy per particle or unit mass (SPEC.md 6);
+    the coarse-grained entropy per particle or unit mass (docs/physics.md 6);
 ``health`` (K_cb; E_hg, inverted)
     a method's own checks: Euler's checkerboard energy, Lagrange's hourglass energy and inverted zones;
 ``dissipation`` (W_q, W_hg)

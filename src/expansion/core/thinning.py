@@ -1,6 +1,6 @@
 """Which samples of a run need K: every ``every``-th one, and all of them around K's turns.
 
-A particle run's K is a grid deposit of every particle (SPEC.md 4), its dearest sample by far:
+A particle run's K is a grid deposit of every particle (docs/physics.md 4), its dearest sample by far:
 at tau/200 the samples took about a quarter of a SPAM run at n = 128 and some 13 s of SPAM's 256^2
 run. A scene that stops at K's first minimum needs only the first maximum and the first minimum
 after it, each refined by the parabola through the three samples around it

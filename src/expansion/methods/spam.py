@@ -3,15 +3,15 @@
 With P = rho^2/2 (e = rho/2) the smooth-particle equation of motion
 dv_i/dt = -m sum_j (P_i/rho_i^2 + P_j/rho_j^2) grad_i w_ij reduces to
 dv_i/dt = -m sum_j grad_i w(r_ij): Newton's equations for the pair potential
-w(r) (SPEC.md 3). LAMMPS integrates them with velocity Verlet; the internal
+w(r) (docs/physics.md 3). LAMMPS integrates them with velocity Verlet; the internal
 energy sum_i rho_i/2 is LAMMPS's pe plus the self terms N w(0)/2.
 
-Choices (measurements in the README):
+Choices (measurements in docs/decisions.md):
 
 * pair style ``table`` (spline, 2000 points, written from the Lepton
   expression by ``pair_write``, once, into a cache: ``lammps/tables.py``): same energies as
   ``lepton`` to 1e-12 and about 2.4 times faster;
-* dt = 0.2, by the README's rule (``expansion bench --part defaults``): each extremum's shift from
+* dt = 0.2, by the rule in docs/decisions.md (``expansion bench --part defaults``): each extremum's shift from
   dt = 0.05 at most a tenth of its resolution error, or the chaos floor, at n = 64, 128, 256;
   energy drift 6e-6 to 1.3e-5 per Table I run; a factor 3.7 below the stress test's stable step;
 * OpenMP threads: 2 (the OPENMP package's ``/omp`` styles).

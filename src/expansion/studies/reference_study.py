@@ -1,4 +1,4 @@
-"""`expansion reference`: the continuum yardstick (SPEC.md 7) from a ladder of fv runs.
+"""`expansion reference`: the continuum yardstick (docs/physics.md 7) from a ladder of fv runs.
 
 Each level runs ``fv`` (pyro-hydro, the default settings) on the ``reference`` scene: K after every
 step to t = L, the steps set by the CFL limit alone, so every level uses the same scheme at the same
@@ -265,7 +265,7 @@ def _covering(unfinished: list, s_end: float) -> list:
 def provenance_of(ref: dict, recs: list) -> dict:
     full = finished_levels(recs)
     m = full[-1].meta
-    return dict(description="K/M against s = t/L of the inviscid continuum (SPEC.md 7), Richardson-extrapolated "
+    return dict(description="K/M against s = t/L of the inviscid continuum (docs/physics.md 7), Richardson-extrapolated "
                 "from fv levels; see expansion.studies.reference_study", library=dict(pyro=m["versions"].get("pyro")),
                 scheme=m.get("scheme"), params=m["params"], scene=m["scene_settings"], levels=ref["levels"],
                 partial_levels=ref["partial"],

@@ -1,13 +1,13 @@
 """Table I: every row of the paper's table (and the larger sizes), the continuum-limit extrapolation.
 
 Rows: SPAM and SPAM_M at N = 32^2 ... 256^2; Euler(0.05), Euler(0.10), Lagrange and fv at
-V = 12^2 ... 192^2 (SPEC.md 5), all on the Table I scene with default settings, in their default
+V = 12^2 ... 192^2 (docs/physics.md 5), all on the Table I scene with default settings, in their default
 folders (:func:`expansion.api.default_out`), so ``make run`` and the bench reuse them. A finished
 row is reused when its parameters, scene and code match (``force`` reruns; ``stale`` reuses rows
 of other code too).
 
-Extrapolation (SPEC.md 5): per method, K_max/M and t_max/L against 1/L, by the form (see FORMS:
-SPEC.md's linear fit over the three largest sizes, a quadratic, or a power law of the observed
+Extrapolation (docs/physics.md 5): per method, K_max/M and t_max/L against 1/L, by the form (see FORMS:
+docs/physics.md's linear fit over the three largest sizes, a quadratic, or a power law of the observed
 order) that best predicts the largest size from the smaller ones; the intercept is the continuum
 value, its uncertainty the larger of the fit's standard error and the spread to the next-best
 form, and it is set beside the continuum reference. M is the total mass, so particles and grids
@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 import expansion.api as api
-from expansion.core import reference
+from expansion.core import provenance, reference
 from expansion.core.errors import InputError
 from expansion.core.record import atomic_write, write_csv
 from expansion.core.reference import KEYS, paper_row
@@ -45,7 +45,7 @@ SERIES = [  # (label, method, params)
     ("Euler(0.05)", "euler", {"eta": 0.05}), ("Euler(0.10)", "euler", {"eta": 0.10}),
     ("Lagrange", "lagrange", {}), ("fv", "fv", {}),
 ]
-CONVERGING = ("SPAM_M", "Euler(0.05)", "Euler(0.10)", "Lagrange", "fv")   # to the inviscid limit (SPEC.md 7)
+CONVERGING = ("SPAM_M", "Euler(0.05)", "Euler(0.10)", "Lagrange", "fv")   # to the inviscid limit (docs/physics.md 7)
 
 
 def rows(quick: bool = False, extended: bool = False) -> list[dict]:
@@ -100,7 +100,7 @@ def _run_mpi(row: dict, out: Path, extra: tuple = ()) -> dict:
 
 def cost(row: dict) -> float:
     """A row's expected cost (arbitrary units, for ordering only): particles N x steps, grids cells x
-    steps; the pair work per atom-step is about 8 grid-cell updates' (measured, README)."""
+    steps; the pair work per atom-step is about 8 grid-cell updates' (measured, docs/decisions.md)."""
     n = row["n"]
     if row["layout"] == "particles":
         return 8.0 * n ** 3 * (2.0 if row["method"] == "spam_m" else 1.0)
@@ -110,7 +110,7 @@ def cost(row: dict) -> float:
 def schedule(pending: list[dict], jobs: int, run, report) -> None:
     """Run the rows costliest first, ``jobs`` at once, one core each: with two or more cores and rows,
     a particle row runs on one thread. Two one-thread rows side by side finish sooner than the same
-    two rows one after the other on two threads each (measured, README: SPAM and SPAM_M at n = 128,
+    two rows one after the other on two threads each (measured, docs/decisions.md: SPAM and SPAM_M at n = 128,
     37.2 s against 46.0 s; at 256^2 in Table I, 216 s against 276 s): a second thread speeds a run
     up by 1.1-1.3 times at n = 128, and by less than two at 256^2. With one job (or one row) the
     rows run one at a time with their default threads.
@@ -131,9 +131,11 @@ def schedule(pending: list[dict], jobs: int, run, report) -> None:
 
 
 def run_table(root: str = "results", quick: bool = False, force: bool = False, jobs: int = 2, stale: bool = False,
-              out=print, extended: bool = False) -> list[dict]:
+              out=print, extended: bool = False, paste_into: str | None = None) -> list[dict]:
     """Run (or reuse) the rows, write table1.md and table1.csv; return the rows with results."""
     root_p = Path(root)
+    if paste_into is not None:
+        _pasteable(Path(paste_into))   # before any work
     todo = rows(quick, extended)
     start = time.perf_counter()
     done = []
@@ -158,6 +160,8 @@ def run_table(root: str = "results", quick: bool = False, force: bool = False, j
     wall = time.perf_counter() - start
     write_outputs(done, root_p, wall, quick, jobs=jobs, extended=extended)
     out(f"wrote {root_p / 'table1.md'} and {root_p / 'table1.csv'} ({wall:.0f} s, --jobs {jobs})")
+    if paste_into is not None:
+        paste(done, Path(paste_into), out)
     return done
 
 
@@ -382,7 +386,7 @@ def write_outputs(done: list[dict], root: Path, wall: float, quick: bool, jobs: 
     write_csv(root / "table1.csv", table)
     kind = " (quick rows)" if quick else " (extended: grids to 384^2, particles to 512^2)" if extended else ""
     md = [f"# Table I{kind}: first maximum and minimum of the hydrodynamic kinetic energy",
-          "", "Ours beside the paper's value (Hoover, Posch, Castillo, Hoover 2000) where SPEC.md gives one, "
+          "", "Ours beside the paper's value (Hoover, Posch, Castillo, Hoover 2000) where docs/physics.md gives one, "
           "and the relative difference. Generated by `expansion table1`.", "",
           "| method | size | t_max | paper | K_max | paper | t_min | paper | K_min | paper | wall s | status |",
           "|---|---|---|---|---|---|---|---|---|---|---|---|"]
@@ -394,7 +398,7 @@ def write_outputs(done: list[dict], root: Path, wall: float, quick: bool, jobs: 
         md.append(f"| {t['method']} | {t['size']} | " + " | ".join(cells) + f" | {t['wall_s']:.1f} | {t['status']} |")
     clock = lagrange_clock(done)
     if clock:
-        md += ["", "The paper's Lagrange times sit about a quarter earlier than its Euler and SPAM_M times (SPEC.md 5). "
+        md += ["", "The paper's Lagrange times sit about a quarter earlier than its Euler and SPAM_M times (docs/physics.md 5). "
                "Ours, computed from the rows above:", ""] + clock
     md += [""] + limit_lines(done)
     ex = extrapolate(done)
@@ -407,3 +411,64 @@ def write_outputs(done: list[dict], root: Path, wall: float, quick: bool, jobs: 
                    f"({(max(ts) - min(ts)) / np.mean(ts):.1%})."]
     md += ["", f"Total wall time of this invocation: {wall:.0f} s with --jobs {jobs} (reused rows count nothing)."]
     atomic_write(root / "table1.md", lambda f: f.write("\n".join(md) + "\n"))
+
+
+# -- the README's results table ----------------------------------------------------------------
+
+BEGIN, END = "<!-- table1:begin (expansion table1 --paste README.md) -->", "<!-- table1:end -->"
+
+
+def summary_lines(done: list[dict]) -> list[str]:
+    """The compact results table: per method, the paper's largest size (ours beside the paper's
+    value) and our largest size, in the flow's units (t/L, K/M), and each method's continuum limit
+    beside the reference's."""
+    ref = _reference() or {}
+    lims = {lim["label"]: lim for lim in limits(done)}
+    md = ["| method | size | t_max/L | K_max/M | t_min/L | K_min/M | vs the paper (t_max, K_max, t_min, K_min) |",
+          "|---|---|---|---|---|---|---|"]
+    for label in dict.fromkeys(r["label"] for r in done):
+        mine = sorted((r for r in done if r["label"] == label and r["meta"].get("status") == "ok"), key=lambda r: r["n"])
+        papered = [r for r in mine if paper_row(r["key"], r["n"])]
+        for r in ([papered[-1]] if papered else []) + ([mine[-1]] if mine and (not papered or mine[-1] is not papered[-1]) else []):
+            m, p = r["meta"], paper_row(r["key"], r["n"])
+            vals = [m.get("t_max"), m.get("K_max"), m.get("t_min"), m.get("K_min")]
+            scaled = [v / (m["L"] if i % 2 == 0 else m["M"]) if v is not None else None for i, v in enumerate(vals)]
+            vs = ", ".join(f"{(v - p[k]) / p[k]:+.1%}" if v is not None else "-" for v, k in zip(vals, KEYS)) if p else "-"
+            md.append(f"| {label} | {r['n']}^2 | " + " | ".join(_f(v) for v in scaled) + f" | {vs} |")
+        lim = lims.get(label)
+        if lim:
+            cells = [_pm(lim["t"]["value"], lim["t"]["err"]) if lim["t"]["value"] is not None else lim["t"]["why"],
+                     _pm(lim["K"]["value"], lim["K"]["err"]) if lim["K"]["value"] is not None else lim["K"]["why"]]
+            md.append(f"| {label} | limit 1/L -> 0 | {cells[0]} | {cells[1]} | | | |")
+    if ref:
+        e = [ref.get(k, {}).get("value") for k in ("t_max_L", "K_max_M", "t_min_L", "K_min_M")]
+        md.append("| continuum (`expansion reference`) | | " + " | ".join(_f(v) for v in e) + " | |")
+    return md
+
+
+def _pasteable(target: Path) -> str:
+    """The text of ``target`` if it has the two markers in order; InputError otherwise."""
+    try:
+        text = Path(target).read_text()
+    except OSError as exc:
+        raise InputError(f"cannot read {target}: {exc}") from None
+    if BEGIN not in text or END not in text or text.index(BEGIN) > text.index(END):
+        raise InputError(f"{target} has no '{BEGIN}' ... '{END}' section to paste the results into")
+    return text
+
+
+def paste(done: list[dict], target: Path, out=print) -> Path:
+    """Replace the text between BEGIN and END in ``target`` (a README) by :func:`summary_lines`;
+    refuses a file without both markers (nothing else of it is touched)."""
+    target = Path(target)
+    text = _pasteable(target)
+    head, rest = text.split(BEGIN, 1)
+    _, tail = rest.split(END, 1)
+    code = provenance.git()
+    stamp = (f"Generated by `expansion table1` at commit {(code.get('commit') or '-')[:7]}"
+             f"{' (with uncommitted changes)' if code.get('dirty') else ''} on {time.strftime('%Y-%m-%d')}, "
+             f"{provenance.machine()['cores']} cores, {provenance.machine()['cpu']}.")
+    body = "\n".join([BEGIN, stamp, "", *summary_lines(done), END])
+    path = atomic_write(target, lambda f: f.write(head + body + tail))
+    out(f"pasted the results table into {target}")
+    return path

@@ -1,4 +1,4 @@
-"""Euler: the staggered fixed-grid solver with viscosity and heat conduction (SPEC.md 3).
+"""Euler: the staggered fixed-grid solver with viscosity and heat conduction (docs/physics.md 3).
 
 Unknowns on a periodic n x n grid of unit spacing (L = n). Node (i, j) sits
 at (-L/2 + i, -L/2 + j); zone (i, j) is the unit square between nodes i, i+1
@@ -19,7 +19,7 @@ dy over the dual cell). The equations, in conservation form::
 
 with vbar = A v, Ebar = A E at the centres, sigma = eta (grad v + grad v^T)
 + (eta_V - eta)(div v) I, eta_V = eta/3, Q = -kappa grad T, T = e, kappa = eta
-(SPEC.md 3). Each node update is a difference of centre fluxes, so total
+(docs/physics.md 3). Each node update is a difference of centre fluxes, so total
 mass, momentum and energy are conserved to round-off.
 
 A four-point stencil cannot see the nodal checkerboard (-1)^(i+j): its
@@ -59,7 +59,7 @@ RK4_IMAG = 2.828   # ... and on the imaginary axis
 
 @dataclass(frozen=True)
 class Params:
-    """Euler settings; every field is a CLI flag. kappa = eta and eta_V = eta/3 (SPEC.md 3) follow."""
+    """Euler settings; every field is a CLI flag. kappa = eta and eta_V = eta/3 (docs/physics.md 3) follow."""
 
     eta: float = option(0.05, "shear viscosity; heat conductivity kappa = eta, bulk viscosity eta/3", low=0.0)
     integrator: str = option("rkl2", "rkl2: RKL2 super-steps for viscosity and conduction around RK4; "
@@ -77,12 +77,12 @@ class Params:
 
     @property
     def eta_v(self) -> float:
-        """Bulk viscosity eta_V = eta / 3 (SPEC.md 3)."""
+        """Bulk viscosity eta_V = eta / 3 (docs/physics.md 3)."""
         return self.eta / 3.0
 
     @property
     def kappa(self) -> float:
-        """Heat conductivity kappa = eta (SPEC.md 3)."""
+        """Heat conductivity kappa = eta (docs/physics.md 3)."""
         return self.eta
 
 
@@ -248,7 +248,7 @@ class EulerSolver(ConservedTotals):
         return dict(K=dg.grid_ke(rho_n, vx, vy))
 
     def _entropy(self, U) -> dict:
-        """S/M = sum_n rho_n ln(e_n / rho_n) / sum_n rho_n, the grid's form of SPEC.md 6's
+        """S/M = sum_n rho_n ln(e_n / rho_n) / sum_n rho_n, the grid's form of docs/physics.md 6's
         s = ln(e / rho) per unit mass (no fluctuations on a grid)."""
         _, rho_n, _, _, e_n = self.primitives(U)
         return dict(S=float(np.sum(rho_n * np.log(np.maximum(e_n, 1e-300) / rho_n)) / np.sum(rho_n)))

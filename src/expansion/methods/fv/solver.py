@@ -1,4 +1,4 @@
-"""fv: the inviscid continuum solved by an established finite-volume code, pyro-hydro (SPEC.md 7).
+"""fv: the inviscid continuum solved by an established finite-volume code, pyro-hydro (docs/physics.md 7).
 
 The compressible Euler equations without viscosity or heat conduction (gamma = 2, P = rho e) on
 the periodic unit grid, L = n, with the paper's initial state, solved by Zingale's pyro-hydro:
@@ -189,7 +189,7 @@ class FVSolver(ConservedTotals):
         return dict(K=float(0.5 * np.sum((U[1] ** 2 + U[2] ** 2) / U[0])))
 
     def _entropy(self, U) -> dict:
-        """S/M = sum rho ln(e / rho) / sum rho (SPEC.md 6's s = ln(e/rho) per unit mass)."""
+        """S/M = sum rho ln(e / rho) / sum rho (docs/physics.md 6's s = ln(e/rho) per unit mass)."""
         return dict(S=float(np.sum(U[0] * np.log(np.maximum(self._e(U), 1e-300) / U[0])) / np.sum(U[0])))
 
     def snapshot(self, U):

@@ -1,7 +1,7 @@
-"""Lagrange: the quadrilateral moving-grid solver (SPEC.md 3, "Lagrange").
+"""Lagrange: the quadrilateral moving-grid solver (docs/physics.md 3, "Lagrange").
 
 Mesh: n x n periodic nodes, mapped like the particle lattice so that every
-zone holds mass (L/n)^2/(1+a)^2 = 1/3.61 (SPEC.md 2, Fig. 3 left). Zone (i, j)
+zone holds mass (L/n)^2/(1+a)^2 = 1/3.61 (docs/physics.md 2, Fig. 3 left). Zone (i, j)
 has corners 1..4 = nodes (i, j), (i+1, j), (i+1, j+1), (i, j+1),
 counter-clockwise. Node mass: a quarter of each of its four zones, so every
 node carries 1/3.61 too. The free expansion uses a uniform mesh whose zone
@@ -175,7 +175,7 @@ class LagrangeSolver:
         C = self.mesh.corners(self.X0)
         A, _ = area_and_gradient(C)
         rho = self.M / A
-        return dict(X=self.X0.copy(), u=np.zeros_like(self.X0), e=0.5 * rho,  # e = rho/2 (SPEC.md 2)
+        return dict(X=self.X0.copy(), u=np.zeros_like(self.X0), e=0.5 * rho,  # e = rho/2 (docs/physics.md 2)
                     M=self.M.copy(), m=self.m.copy(), W_q=np.float64(0.0), W_hg=np.float64(0.0),
                     ale=np.zeros(3))   # ALE events, mass moved, kinetic energy turned into heat
 
@@ -374,7 +374,7 @@ class LagrangeSolver:
         return dict(mass=float(np.sum(s["M"])))
 
     def _entropy(self, s) -> dict:
-        """S/M = sum_z M_z ln(e_z / rho_z) / sum_z M_z (SPEC.md 6's s = ln(e/rho) per unit mass)."""
+        """S/M = sum_z M_z ln(e_z / rho_z) / sum_z M_z (docs/physics.md 6's s = ln(e/rho) per unit mass)."""
         _, aux = self.forces_at(s)
         M = s["M"]
         return dict(S=float(np.sum(M * np.log(np.maximum(s["e"], 1e-300) / np.abs(aux["rho"]))) / np.sum(M)))

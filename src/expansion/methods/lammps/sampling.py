@@ -60,7 +60,7 @@ class DeferredInterrupt:
 class Observers:
     """The scene's quantities of a LAMMPS run, each computed only if the scene lists it.
 
-    ``K`` (hydrodynamic, SPEC.md 4), ``K_particles`` (sum m v^2 / 2, with the fluctuations),
+    ``K`` (hydrodynamic, docs/physics.md 4), ``K_particles`` (sum m v^2 / 2, with the fluctuations),
     ``energy`` (U, E = K_particles + U), ``momentum`` (px, py), ``entropy`` (S, coarse-grained).
     Positions and velocities are read once per sample; on one rank, K reads LAMMPS's own arrays
     without a copy (the sum does not care about the order).

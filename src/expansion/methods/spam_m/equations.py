@@ -1,4 +1,4 @@
-"""SPAM_M's equations (SPEC.md 3): the summation density and, in one pair pass, the accelerations,
+"""SPAM_M's equations (docs/physics.md 3): the summation density and, in one pair pass, the accelerations,
 internal-energy rates and the XSPH (or smoothed-velocity) motion correction, over a half Verlet list.
 
 These are the physics of Monaghan's method; :mod:`expansion.methods.spam_m.fix` holds the time
@@ -30,7 +30,7 @@ def _csr_open(x, rc):
     The atoms are sorted into their cells by a stable counting sort (O(N), serial), which stores
     each cell's atoms, in increasing index, and their coordinates side by side: a row scans
     contiguous memory, not a linked chain whose every step waits on a load (that chase was the
-    build's cost: measured, README). Counting and filling each atom's row run on the threads, each
+    build's cost: measured, docs/decisions.md). Counting and filling each atom's row run on the threads, each
     row written by one thread only, in the same order as a serial build: cells (a, b) in
     increasing a, then b, each cell's atoms in increasing index."""
     N = x.shape[0]
@@ -164,7 +164,7 @@ def _density_csr(x, start, nbr, h, m, rho, acc, inside, count):
 
 @nb.njit(cache=True, fastmath=True, parallel=True)
 def _rates_csr(x, v, rho, e, start, count, nbr, h, m, alpha, beta, eps, mode, own, a, edot, dv, acc, A):  # noqa: C901
-    """SPAM_M accelerations, internal-energy rates and motion correction (SPEC.md 3), one pass.
+    """SPAM_M accelerations, internal-energy rates and motion correction (docs/physics.md 3), one pass.
 
     dv_i/dt = -m sum_j (P_i/rho_i^2 + P_j/rho_j^2 + Pi_ij) grad_i w_ij
     de_i/dt = (m/2) sum_j (P_i/rho_i^2 + P_j/rho_j^2 + Pi_ij) v_ij . grad_i w_ij   (symmetric, the default)

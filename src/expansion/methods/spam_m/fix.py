@@ -1,5 +1,5 @@
 """SPAM_M: Monaghan's smooth particles (XSPH motion + artificial viscosity) as a
-Python fix on the same LAMMPS run as SPAM (SPEC.md 3, SPAM_M).
+Python fix on the same LAMMPS run as SPAM (docs/physics.md 3, SPAM_M).
 
 LAMMPS integrates dv/dt with velocity Verlet (``fix nve``); its pair style is
 ``none`` (LAMMPS builds no neighbour list; ``comm_modify cutoff`` sets the ghost
@@ -58,7 +58,7 @@ from expansion.methods.spam_m.equations import ENERGIES, MOTIONS
 class Params:
     """SPAM_M settings; every field is a CLI flag."""
 
-    dt: float = option(0.2, "time step (the README's rule; bench --part defaults)", low=0.0, low_open=True)
+    dt: float = option(0.2, "time step (the rule in docs/decisions.md; bench --part defaults)", low=0.0, low_open=True)
     alpha: float = option(1.0, "Monaghan's linear viscosity coefficient", low=0.0)
     beta: float = option(2.0, "Monaghan's quadratic viscosity coefficient", low=0.0)
     xsph_eps: float = option(1.0, "XSPH coefficient epsilon of the motion correction", low=0.0)
@@ -67,7 +67,7 @@ class Params:
     energy: str = option("symmetric", "energy equation: symmetric (each pair's work split equally: the paper's "
                          "and the default) or own (each particle heated by its own P/rho^2 and half the viscosity: "
                          "the same total energy, and e stays positive)", choices=ENERGIES)
-    skin: float = option(2.0, "Verlet-list skin (the list reaches h + skin; the README's measurement)",
+    skin: float = option(2.0, "Verlet-list skin (the list reaches h + skin; docs/decisions.md)",
                          low=0.0, low_open=True)
     threads: int = option(2, "numba threads of the fix's pair loops and the K samples", low=1, run_only=True)
     max_drift: float = option(0.02, "stop as unstable when the total energy drifts by more than this",
@@ -240,7 +240,7 @@ def open_session(problem, scene, params: Params, workdir, checkpoint=None, hooke
     Monaghan fix attached and the sampling hook at the scene's cadence (``hooked``; without it a
     caller steps and reads between runs)."""
     x, L = problem.lattice()
-    e = 0.5 * kernels.summation_density(x, L, problem.h)  # e = rho/2 at rest (SPEC.md 2)
+    e = 0.5 * kernels.summation_density(x, L, problem.h)  # e = rho/2 at rest (docs/physics.md 2)
     data = str(workdir / f"spam_m-n{problem.n}.data")
     write_data(data, x, L, f"{problem.name} lattice, n = {problem.n}, L = {L:g} (expansion)", e=e)
     variables = deck_variables(problem, scene, data, params.dt, 0, skin=repr(params.skin))

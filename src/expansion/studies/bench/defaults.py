@@ -4,7 +4,7 @@ cost, and Lagrange's CFL number.
 ``expansion bench --part defaults`` runs :func:`particle_defaults` (the time step and the sampling
 cadence against the resolution error), ``--part cfl`` :func:`grid_defaults` (the same rule for
 Lagrange's cfl), both into results/bench/speed.json; the pair-style and
-cost measurements are functions for the README's tables. Speeds are measured, never asserted; the
+cost measurements are functions for the tables of docs/decisions.md. Speeds are measured, never asserted; the
 baseline of each table is measured in the same run, and ratios are given.
 """
 from __future__ import annotations
@@ -110,7 +110,7 @@ def _resolution_error(method: str, n: int, ext: dict, L: float, M: float) -> dic
 
 def particle_defaults(sizes=(64, 128, 256), dts=(0.05, 0.1, 0.2, 0.3), cadences=(1, 2, 4), root="results",
                       seeds=(7, 8, 9), out=print) -> list[dict]:
-    """The particle time step and the sampling cadence, by the rule of the README: each extremum's
+    """The particle time step and the sampling cadence, by the rule in docs/decisions.md: each extremum's
     time-step error (against dt = 0.05) and cadence error (against every sample at tau/200) at most
     a tenth of its resolution error (the dt = 0.05 run's distance from the continuum), or at most the
     chaos floor where that is larger: the largest shift the same run shows when its lattice is moved

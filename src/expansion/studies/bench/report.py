@@ -320,7 +320,7 @@ def sweep_md(bench: Path, csv_path: Path) -> list[str]:
           f"{first['numba']}, Python {first['python']}. Points ran one at a time"
           + (f"; load average at their start {min(loads):.2f} to {max(loads):.2f}." if loads else "."), "",
           "## The reference", "",
-          f"The inviscid continuum (SPEC.md 7) from `expansion reference`: {ref['scheme']} on levels "
+          f"The inviscid continuum (docs/physics.md 7) from `expansion reference`: {ref['scheme']} on levels "
           f"{levels} (an extremum also from finer levels still running, where their history covers it: the table "
           "names the levels), Richardson-extrapolated with the observed order; it does not come "
           "from the methods it measures. Its own uncertainty (the spread of the extrapolations):", "",

@@ -2,7 +2,7 @@
 
 Reference
 ---------
-The inviscid continuum of SPEC.md 7, K/M against s = t/L with its uncertainty and its extrema, as
+The inviscid continuum of docs/physics.md 7, K/M against s = t/L with its uncertainty and its extrema, as
 ``expansion reference`` computed it from a ladder of fv runs and the package ships it
 (:func:`expansion.core.reference.continuum`). It is independent of the methods it measures, so a
 bias they share shows. (The earlier reference, the mean of four methods' own Table I
