@@ -2,7 +2,7 @@
 PY      := .venv/bin/python
 STAMP   := .venv/.installed
 
-.PHONY: setup run test test-slow bench table1 figures clean
+.PHONY: setup run test test-slow bench table1 figures docs clean
 
 setup: $(STAMP)
 
@@ -31,6 +31,9 @@ table1: $(STAMP)          ## every Table I row (about 4 minutes on two cores fro
 
 figures: $(STAMP)         ## the paper's figures and results/REPORT.md (after table1 for the convergence plot)
 	.venv/bin/expansion figures
+
+docs: $(STAMP)            ## copy the generated result pages (table1, stress) into docs/
+	.venv/bin/expansion docs
 
 clean:                    ## the test cache only: results/ holds runs (and maybe your files); remove what you want by hand
 	rm -rf .pytest_cache

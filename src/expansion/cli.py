@@ -29,6 +29,7 @@ from expansion.studies.bench.main import run_bench
 from expansion.studies.table1 import run_table
 from expansion.studies.disorder import run_disorder
 from expansion.studies.envelope import run_envelope
+from expansion.studies.publish import publish
 from expansion.studies.lagrange_failure import run_failure
 from expansion.studies.stress import run_stress
 from expansion.studies.figures import make_figures
@@ -95,6 +96,7 @@ def build_parser() -> _Parser:
     _add_run(sub)
     _add_studies(sub)
     _add_bench(sub)
+    _add_docs(sub)
     _add_reference(sub)
     return p
 
@@ -184,6 +186,15 @@ def _add_studies(sub) -> None:
     st.add_argument("--force", action="store_true", help="envelope: rerun rows whose results exist")
     st.add_argument("--reuse-stale", action="store_true", help="envelope: reuse finished rows of other code versions too")
     st.add_argument("--jobs", type=_integer, default=2, help="envelope: rows run at once [2]")
+
+
+def _add_docs(sub) -> None:
+    """`docs`."""
+    dc = sub.add_parser("docs", help="copy the generated result pages into docs/ (validation.md, reliability.md)",
+                        description="docs/validation.md from results/table1.md, docs/reliability.md from the pages of "
+                        "results/stress/ (their pictures into docs/img/); each keeps the stamp its command wrote.")
+    dc.add_argument("--root", default="results", help="results folder [results]")
+    dc.add_argument("--docs", default="docs", help="documentation folder [docs]")
 
 
 def _add_bench(sub) -> None:
@@ -361,6 +372,8 @@ def _dispatch(args, rest) -> int:
     elif args.command == "figures":
         make_figures(root=args.root)
         print(f"report: {write_report(args.root)}")
+    elif args.command == "docs":
+        publish(root=args.root, docs=args.docs)
     elif args.command == "warmup":
         print(f"warmup: {warmup.warmup():.1f} s")
     elif args.command == "reference":
