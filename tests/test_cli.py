@@ -174,10 +174,12 @@ def test_a_bug_is_an_internal_error_not_a_usage_error(tmp_path, capsys, monkeypa
     assert list(tmp_path.iterdir()) == []            # nothing left behind: no folder, no stage, no lock
 
 
-def test_resume_without_a_checkpoint_says_so(tmp_path, capsys):
+def test_resume_without_a_checkpoint_is_refused_in_one_line(tmp_path, capsys):
+    # issue 29: it printed a note, started from t = 0 and exited 0
     code, out, err = _run(["run", "euler", "--n", "12", "--t-end", "2", "--resume", "--out", str(tmp_path / "r")],
                           capsys)
-    assert code == 0 and "no checkpoint" in err and "starting from t = 0" in err
+    assert code == 2 and "no checkpoint at" in err and "without --resume" in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "r").exists()
 
 
 def test_bare_command_prints_usage_and_help_lists_choices(capsys):
@@ -187,3 +189,16 @@ def test_bare_command_prints_usage_and_help_lists_choices(capsys):
                                capture_output=True, text=True).stdout
     for choice in ("table|lepton", "xsph|smoothed|none", "rkl2|rk4", "none|edge|zone", "christensen|none"):
         assert choice in help_text, choice
+
+
+def test_an_option_of_another_method_is_named_with_the_methods_own(capsys):
+    # issue 29: `run euler --dt -1` said only "unrecognized arguments"
+    code, out, err = _run(["run", "euler", "--n", "12", "--dt", "-1"], capsys)
+    assert code == 2 and "euler has no option --dt; its options: --eta" in err and len(err.strip().splitlines()) == 1
+
+
+def test_grid_summaries_define_only_what_they_record():
+    import expansion
+    from expansion.core.scene import Scene
+    grid = expansion.run("euler", 12, scene=Scene.table1().with_(t_end=1.0), save=False).meta
+    assert "K_particles" not in grid["definitions"] and "K" in grid["definitions"]

@@ -11,6 +11,7 @@ run leaves nothing but its checkpoint.
 from __future__ import annotations
 
 import dataclasses
+import math
 import json
 import os
 import shutil
@@ -121,6 +122,9 @@ def plan(method: str, n: int, scene: Scene | None = None, out: str | os.PathLike
         target = Path(shown).absolute()
         if writer:
             folders.check_out(target, shown, dumps=scene.dump_every is not None)
+        if resume and not checkpoint_file(target).exists():
+            raise InputError(f"--resume: no checkpoint at {checkpoint_file(target)} (the run had no "
+                             "--checkpoint-every, or it finished); run without --resume to start from t = 0")
     return Plan(m, p, prob, scene, target, shown, resume, writer)
 
 
@@ -187,7 +191,7 @@ def execute(pl: Plan, progress=None) -> Record:
             stage = folders.make_stage(pl.out)
             checkpoint = _checkpoint(pl, stage)
             try:
-                record = _run_method(pl, stage, progress, checkpoint)
+                record = _interruptible(pl, stage, progress, checkpoint)
                 _save(record, pl, stage)
                 left = folders.replace_folder(stage / "record", pl.out)
                 if replaced is not None:   # said, never silent: the CLI prints it
@@ -213,11 +217,35 @@ def _checkpoint(pl: Plan, workdir: Path) -> Checkpoint | None:
     if pl.scene.checkpoint_every is None and not pl.resume:
         return None
     ck = Checkpoint(pl.checkpoint_path(workdir), _checkpoint_key(pl), writer=pl.writer)
-    if pl.resume and not ck.path.exists():
-        warnings.warn(f"--resume: no checkpoint at {ck.path}; starting from t = 0", ExpansionWarning)
     if not pl.resume:
         ck.clear()
     return ck
+
+
+class Interrupted(KeyboardInterrupt):
+    """Ctrl-C or SIGTERM during a run, with where its checkpoint is and the time it reached (or why
+    there is none), for the one line the CLI prints."""
+
+
+def _interruptible(pl: Plan, stage: Path, progress, checkpoint) -> Record:
+    try:
+        return _run_method(pl, stage, progress, checkpoint)
+    except KeyboardInterrupt:
+        raise Interrupted(_checkpoint_note(pl, checkpoint)) from None
+
+
+def _checkpoint_note(pl: Plan, checkpoint) -> str:
+    if checkpoint is None:
+        return "no checkpoint (run with --checkpoint-every T to be able to resume)"
+    try:
+        got = checkpoint.load()
+    except (OSError, ValueError):
+        got = None
+    if got is None:
+        return f"no checkpoint yet (the first was due at t = {pl.scene.checkpoint_every:g})"
+    loop = got[1]
+    t = loop.get("t", loop.get("step", 0) * getattr(pl.params, "dt", math.nan))
+    return f"checkpoint {checkpoint.path} at t = {float(t):.6g}: the same command with --resume continues it"
 
 
 def _run_method(pl: Plan, workdir: Path, progress, checkpoint) -> Record:
@@ -256,7 +284,8 @@ def _summarize(record: Record, pl: Plan, wall: float, load: float) -> None:
     skipped = [q for q in scene.quantities if not any(c in record.columns for c in _COLUMNS[q])]
     meta.update(quantities=[q for q in scene.quantities if q not in skipped], quantities_not_offered=skipped,
                 params=dataclasses.asdict(p), problem_settings=dataclasses.asdict(prob),
-                scene_settings=dataclasses.asdict(scene), units=UNITS, definitions=DEFINITIONS,
+                scene_settings=dataclasses.asdict(scene), units=UNITS,
+                definitions={k: v for k, v in DEFINITIONS.items() if k != "K_particles" or "K_particles" in record.columns},
                 code=dict(provenance.git(), hash=provenance.code_hash()),
                 versions=dict(provenance.versions(), **m.libraries()), machine=provenance.machine(),
                 load1_at_start=load, command=" ".join(sys.argv), out=pl.shown if pl.out is not None else None)

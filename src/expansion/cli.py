@@ -268,7 +268,15 @@ def _progress_bar(enabled: bool):
 
 def cmd_run(args, rest) -> int:
     method = api.get(args.method)
-    params = vars(_method_parser(method).parse_args(rest))
+    mp = _method_parser(method)
+    known, unknown = mp.parse_known_args(rest)
+    flags = [a for a in unknown if a.startswith("-")]
+    if flags:
+        names = ", ".join(_flag(f.name) for f in dataclasses.fields(method.Params))
+        raise InputError(f"{method.name} has no option {flags[0].split('=')[0]}; its options: {names}")
+    if unknown:
+        raise InputError(f"unrecognized arguments: {' '.join(unknown)}")
+    params = vars(known)
     scene = Scene.named(args.scene)
     if args.t_end is not None:
         scene = scene.with_(t_end=args.t_end)
@@ -411,6 +419,9 @@ def main(argv=None) -> int:
     except InputError as exc:
         print(f"expansion: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    except api.Interrupted as exc:
+        print(f"expansion: interrupted; no result written; {exc}", file=sys.stderr)
+        return EXIT_INTERRUPT
     except KeyboardInterrupt:
         print("expansion: interrupted; no result written (a checkpoint, if any, is kept for --resume)", file=sys.stderr)
         return EXIT_INTERRUPT

@@ -106,6 +106,8 @@ def test_spam_m_interrupted_exits_130_and_resumes(tmp_path):
     out, err = p.communicate(timeout=120)
     assert p.returncode == 130, err
     assert "interrupted" in err and "Exception ignored" not in err
+    # the one line says where the checkpoint is and the time it reached
+    assert ".cut.checkpoint.npz at t = " in err and "--resume continues it" in err
     assert not (tmp_path / "cut").exists()
     r = subprocess.run([EXE, "run", *args, "--checkpoint-every", "10", "--resume", "--out", "cut"], cwd=tmp_path,
                        capture_output=True, text=True)
