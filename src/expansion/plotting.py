@@ -277,3 +277,27 @@ def onset_png(series: dict, path: Path) -> Path:
     ax.legend(fontsize=8)
     _LAST["onset"] = dict(series=series)
     return save_png(fig, path)
+
+
+def convergence_png(series: dict, reference: dict | None, path: Path) -> Path:
+    """K_max/M and t_max/L against 1/L, one line of points per method (``series``: label ->
+    [(1/L, K_max/M, t_max/L)]), with the continuum's values (``reference``: the shipped reference's
+    extrema, value and err) as a band at 1/L = 0."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))
+    for k, (ax, key, name) in enumerate(((axes[0], "K_max_M", "K_max / M"), (axes[1], "t_max_L", "t_max / L"))):
+        for label, pts in series.items():
+            pts = sorted(pts)
+            ax.plot([p[0] for p in pts], [p[1 + k] for p in pts], "o-", ms=4, label=label)
+        if reference and reference.get(key, {}).get("value") is not None:
+            v, e = reference[key]["value"], reference[key].get("err") or 0.0
+            ax.axhspan(v - e, v + e, color="0.8", lw=0)
+            ax.axhline(v, color="k", ls="--", lw=1, label="continuum")
+        ax.set_xlim(left=0)
+        ax.set_xlabel("1 / L  (L: box side)")
+        ax.set_ylabel(name + ("  (energy per unit mass)" if k == 0 else "  (time / tau)"))
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7)
+    fig.suptitle("The first maximum against 1/L: each method's approach to the continuum")
+    _LAST["convergence"] = dict(series=series)
+    return save_png(fig, path)

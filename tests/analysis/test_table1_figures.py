@@ -213,3 +213,13 @@ def test_the_results_table_is_pasted_between_the_markers_only(tmp_path):
     with pytest.raises(table1.InputError, match="no"):
         table1.paste(done, bare)
     assert bare.read_text() == "no markers\n"
+
+
+def test_the_convergence_plot_shows_the_maximum_against_one_over_L(tmp_path):
+    # issue 29: convergence.png was a near-copy of the overview; it now draws K_max/M and t_max/L
+    # against 1/L with the continuum band
+    series = {"Euler(0.05)": [(1 / 48, 0.100, 0.3356), (1 / 96, 0.106, 0.3373), (1 / 24, 0.0915, 0.3345)]}
+    ref = {"K_max_M": dict(value=0.1135, err=6e-5), "t_max_L": dict(value=0.3382, err=3e-4)}
+    path = plotting.convergence_png(series, ref, tmp_path / "convergence.png")
+    assert path.stat().st_size > 10_000
+    assert plotting.last_figure_data("convergence")["series"] == series

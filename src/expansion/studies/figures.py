@@ -3,7 +3,7 @@
 Fig. 1: 12 x 12 Lagrangian meshes at t = tau without and with controls; Fig. 3: the initial mesh
 and lattice; Figs. 4 and 6: SPAM and SPAM_M particle snapshots at t/tau = 1/8 ... 2 (N = 4096);
 Fig. 5: their K(t); Fig. 7: Euler(0.10) against Lagrange at L = 48; Fig. 8: SPAM_M's density at the
-first maximum and minimum of K; and a convergence plot of every method at its largest Table I size.
+first maximum and minimum of K; and a convergence plot: each method's first maximum against 1/L.
 The runs live in ``results/figures/runs/<tag>-n<N>`` and are reused when finished with the same code.
 """
 from __future__ import annotations
@@ -85,20 +85,22 @@ def fig7_grids(root: Path, figs: Path) -> dict:
 
 
 def convergence(root: Path, figs: Path, reference=None) -> dict:
-    """Every method at its largest finished Table I size, K/M against t/L (with the continuum, if given)."""
-    curves = []
-    for label in dict.fromkeys(r["label"] for r in table1.rows()):
-        for r in sorted([r for r in table1.rows() if r["label"] == label], key=lambda r: -r["n"]):
-            f = table1.folder(root, r)
-            if (f / "history.csv").exists():
-                rec = Record.load(f)
-                curves.append((f"{label}, n = {r['n']}", rec.t, rec["K"], rec.meta["L"], rec.meta["M"]))
-                break
-    if not curves:
+    """The convergence plot: each method's K_max/M and t_max/L against 1/L over its finished Table I
+    rows (extended sizes too), beside the continuum reference's values and uncertainty."""
+    series = {}
+    for r in table1.rows(extended=True):
+        f = table1.folder(root, r)
+        try:
+            meta = Record.load(f).meta
+        except (OSError, ValueError):
+            continue
+        if meta.get("K_max") is None or meta.get("t_max") is None:
+            continue
+        series.setdefault(r["label"], []).append((1.0 / meta["L"], meta["K_max"] / meta["M"], meta["t_max"] / meta["L"]))
+    if not series:
         return {}
-    return dict(convergence=plotting.histories(curves, "Every method at its largest size: one continuum history?",
-                                               figs / "convergence.png", per_mass=True, x_over_L=True,
-                                               reference=reference))
+    ref = reference if reference is not None else table1._reference()
+    return dict(convergence=plotting.convergence_png(series, ref, figs / "convergence.png"))
 
 
 def make_figures(root: str = "results", out=print) -> dict[str, Path]:
