@@ -1,3 +1,5 @@
+import inspect
+
 import pytest
 
 import expansion
@@ -15,7 +17,27 @@ def lammps_available() -> bool:
         return False
 
 
+_SPAWNS = ("subprocess.", "Popen", "_run_mpi", "mpiexec")
+
+
+def _spawns(item) -> bool:
+    """Whether a test starts another process: its own code, or a helper of its module that it calls,
+    names one of _SPAWNS."""
+    def names_one(fn) -> bool:
+        try:
+            return any(s in inspect.getsource(fn) for s in _SPAWNS)
+        except (OSError, TypeError):
+            return False
+
+    fn = item.function
+    helpers = [getattr(item.module, n) for n in fn.__code__.co_names if inspect.isfunction(getattr(item.module, n, None))]
+    return names_one(fn) or any(names_one(h) for h in helpers)
+
+
 def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if _spawns(item):
+            item.add_marker(pytest.mark.subprocess)
     if lammps_available():
         return
     skip = pytest.mark.skip(reason="LAMMPS cannot be loaded here")

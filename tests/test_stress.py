@@ -75,7 +75,7 @@ def test_lagrange_failure_study_finds_the_hourglass_instability_in_a_seam_zone(t
     # 24^2 pure Lagrangian fails near 4.6 tau: a zone on a seam, its last step's change of e led by
     # the hourglass term, which grows step over step before it
     from expansion.studies import lagrange_failure as lf
-    res = lf.trace(24, 6.0)
+    res = lf.trace(24, 5.0)
     assert res["failed"]
     s, hist = res["solver"], res["hist"]
     z = lf.zone_report(s, hist[-1])
@@ -87,7 +87,7 @@ def test_lagrange_failure_study_finds_the_hourglass_instability_in_a_seam_zone(t
     assert abs(h["de_hg"][i, j]) > max(abs(pressure), abs(h["de_q"][i, j]))
     grow = [abs(x["de_hg"][i, j]) for x in hist[-6:]]
     assert grow[-1] > 10 * grow[0]
-    path = lf.run_failure(root=str(tmp_path), n=24, t_end_tau=6.0, out=lambda *a: None)
+    path = lf.run_failure(root=str(tmp_path), n=24, t_end_tau=5.0, out=lambda *a: None)
     text = path.read_text()
     assert f"zone {z['zone']} reached e =" in text and "default settings" in text and ": ok," in text
     assert (path.parent / "failure.png").stat().st_size > 10_000

@@ -72,6 +72,7 @@ def test_sweep_writes_points_with_provenance_and_reuses_them(tmp_path, tiny_refe
 
 
 @pytest.mark.lammps
+@pytest.mark.subprocess   # times plain lmp, a process of its own
 def test_throughput_measures_every_baseline(tmp_path):
     tp = throughput.run_throughput(tmp_path, particle_sizes=(16,), grid_sizes=(16,), repeat=1, out=lambda s: None)
     p = tp["particles"][0]
