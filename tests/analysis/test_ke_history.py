@@ -129,3 +129,21 @@ def test_plain_lmp_dump_gets_its_times_from_the_decks_info_file(tmp_path):
     r = subprocess.run([sys.executable, str(SCRIPT), str(dump)], capture_output=True, text=True)
     assert r.returncode == 2 and "no time step" in r.stderr and len(r.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "spam-n16.ke_history.csv").exists()
+
+
+def test_frames_are_never_reached_by_seeking_in_the_gzip_stream(dumped_run, monkeypatch):
+    # issue 30: MDAnalysis seeks to each frame; in a gzip stream a seek restarts the decompression,
+    # so a frame's cost grew with the length of the dump (0.19 s a frame of seeking at 64^2, 101
+    # frames). The analysis now reads a plain copy: no gzip seek at all, the same numbers.
+    out, rec = dumped_run
+    seeks = []
+    original = gzip.GzipFile.seek
+
+    def counted(self, *args, **kw):
+        seeks.append(args)
+        return original(self, *args, **kw)
+
+    monkeypatch.setattr(gzip.GzipFile, "seek", counted)
+    res = ke_history(out / "traj.lammpsdump.gz", rec.meta["dt"], H, L=rec.meta["L"])
+    assert seeks == [] and len(res.t) == len(rec.t)
+    assert np.max(np.abs(res.K - rec["K"])) <= 1e-8 * np.max(rec["K"])

@@ -13,14 +13,16 @@ without the extra columns falls back to the single-precision ones (``results.pre
 
 Damage: the dump is scanned first (:func:`scan`). A truncated or corrupt gzip stream (the writer was
 killed), a cut-short last frame or a bad line is reported as one :class:`DumpError` naming the first
-bad frame, with ``results`` holding the frames before it (a damaged stream's whole frames are read
-from a temporary plain copy, since MDAnalysis cannot read past the damage).
+bad frame, with ``results`` holding the frames before it. MDAnalysis reads a temporary plain copy
+of a gzip dump (its whole frames, if the stream is damaged): it reaches frames by seeking, which in
+a gzip stream restarts the decompression, so the cost of a frame grew with the length of the dump.
 """
 from __future__ import annotations
 
 import gzip
 import multiprocessing
 import os
+import shutil
 import tempfile
 import warnings
 import zlib
@@ -188,6 +190,14 @@ class KineticEnergyHistory(AnalysisBase):
                                     "precision": ResultsGroup.ndarray_hstack})
 
 
+def _plain_copy(path, folder: str) -> str:
+    """A decompressed copy of a (whole) gzip dump in ``folder``."""
+    out = os.path.join(folder, "plain.lammpsdump")
+    with gzip.open(path, "rb") as f, open(out, "wb") as g:
+        shutil.copyfileobj(f, g, 1 << 22)
+    return out
+
+
 def _whole_frames_copy(path, frames: int, folder: str) -> str:
     """A plain-text copy of the first ``frames`` whole frames of a damaged (gzip) dump."""
     out = os.path.join(folder, "whole.lammpsdump")
@@ -237,12 +247,25 @@ def ke_history(path, dt: float, h: float, L: float | None = None, backend: str =
     if not os.path.exists(path):
         raise DumpError(f"no dump file {path}")
     runtime.configure()   # before the K deposit's compiled kernel
-    sc = scan(path)
-    if sc.frames == 0:
-        raise DumpError(f"{path}: no frame found (not a LAMMPS dump?)")
-    L = sc.L if L is None else L
     with tempfile.TemporaryDirectory(prefix="expansion-dump-") as tmp:
-        source = _whole_frames_copy(path, sc.complete, tmp) if sc.stream_broken else path
+        # MDAnalysis reaches each frame by seeking to its offset; in a gzip text stream a seek behind the
+        # read-ahead decompresses from the start again, so each frame cost more than the one before
+        # (0.19 s a frame of seeking alone at 64^2, 101 frames). A plain copy, decompressed once, seeks
+        # in constant time, and parallel workers read their frames from it directly; the scan for
+        # damage reads the copy too. A damaged gzip stream is scanned as it is, and its whole frames
+        # copied.
+        source = path
+        if str(path).endswith(".gz"):
+            try:
+                source = _plain_copy(path, tmp)
+            except (EOFError, OSError, zlib.error):
+                source = None
+        sc = scan(path if source is None else source)
+        if sc.frames == 0:
+            raise DumpError(f"{path}: no frame found (not a LAMMPS dump?)")
+        L = sc.L if L is None else L
+        if source is None:
+            source = _whole_frames_copy(path, sc.complete, tmp)
         if sc.stream_broken and sc.complete == 0:
             raise DumpError(f"{path}: frame 0 is damaged ({sc.damage}); no whole frame to keep",
                             _empty_results())
