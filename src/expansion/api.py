@@ -324,6 +324,8 @@ def finished(folder: str | os.PathLike, method: str, scene: Scene, stale: bool =
     """The Record in ``folder`` if it is a finished run (status ok) of ``method`` with these parameters,
     this scene, this problem (``problem``: its overrides) and the same code
     (:func:`expansion.core.provenance.code_hash`); ``stale`` accepts results of other code too.
+    Settings that only decide how a run executes (``run_only``: threads, compiled kernels) do not
+    count: a Table I particle row run on one thread is the row of a run on two.
     ``checkpoint_every`` does not count: writing checkpoints does not change a run (a test shows it)."""
     folder = Path(folder)
     try:
@@ -333,7 +335,10 @@ def finished(folder: str | os.PathLike, method: str, scene: Scene, stale: bool =
     stored = {k: v for k, v in (meta.get("scene_settings") or {}).items() if k != "checkpoint_every"}
     same_code = (meta.get("code") or {}).get("hash") == provenance.code_hash()
     want_problem = dataclasses.asdict(Problem(meta.get("n", 4), name=scene.problem, **(problem or {})))
-    if meta.get("status") != "ok" or meta.get("params") != _params_key(make_params(method, **params)) \
+    want = make_params(method, **params)
+    run_only = {f.name for f in dataclasses.fields(want) if f.metadata.get("run_only")}
+    physics = lambda d: {k: v for k, v in (d or {}).items() if k not in run_only}   # noqa: E731
+    if meta.get("status") != "ok" or physics(meta.get("params")) != physics(_params_key(want)) \
             or stored != _scene_key(scene) or meta.get("problem_settings") != want_problem \
             or not (same_code or stale):
         return None

@@ -184,7 +184,8 @@ def _add_studies(sub) -> None:
     st.add_argument("--full", action="store_true",
                     help="envelope, disorder: every row (up to an hour on 2 cores) instead of the quick subset (minutes)")
     st.add_argument("--force", action="store_true", help="envelope: rerun rows whose results exist")
-    st.add_argument("--reuse-stale", action="store_true", help="envelope: reuse finished rows of other code versions too")
+    st.add_argument("--reuse-stale", action="store_true",
+                    help="envelope, disorder: reuse finished rows of other code versions too")
     st.add_argument("--jobs", type=_integer, default=2, help="envelope: rows run at once [2]")
 
 
@@ -367,7 +368,8 @@ def _dispatch(args, rest) -> int:
                   extended=args.extended, paste_into=args.paste)
     elif args.command == "stress":
         if args.part == "disorder":
-            run_disorder(root=args.root, full=args.full, jobs=args.jobs, out=lambda line: print(line, flush=True))
+            run_disorder(root=args.root, full=args.full, jobs=args.jobs, stale=args.reuse_stale,
+                         out=lambda line: print(line, flush=True))
         elif args.part == "lagrange-failure":
             run_failure(root=args.root, n=args.n, out=lambda line: print(line, flush=True))
         elif args.part == "envelope":

@@ -138,3 +138,16 @@ def test_a_dump_run_has_its_own_folder_and_a_replacement_is_said(tmp_path):
     assert "replaced" not in first.meta
     again = expansion.run("euler", 12, scene=scene, out=tmp_path / "e")
     assert again.meta["replaced"].startswith(str(tmp_path / "e")) and "written" in again.meta["replaced"]
+
+
+@pytest.mark.lammps
+def test_a_run_on_one_thread_is_reused_for_a_run_on_two(tmp_path):
+    # threads decide how a run executes, not its numbers: table1 --jobs 2 runs particle rows on one
+    # thread and must find them finished when asked with the default two
+    import expansion
+    from expansion import api
+    from expansion.core.scene import Scene
+    scene = Scene.table1().with_(t_end=6.0)
+    expansion.run("spam", 16, scene=scene, out=tmp_path / "r", threads=1)
+    assert api.finished(tmp_path / "r", "spam", scene) is not None
+    assert api.finished(tmp_path / "r", "spam", scene, dt=0.1) is None     # physics settings still count

@@ -101,7 +101,7 @@ def _run(row: dict, root: str, threads: int | None = None) -> dict:
     sc = scene(L)
     if row["mpi"]:
         table1._run_mpi(row, out, extra=["--t-end", repr(sc.t_end), "--k-every", "1"])
-        rec = api.finished(out, row["method"], sc, **row["params"])
+        rec = api.finished(out, row["method"], sc, stale=True, **row["params"])   # the run just written
     else:
         extra = {} if threads is None else {"threads": threads}
         rec = api.run(row["method"], row["n"], scene=sc, out=out, problem=row["problem"] or None,
@@ -117,7 +117,7 @@ def _summary(rec) -> dict:
                 **onset(rec.t, rec["K"], rec["K_particles"], m["L"]))
 
 
-def run_disorder(root: str = "results", full: bool = False, jobs: int = 2, out=print) -> Path:
+def run_disorder(root: str = "results", full: bool = False, jobs: int = 2, stale: bool = False, out=print) -> Path:
     """Run (or reuse) the rows; write results/stress/DISORDER.md, disorder.csv, disorder.png."""
     root_p = Path(root)
     todo = rows(full)
@@ -133,7 +133,8 @@ def run_disorder(root: str = "results", full: bool = False, jobs: int = 2, out=p
     pending = []
     for r in todo:
         L = Problem(r["n"]).box("particles")
-        rec = api.finished(_folder(root_p, r), r["method"], scene(L), problem=r["problem"] or None, **r["params"])
+        rec = api.finished(_folder(root_p, r), r["method"], scene(L), stale=stale, problem=r["problem"] or None,
+                           **r["params"])
         if rec is not None:
             report(r, _summary(rec), True)
         else:
