@@ -37,7 +37,7 @@ from expansion.studies.report import write_report
 from expansion.studies.overview import run_overview
 from expansion.studies import reference_study
 from expansion.studies import warmup
-from expansion.studies.bench.advise import advise
+from expansion.studies.bench.advise import advise, ship
 
 EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_UNSTABLE, EXIT_INTERRUPT = 0, 1, 2, 3, 130
 
@@ -219,6 +219,9 @@ def _add_bench(sub) -> None:
                     help="reuse finished sweep points of other code versions (their errors are computed again, "
                     "against the current reference; each row names the commit that ran it)")
     bn.add_argument("--report-only", action="store_true", help="rewrite BENCH.md and pareto.png from the files")
+    bn.add_argument("--ship", action="store_true",
+                    help="copy results/bench/bench.csv into the package as the front `advise` uses on a fresh clone, "
+                    "with this machine and its calibration timings (for the package's maintainers)")
 
 
 def _add_reference(sub) -> None:
@@ -243,10 +246,13 @@ def _add_reference(sub) -> None:
     sub.add_parser("warmup", help="compile every numba kernel into the on-disk cache (make setup runs it)",
                    description="Runs each method briefly at a tiny size (nothing is written but the cache), so numba's kernels are "
                    "compiled into their on-disk cache and a user's first run does not pay for it.")
-    ad = sub.add_parser("advise", help="the cheapest measured way to a given error (reads the bench's results)",
-                        description="From results/bench/bench.csv (expansion bench): the cheapest method and setting "
-                        "whose measured error against the continuum reference is at most --error, with its wall time "
-                        "on the machine that measured it; or, if none reached it, the closest.")
+    ad = sub.add_parser("advise", help="the cheapest measured way to a given error (the bench's results, or the "
+                        "front the package ships scaled to this machine)",
+                        description="From results/bench/bench.csv (expansion bench) if there is one, else from the "
+                        "front the package ships, its wall times scaled to this machine by a calibration of a few "
+                        "seconds (cached): the cheapest method and setting whose measured error against the continuum "
+                        "reference is at most --error, with its wall time; or, if none reached it, the closest. It "
+                        "says where its points come from and the scale factors.")
     ad.add_argument("--error", type=_number, required=True, help="the largest acceptable relative error, e.g. 0.01")
     ad.add_argument("--quantity", default="history", choices=("history", "early", "K_max", "t_max", "K_min", "t_min"),
                     help="which error [history: max |K/M - K_ref/M| / max K_ref/M to t/L = 0.9; early: to t/L = 0.3]")
@@ -349,6 +355,9 @@ def cmd_reference(args) -> int:
 
 
 def cmd_bench(args) -> int:
+    if args.ship:
+        ship(args.root)
+        return EXIT_OK
     rerun = tuple(m for m in args.rerun.split(",") if m)
     report = run_bench(args.root, part=args.part, quick=args.quick, force=args.force, report_only=args.report_only,
                        stale=args.reuse_stale, rerun=rerun)

@@ -177,3 +177,29 @@ def test_the_cadence_measurement_reads_runs_with_k_at_every_sample(tmp_path):
     for r in rows:                                     # the base run at full cadence is its own baseline
         if r["dt"] == 0.2 and r["cadence"] == "tau/200":
             assert all(r[f"err_{k}"] == 0 for k in defaults.KEYS4)
+
+
+def test_advise_without_a_local_bench_scales_the_shipped_front_to_this_machine(tmp_path, monkeypatch):
+    # issue 29: `expansion advise --error 0.02` on a fresh clone failed ("bench.csv is missing");
+    # the package ships the measured front and scales its wall times by a calibration run here
+    data = tmp_path / "data"
+    data.mkdir()
+    rows = [dict(method="euler", setting="eta 0.05 rkl2", flags="--eta 0.05", n=48, wall_s=2.0, status="ok",
+                 err_hist=0.01, err_early=0.01, err_tmax=0.01, err_kmax=0.01, err_tmin=0.01, err_kmin=0.01),
+            dict(method="spam", setting="dt 0.2", flags="--dt 0.2", n=64, wall_s=1.0, status="ok",
+                 err_hist=0.03, err_early=0.01, err_tmax=0.01, err_kmax=0.01, err_tmin=0.01, err_kmin=0.01)]
+    bench_sweep.write_csv(data / "front.csv", rows, bench_sweep.CSV_FIELDS)
+    (data / "front.json").write_text('{"machine": {"cpu": "Elsewhere CPU", "cores": 4, "node": "x"}, '
+                                     '"code": {"commit": "abcdef123"}, "date": "2026-12-20", '
+                                     '"calibration": {"particles": 2.0, "grids": 1.0}}')
+    monkeypatch.setattr(advise_mod, "DATA", data)
+    monkeypatch.setenv("EXPANSION_CACHE_DIR", str(tmp_path / "cache"))
+    calls = []
+    monkeypatch.setattr(advise_mod, "calibration", lambda: calls.append(1) or {"particles": 1.0, "grids": 3.0})
+    root = tmp_path / "empty"
+    text = advise_mod.advise(root, 0.02)
+    assert "`expansion run euler --n 48 --eta 0.05`" in text and "in 6 s" in text     # 2.0 s x (3.0 / 1.0)
+    assert "Elsewhere CPU" in text and "3.00 (grids)" in text and "0.50 (particles)" in text
+    assert "in 0.5 s" in advise_mod.advise(root, 0.05)                                # spam: 1.0 s x (1.0 / 2.0)
+    assert calls == [1]                                                               # measured once, then cached
+    assert not root.exists()                                                          # nothing written in results

@@ -1,20 +1,111 @@
 """`expansion advise --error E [--quantity history|K_max|t_max|K_min|t_min]`: the cheapest measured way there.
 
-Reads the bench's stored points (``results/bench/bench.csv``): each a run whose wall time and error
-against the continuum reference were measured on this machine. Prints the cheapest method and
-setting whose error is at most E, with its wall time, and the runner-up of another method; or, if
-no point reached E, the one that came closest (and what it cost). From measurements, not a rule of
-thumb: it never extrapolates.
+Reads the bench's measured points: each a run whose wall time and error against the continuum
+reference were measured. With a local ``results/bench/bench.csv`` (``expansion bench --part
+sweep``) those are this machine's own. Without one (a fresh clone) it reads the front the package
+ships (``core/data/front.csv``, with the machine that measured it in ``front.json``) and scales its
+wall times to this machine: a few seconds of fixed work per method family (a small SPAM run for
+the particle methods, a small Euler run for the grids), timed here and on the measuring machine,
+gives each family's factor; the timings are cached (``$EXPANSION_CACHE_DIR`` or the package's
+``__pycache__``), keyed by this machine and the code. It prints the cheapest method and setting
+whose error is at most E, with its wall time, and the runner-up of another method; or, if no point
+reached E, the one that came closest. From measurements, not a rule of thumb: it never extrapolates.
 """
 from __future__ import annotations
 
+import json
 import math
+import os
+import time
 from pathlib import Path
 
+import expansion.api as api
+from expansion.core import provenance
 from expansion.core.errors import InputError
-from expansion.studies.bench.sweep import METHOD_LABEL, METRICS, cheapest, load_reference, read_csv, uncertainty
+from expansion.core.record import atomic_write, write_csv
+from expansion.core.scene import Scene
+from expansion.studies.bench.sweep import (CSV_FIELDS, METHOD_LABEL, METRICS, cheapest, load_reference, read_csv,
+                                           uncertainty)
 
 QUANTITY = {v: k for k, v in METRICS.items()}    # early, history -> err_hist, K_max -> err_kmax, ...
+DATA = Path(__file__).resolve().parents[2] / "core" / "data"
+FAMILY = {"spam": "particles", "spam_m": "particles", "euler": "grids", "lagrange": "grids", "fv": "grids"}
+WORK = {"particles": ("spam", 32), "grids": ("euler", 48)}   # the calibration runs, to t = L/2
+REPEAT = 3                                                    # each timed this often; the least counts
+
+
+def calibration() -> dict:
+    """Seconds of each family's fixed work on this machine: the least of REPEAT runs (after one to warm
+    the caches), to t = L/2 on the bench scene's cadence."""
+    out = {}
+    for family, (method, n) in WORK.items():
+        scene = Scene(name="calibration", stop="t-end", t_end_tau=0.5, quantities=("K",))
+        api.run(method, n, scene=scene, save=False)
+        times = []
+        for _ in range(REPEAT):
+            t0 = time.perf_counter()
+            api.run(method, n, scene=scene, save=False)
+            times.append(time.perf_counter() - t0)
+        out[family] = min(times)
+    return out
+
+
+def _cache_file() -> Path:
+    env = os.environ.get("EXPANSION_CACHE_DIR")
+    folder = Path(env) if env else Path(__file__).resolve().parent / "__pycache__"
+    m = provenance.machine()
+    key = f"{m['node']}-{m['cores']}-{provenance.code_hash()}"
+    return folder / f"calibration-{key}.json"
+
+
+def local_calibration() -> dict:
+    """This machine's :func:`calibration`, from the cache or measured now (and cached)."""
+    path = _cache_file()
+    try:
+        return json.loads(path.read_text())["seconds"]
+    except (OSError, ValueError, KeyError):
+        pass
+    seconds = calibration()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write(path, lambda f: f.write(json.dumps(dict(seconds=seconds, machine=provenance.machine()), indent=2)))
+    return seconds
+
+
+def ship(root: str | Path, out=print) -> Path:
+    """Copy ``root``'s bench.csv into the package as the shipped front, with the machine and this
+    machine's calibration (``expansion bench --ship``)."""
+    src = Path(root) / "bench" / "bench.csv"
+    if not src.exists():
+        raise InputError(f"{src} is missing: run `expansion bench --part sweep` first")
+    rows = read_csv(src)
+    write_csv(DATA / "front.csv", rows, CSV_FIELDS)
+    meta = dict(machine=provenance.machine(), code=provenance.git(), date=time.strftime("%Y-%m-%d"),
+                calibration=calibration(), source=str(src), points=len(rows))
+    path = atomic_write(DATA / "front.json", lambda f: f.write(json.dumps(meta, indent=2) + "\n"))
+    out(f"wrote {DATA / 'front.csv'} ({len(rows)} points) and {path}")
+    return path
+
+
+def _front(root: str | Path) -> tuple[list[dict], str]:
+    """(rows, where they come from): this machine's bench.csv, or the shipped front scaled here."""
+    local = Path(root) / "bench" / "bench.csv"
+    if local.exists():
+        return read_csv(local), f"measured on this machine ({local})"
+    shipped = DATA / "front.csv"
+    if not shipped.exists():
+        raise InputError(f"{local} is missing and the package ships no front: run `expansion bench --part sweep`")
+    meta = json.loads((DATA / "front.json").read_text())
+    here = local_calibration()
+    scale = {f: here[f] / meta["calibration"][f] for f in here}
+    rows = read_csv(shipped)
+    for r in rows:
+        r["wall_s"] = r["wall_s"] * scale[FAMILY[r["method"]]]
+    m = meta["machine"]
+    where = (f"the shipped front, measured on {m['cpu']} ({m['cores']} cores) at commit "
+             f"{(meta.get('code') or {}).get('commit', '-')[:7]} on {meta.get('date', '?')}; its wall times scaled to "
+             f"this machine by " + ", ".join(f"{scale[f]:.2f} ({f})" for f in sorted(scale))
+             + " from a calibration run here (run `expansion bench --part sweep` for this machine's own)")
+    return rows, where
 
 
 def advise(root: str | Path, error: float, quantity: str = "history") -> str:
@@ -22,10 +113,7 @@ def advise(root: str | Path, error: float, quantity: str = "history") -> str:
         raise InputError(f"--error must be a positive number, got {error!r}")
     if quantity not in QUANTITY:
         raise InputError(f"--quantity must be one of {', '.join(QUANTITY)}, got {quantity!r}")
-    path = Path(root) / "bench" / "bench.csv"
-    if not path.exists():
-        raise InputError(f"{path} is missing: run `expansion bench --part sweep` first")
-    rows = read_csv(path)
+    rows, where = _front(root)
     metric = QUANTITY[quantity]
     ref_err = uncertainty(load_reference(), metric)
     what = f"{quantity} error <= {error:.3g}"
@@ -38,7 +126,7 @@ def advise(root: str | Path, error: float, quantity: str = "history") -> str:
             return f"no measured point has a {quantity} error"
         close = min(finite, key=lambda r: r[metric])
         return (f"no measured run reached {what}; the closest: {_run(close)} with {close[metric]:.2%} in "
-                f"{close['wall_s']:.3g} s{note}")
+                f"{close['wall_s']:.3g} s{note}\n(points: {where})")
     lines = [f"cheapest measured run with {what}: {_run(best)}, {best[metric]:.2%} in {best['wall_s']:.3g} s{note}"]
     others = [cheapest(rows, error, metric, m) for m in dict.fromkeys(r["method"] for r in rows) if m != best["method"]]
     others = sorted((o for o in others if o is not None), key=lambda r: r["wall_s"])
@@ -46,6 +134,7 @@ def advise(root: str | Path, error: float, quantity: str = "history") -> str:
         o = others[0]
         lines.append(f"next, another method: {_run(o)}, {o[metric]:.2%} in {o['wall_s']:.3g} s "
                      f"({o['wall_s'] / best['wall_s']:.1f}x the time)")
+    lines.append(f"(points: {where})")
     return "\n".join(lines)
 
 
