@@ -136,3 +136,17 @@ def test_docs_publishes_the_generated_pages_with_their_pictures(tmp_path):
     assert (docs / "physics.md").read_text() == "mine\n"
     with pytest.raises(publish.InputError):
         publish.publish(str(tmp_path / "empty"), str(docs))
+
+
+def test_docs_regenerates_each_method_pages_options_table_between_its_markers(tmp_path):
+    from expansion.studies import publish
+    docs = tmp_path / "docs"
+    (docs / "methods").mkdir(parents=True)
+    (docs / "methods" / "euler.md").write_text(f"# Euler\n\nprose\n\n{publish.OPTIONS_BEGIN}\nstale\n{publish.OPTIONS_END}\n\nafter\n")
+    (docs / "methods" / "fv.md").write_text("# fv, no markers: left alone\n")
+    publish.method_pages(docs)
+    euler = (docs / "methods" / "euler.md").read_text()
+    assert euler.startswith("# Euler\n\nprose\n") and euler.endswith("\n\nafter\n") and "stale" not in euler
+    assert "| `--eta` | 0.05 |" in euler and "| `--integrator` | rkl2 | rkl2, rk4 |" in euler
+    assert (docs / "methods" / "fv.md").read_text() == "# fv, no markers: left alone\n"
+    assert "| `--rezone` | winslow |" in (docs / "methods" / "lagrange.md").read_text()   # created with its table

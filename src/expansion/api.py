@@ -34,7 +34,7 @@ from expansion.core.problem import Problem
 from expansion.core.record import Record, to_json
 from expansion.core.reference import KEYS, paper_row
 from expansion.core.scene import Scene
-from expansion.methods import Method, get
+from expansion.methods import METHODS, Method, get
 from expansion.methods.lammps.decks import write_data
 from expansion.methods.lammps.runner import LammpsUnavailable, mpi_rank  # noqa: F401 (re-exported)
 
@@ -365,6 +365,11 @@ def checkpointed(folder: str | os.PathLike, method: str, n: int, scene: Scene, p
                 params=dataclasses.asdict(pl.params), scene=scene.name, status="partial",
                 t_end=float(loop["t"]), steps=int(loop["steps"]), checkpoint=str(ck.path))
     return Record({k: np.asarray(v, dtype=float) for k, v in cols.items()}, meta)
+
+
+def methods() -> dict[str, Method]:
+    """Every method by name (the registry)."""
+    return dict(METHODS)
 
 
 def layout(method: str) -> str:

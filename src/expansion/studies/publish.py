@@ -3,23 +3,62 @@
 docs/validation.md is `results/table1.md` (Table I, the continuum limits); docs/reliability.md
 gathers `results/stress/`: STRESS.md, ENVELOPE.md, lagrange-failure/FAILURE.md, DISORDER.md and
 INPUT.md, whichever exist, their pictures copied beside into docs/img/. Each page keeps the stamp
-its command wrote (command, commit, date, machine); nothing is edited by hand. Only the two pages
-and the pictures named here are written, each by a rename.
+its command wrote (command, commit, date, machine); nothing is edited by hand. Each method page
+(docs/methods/<method>.md) gets its options table from the method's Params, between its two
+option markers (a page without them is left alone; a missing page is created with the table).
+Only the pages and the pictures named here are written, each by a rename.
 """
 from __future__ import annotations
 
+import dataclasses
 import re
 from pathlib import Path
 
+import expansion.api as api
 from expansion.core.errors import InputError
 from expansion.core.record import atomic_write
 
+OPTIONS_BEGIN, OPTIONS_END = "<!-- options:begin (expansion docs) -->", "<!-- options:end -->"
 RELIABILITY = ("STRESS.md", "ENVELOPE.md", "lagrange-failure/FAILURE.md", "DISORDER.md", "INPUT.md")
 
 
 def _shift(text: str) -> str:
     """A generated page's headings one level down, to sit under the published page's title."""
     return re.sub(r"^(#+) ", lambda m: "#" + m.group(1) + " ", text, flags=re.M)
+
+
+def options_table(method) -> str:
+    """The markdown table of a method's options: flag, default, choices, meaning (from its Params)."""
+    rows = ["| option | default | choices | meaning |", "|---|---|---|---|"]
+    for f in dataclasses.fields(method.Params):
+        m = f.metadata
+        boolean = isinstance(f.default, bool)
+        flag = ("--[no-]" if boolean else "--") + f.name.replace("_", "-")
+        default = ("on" if f.default else "off") if boolean else f"{f.default:g}" if isinstance(f.default, float) \
+            else str(f.default)
+        choices = ", ".join(m["choices"]) if m.get("choices") else ""
+        rows.append(f"| `{flag}` | {default} | {choices} | {m.get('help', '').replace('|', '/')} |")
+    return "\n".join(rows)
+
+
+def method_pages(docs_p: Path) -> list[Path]:
+    """Each method page's options table, regenerated between its markers (see the module docstring)."""
+    written = []
+    folder = docs_p / "methods"
+    folder.mkdir(exist_ok=True)
+    for name, m in api.methods().items():
+        page = folder / f"{name}.md"
+        block = f"{OPTIONS_BEGIN}\n{options_table(m)}\n{OPTIONS_END}"
+        if not page.exists():
+            text = f"# {m.label}: {m.summary}\n\n`expansion run {name} --n N`.\n\n## Options\n\n{block}\n"
+        else:
+            text = page.read_text()
+            if OPTIONS_BEGIN not in text or OPTIONS_END not in text:
+                continue
+            head, rest = text.split(OPTIONS_BEGIN, 1)
+            text = head + block + rest.split(OPTIONS_END, 1)[1]
+        written.append(atomic_write(page, lambda f, t=text: f.write(t)))
+    return written
 
 
 def publish(root: str = "results", docs: str = "docs", out=print) -> list[Path]:
@@ -52,6 +91,7 @@ def publish(root: str = "results", docs: str = "docs", out=print) -> list[Path]:
         written.append(atomic_write(docs_p / "reliability.md", lambda f: f.write(body + "\n".join(parts))))
     if not written:
         raise InputError(f"nothing to publish: no table1.md or stress pages under {root}")
+    written += method_pages(docs_p)
     for p in written:
         out(f"wrote {p}")
     return written
