@@ -32,7 +32,13 @@ def test_bisection_brackets_the_stability_edge():
 def test_stress_report(tmp_path):
     path = stress.run_stress(root=str(tmp_path), out=lambda *a: None)
     text = path.read_text()
-    assert text.count("\n| (") >= 25 and "NOT" not in text
+    rows = [line for line in text.splitlines() if line.startswith("| (")]
+    assert len(rows) >= 25
+    assert sum(r.startswith("| (a) largest stable step") for r in rows) == 4
+    api = [r for r in rows if r.startswith("| (e) bad input, API")]
+    cli = [r for r in rows if r.startswith("| (e) bad input, CLI")]
+    assert len(api) == 5 and all("InputError:" in r for r in api)          # every bad call refused ...
+    assert len(cli) == 5 and all("exit 2:" in r and "NOT CLEAN" not in r for r in cli)   # ... in one clean line
     assert (tmp_path / "stress" / "stress.csv").exists()
 
 

@@ -142,11 +142,15 @@ def test_the_k_samples_run_on_the_runs_threads_and_the_count_is_restored(method,
     seen = []
     deposit = kernels.grid_fields
     monkeypatch.setattr(kernels, "grid_fields", lambda *a, **k: seen.append(numba.get_num_threads()) or deposit(*a, **k))
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("one core: a one-thread run cannot be told from the default")
+    previous = numba.get_num_threads()
+    numba.set_num_threads(2)                                     # a caller's own count, not the machine's
     before = numba.get_num_threads()
-    assert before > 1                                            # the test machine's default: both cores
     meta = expansion.run(method, 16, scene=Scene.table1().with_(t_end=5.0), save=False, threads=1).meta
     assert seen and set(seen) == {1} and meta["threads"] == 1
-    assert numba.get_num_threads() == before
+    assert numba.get_num_threads() == before == 2
+    numba.set_num_threads(previous)
 
 
 def test_lucy_table_is_written_once_into_the_cache_and_reused(tmp_path, monkeypatch):
