@@ -34,7 +34,7 @@ from expansion.core.problem import Problem
 from expansion.core.record import Record, to_json
 from expansion.core.reference import KEYS, paper_row
 from expansion.core.scene import Scene
-from expansion.methods import METHODS, Method, get
+from expansion.methods import Method, all_methods, get, plugin_errors  # noqa: F401 (plugin_errors re-exported)
 from expansion.methods.lammps.decks import write_data
 from expansion.methods.lammps.runner import LammpsUnavailable, mpi_rank  # noqa: F401 (re-exported)
 
@@ -288,7 +288,8 @@ def _summarize(record: Record, pl: Plan, wall: float, load: float) -> None:
                 definitions={k: v for k, v in DEFINITIONS.items() if k != "K_particles" or "K_particles" in record.columns},
                 code=dict(provenance.git(), hash=provenance.code_hash()),
                 versions=dict(provenance.versions(), **m.libraries()), machine=provenance.machine(),
-                load1_at_start=load, command=" ".join(sys.argv), out=pl.shown if pl.out is not None else None)
+                load1_at_start=load, command=" ".join(sys.argv), out=pl.shown if pl.out is not None else None,
+                origin=m.origin)
     record.meta = meta
 
 
@@ -336,6 +337,8 @@ def finished(folder: str | os.PathLike, method: str, scene: Scene, stale: bool =
     same_code = (meta.get("code") or {}).get("hash") == provenance.code_hash()
     want_problem = dataclasses.asdict(Problem(meta.get("n", 4), name=scene.problem, **(problem or {})))
     want = make_params(method, **params)
+    if meta.get("origin", "built-in") != get(method).origin:   # another plugin, or another version of it
+        return None
     run_only = {f.name for f in dataclasses.fields(want) if f.metadata.get("run_only")}
     physics = lambda d: {k: v for k, v in (d or {}).items() if k not in run_only}   # noqa: E731
     if meta.get("status") != "ok" or physics(meta.get("params")) != physics(_params_key(want)) \
@@ -368,8 +371,8 @@ def checkpointed(folder: str | os.PathLike, method: str, n: int, scene: Scene, p
 
 
 def methods() -> dict[str, Method]:
-    """Every method by name (the registry)."""
-    return dict(METHODS)
+    """Every method by name: the built-in ones and the plugins that loaded."""
+    return all_methods()
 
 
 def layout(method: str) -> str:

@@ -23,7 +23,6 @@ from expansion.core.errors import ExpansionWarning, InputError
 from expansion.core.record import to_json
 from expansion.core.reference import comparison_lines
 from expansion.core.scene import SCENES, Scene
-from expansion.methods import METHODS
 from expansion.methods.lammps.runner import LammpsUnavailable, mpi_rank
 from expansion.studies.bench.main import run_bench
 from expansion.studies.table1 import run_table
@@ -83,8 +82,8 @@ def _method_parser(method) -> _Parser:
 
 def _methods_help() -> str:
     lines = ["methods and their options ([default] (choices): meaning):"]
-    for m in METHODS.values():
-        lines.append(f"  {m.name}: {m.summary}")
+    for m in api.methods().values():
+        lines.append(f"  {m.name}: {m.summary}" + ("" if m.origin == "built-in" else f" [plugin: {m.origin}]"))
         lines += [f"      {line}" for line in options.describe(m.Params)]
     return "\n".join(lines)
 
@@ -110,7 +109,7 @@ def _add_run(sub) -> None:
                        "setting). The table1 scene stops once the first minimum of the hydrodynamic kinetic "
                        "energy K(t) is confirmed. Exit codes: 0 ok, 2 bad input, 3 unstable, 130 interrupted, "
                        "1 internal error.")
-    r.add_argument("method", help=", ".join(METHODS) + " (options below)")
+    r.add_argument("method", help=", ".join(api.methods()) + " (options below; `expansion methods` lists them)")
     r.add_argument("--n", type=_integer, required=True,
                    help="particles per side (N = n^2) or grid zones per side; at least 4")
     r.add_argument("--scene", default="table1", choices=sorted(SCENES), help="what to record [table1]")
@@ -189,8 +188,23 @@ def _add_studies(sub) -> None:
     st.add_argument("--jobs", type=_integer, default=2, help="envelope: rows run at once [2]")
 
 
+def methods_listing() -> str:
+    """`expansion methods`: every method, its origin and summary; plugins that could not load, and why."""
+    rows = [(m.name, m.origin, m.summary) for m in api.methods().values()]
+    w = max(len(r[0]) for r in rows)
+    o = max(len(r[1]) for r in rows)
+    lines = [f"{name:{w}s}  {origin:{o}s}  {summary}" for name, origin, summary in rows]
+    lines += [f"broken: {why}" for why in api.plugin_errors().values()]
+    return "\n".join(lines)
+
+
 def _add_docs(sub) -> None:
     """`docs`."""
+    sub.add_parser("methods", help="list every method (built-in and plugins) with its origin and summary",
+                   description="Every method expansion can run: the built-in ones and those installed packages "
+                   "register under the entry-point group expansion.methods (docs/writing-a-method.md), each with "
+                   "its origin (built-in, or the plugin's distribution and version); plugins that cannot be "
+                   "loaded are listed with the cause.")
     dc = sub.add_parser("docs", help="copy the generated result pages into docs/ (validation.md, reliability.md)",
                         description="docs/validation.md from results/table1.md, docs/reliability.md from the pages of "
                         "results/stress/ (their pictures into docs/img/); each keeps the stamp its command wrote.")
@@ -391,6 +405,8 @@ def _dispatch(args, rest) -> int:
     elif args.command == "figures":
         make_figures(root=args.root)
         print(f"report: {write_report(args.root)}")
+    elif args.command == "methods":
+        print(methods_listing())
     elif args.command == "docs":
         publish(root=args.root, docs=args.docs)
     elif args.command == "warmup":

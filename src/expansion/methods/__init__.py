@@ -5,11 +5,19 @@ A Method has a ``Params`` frozen dataclass (its settings, every field a CLI flag
 discretisation of the Problem it uses. It also declares what it can do (``images``, ``dumps``),
 checks a run before any work (``validate``), estimates its memory (``memory_bytes``) and names its
 libraries' versions (``libraries``). :meth:`Method.tag` is the one name of a run's results folder.
+
+Installed packages add methods under the entry-point group ``expansion.methods``: each entry point
+names a :class:`Method` (``expansion.plugin.grid_method`` makes one from a solver class). They are
+loaded on first use (``import expansion`` loads none), each with its distribution and version as
+its ``origin``; one that fails to load, or is not a Method, is set aside with the cause, and the
+built-in methods keep working (:func:`plugin_errors`).
 """
 from __future__ import annotations
 
+import dataclasses
 import functools
 from dataclasses import dataclass
+from importlib import metadata
 from typing import Callable
 
 from expansion.core import params as options
@@ -40,6 +48,7 @@ class Method:
     validate: Callable | None = None       # (problem, scene, params) -> None or InputError
     memory_bytes: Callable | None = None   # (problem, params) -> peak bytes
     libraries: Callable = dict             # () -> {library: version}
+    origin: str = "built-in"               # or the plugin's "distribution version"
 
     def tag(self, params) -> str:
         """The run's folder name (without ``-n<N>``): the method, its identity settings, then every
@@ -88,8 +97,51 @@ METHODS = {
 }
 
 
+GROUP = "expansion.methods"
+
+
+def _entry_points(group: str):
+    return metadata.entry_points(group=group)
+
+
+@functools.lru_cache(maxsize=1)
+def _plugins() -> tuple[dict, dict]:
+    """(methods, errors) of the installed plugins: name -> Method, name -> why it is set aside."""
+    found, errors = {}, {}
+    for ep in _entry_points(GROUP):
+        dist = f"{ep.dist.name} {ep.dist.version}" if getattr(ep, "dist", None) is not None else "an unknown distribution"
+        try:
+            m = ep.load()
+            if not isinstance(m, Method):
+                raise TypeError(f"{ep.value} is a {type(m).__name__}, not an expansion Method "
+                                "(make one with expansion.plugin.grid_method)")
+            if m.name != ep.name:
+                raise ValueError(f"its entry point is named {ep.name!r} but its Method {m.name!r}")
+            if m.name in METHODS:
+                raise ValueError(f"{m.name!r} is a built-in method's name")
+            dataclasses.fields(m.Params)          # a frozen dataclass of settings, as every method's
+            found[m.name] = dataclasses.replace(m, origin=dist)
+        except Exception as exc:  # a broken plugin is the user's: one line, the built-ins unharmed
+            text = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            errors[ep.name] = f"plugin method {ep.name!r} ({dist}) cannot be used: {type(exc).__name__}: {text}"
+    return found, errors
+
+
+def all_methods() -> dict[str, Method]:
+    """The built-in methods, then the plugins that loaded."""
+    return {**METHODS, **_plugins()[0]}
+
+
+def plugin_errors() -> dict[str, str]:
+    return dict(_plugins()[1])
+
+
 def get(name: str) -> Method:
-    try:
+    if isinstance(name, str) and name in METHODS:
         return METHODS[name]
-    except (KeyError, TypeError):
-        raise InputError(f"unknown method {name!r}; choose from {', '.join(METHODS)}") from None
+    found, errors = _plugins()
+    if isinstance(name, str) and name in found:
+        return found[name]
+    if isinstance(name, str) and name in errors:
+        raise InputError(errors[name])
+    raise InputError(f"unknown method {name!r}; choose from {', '.join(all_methods())}")
