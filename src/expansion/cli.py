@@ -23,6 +23,7 @@ from expansion.core.errors import ExpansionWarning, InputError
 from expansion.core.record import to_json
 from expansion.core.reference import comparison_lines
 from expansion.core.scene import SCENES, Scene
+from expansion.core.text import number
 from expansion.methods.lammps.runner import LammpsUnavailable, mpi_rank
 from expansion.studies.bench.main import run_bench
 from expansion.studies.table1 import run_table
@@ -336,17 +337,13 @@ def summary_line(meta: dict) -> str:
     """One line for the terminal: the scene's own figures, to a sensible precision."""
     head = f"{meta['label']} n = {meta['n']}"
     if meta.get("dS_expected") is not None:
-        body = (f"S/N rose by {_g(meta.get('dS_tau'), 4)} by tau and {_g(meta.get('dS_2tau'), 4)} by 2 tau "
+        body = (f"S/N rose by {number(meta.get('dS_tau'), '{:.4g}')} by tau and {number(meta.get('dS_2tau'), '{:.4g}')} by 2 tau "
                 f"(ln 4 = {meta['dS_expected']:.4f})")
     else:
-        body = (f"t_max = {_g(meta.get('t_max'))}, K_max = {_g(meta.get('K_max'))}, t_min = {_g(meta.get('t_min'))}, "
-                f"K_min = {_g(meta.get('K_min'))}")
-    return (f"{head}: {body}; energy drift {_g(meta.get('energy_drift'), 2)}; {meta['steps']} steps in "
+        body = (f"t_max = {number(meta.get('t_max'), '{:.5g}')}, K_max = {number(meta.get('K_max'), '{:.5g}')}, t_min = {number(meta.get('t_min'), '{:.5g}')}, "
+                f"K_min = {number(meta.get('K_min'), '{:.5g}')}")
+    return (f"{head}: {body}; energy drift {number(meta.get('energy_drift'), '{:.2g}')}; {meta['steps']} steps in "
             f"{meta['wall_s']:.1f} s -> {meta['out'] or '(not saved)'}")
-
-
-def _g(v, digits=5):
-    return "-" if v is None else f"{v:.{digits}g}"
 
 
 def cmd_lattice(args) -> int:

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from expansion.studies import table1
+from expansion.core import convergence
 from expansion import plotting
 from expansion.core.scene import Scene
 import expansion.api as api
@@ -163,7 +164,7 @@ def test_the_limit_is_fitted_on_the_asymptotic_range_and_recovers_a_known_order(
     # limit is a to round-off
     sizes = (12, 24, 48, 96, 192, 384)
     vals = [0.05, 0.12] + [0.11 - 40.0 / n ** 2 for n in sizes[2:]]
-    assert table1.asymptotic_tail(vals) == 4
+    assert convergence.asymptotic_tail(vals) == 4
     lim = table1.continuum_limit(_series(vals, sizes), "K_max/M")
     assert lim["sizes"] == [48, 96, 192, 384]
     assert lim["value"] == pytest.approx(0.11, abs=1e-6)
@@ -174,7 +175,7 @@ def test_a_sequence_that_turns_over_claims_no_limit():
     pts = _series([0.1031, 0.1082, 0.11052, 0.11157, 0.10869], (32, 64, 128, 256, 512))
     lim = table1.continuum_limit(pts, "K_max/M")
     assert lim["value"] is None and "turns down at 512^2" in lim["why"] and lim["sizes"] == [256, 512]
-    assert table1.asymptotic_tail([1.0, 2.0, 3.0]) == 2      # changes that do not shrink: no range
+    assert convergence.asymptotic_tail([1.0, 2.0, 3.0]) == 2      # changes that do not shrink: no range
 
 
 def test_extended_rows_add_384_grids_and_512_particles_on_mpi():

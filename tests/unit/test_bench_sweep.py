@@ -119,13 +119,13 @@ def test_without_a_coarser_order_the_uncertainty_is_the_whole_correction():
     # pair extrapolated with the finest triple's own order reproduces the estimate exactly, so it
     # cannot be the uncertainty; the correction itself is.
     v = [0.33248, 0.33613, 0.33687, 0.33756, 0.337905]
-    r = rs.extrapolate(v)
+    r = rs.richardson_ladder(v)
     assert r["order"] == pytest.approx(1.0, abs=0.01) and not 0.3 <= r["order_prev"] <= 6.0
     assert r["asymptotic"] and r["err"] == pytest.approx(abs(r["value"] - v[-1]), rel=1e-12)
     assert r["err"] > 1e-4
-    three = rs.extrapolate(v[-3:])                              # three levels: no coarser triple at all
+    three = rs.richardson_ladder(v[-3:])                              # three levels: no coarser triple at all
     assert three["err"] == pytest.approx(abs(three["value"] - v[-1]), rel=1e-12)
-    steady = rs.extrapolate([1 + 2.0 ** -k for k in range(4)])  # a steady order 1 in four levels: exact
+    steady = rs.richardson_ladder([1 + 2.0 ** -k for k in range(4)])  # a steady order 1 in four levels: exact
     assert steady["value"] == pytest.approx(1.0, abs=1e-12) and steady["err"] < 1e-12
 
 

@@ -32,6 +32,7 @@ from expansion.core.problem import Problem
 from expansion.core.provenance import git, machine
 from expansion.core.record import atomic_write, write_csv
 from expansion.core.scene import Scene
+from expansion.core.text import number
 from expansion.studies import table1
 
 ONSET = 0.03          # f = (K_particles - K) / K_particles crossing this marks the onset
@@ -128,7 +129,7 @@ def run_disorder(root: str = "results", full: bool = False, jobs: int = 2, stale
         row.update(summary, run="reused" if reused else "ran")
         done.append(row)
         out(f"[{len(done)}/{len(todo)}] {row['variant']} n = {row['n']}: onset t/L "
-            f"{_f(row.get('s_onset'))}, e-folding {_f(row.get('efold'))} ({row['run']})")
+            f"{number(row.get('s_onset'))}, e-folding {number(row.get('efold'))} ({row['run']})")
 
     pending = []
     for r in todo:
@@ -143,10 +144,6 @@ def run_disorder(root: str = "results", full: bool = False, jobs: int = 2, stale
     order = {id(r): i for i, r in enumerate(todo)}
     done.sort(key=lambda r: order[id(r)])
     return _write(done, root_p / "stress", time.perf_counter() - start, full, out)
-
-
-def _f(v, fmt="{:.4g}"):
-    return "-" if v is None or (isinstance(v, float) and not math.isfinite(v)) else fmt.format(v)
 
 
 def _write(done, folder: Path, wall: float, full: bool, out) -> Path:
@@ -172,10 +169,10 @@ def _write(done, folder: Path, wall: float, full: bool, out) -> Path:
           "| variant | n | L | status | f_smooth | largest f | level | onset t | onset t/L | e-folding time "
           "| e-folding / L |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in done:
-        md.append(f"| {r['variant']} | {r['n']} | {_f(r.get('L'))} | {r['status']} | {_f(r.get('f_smooth'), '{:.3g}')} "
-                  f"| {_f(r.get('f_max'), '{:.3g}')} | {_f(r.get('level'), '{:.3g}')} "
-                  f"| {_f(r.get('t_onset'))} | {_f(r.get('s_onset'), '{:.3f}')} | {_f(r.get('efold'))} "
-                  f"| {_f(r.get('efold_L'), '{:.3f}')} |")
+        md.append(f"| {r['variant']} | {r['n']} | {number(r.get('L'))} | {r['status']} | {number(r.get('f_smooth'), '{:.3g}')} "
+                  f"| {number(r.get('f_max'), '{:.3g}')} | {number(r.get('level'), '{:.3g}')} "
+                  f"| {number(r.get('t_onset'))} | {number(r.get('s_onset'), '{:.3f}')} | {number(r.get('efold'))} "
+                  f"| {number(r.get('efold_L'), '{:.3f}')} |")
     md += ["", "![onset t/L against L](disorder.png)", ""] + _findings(done) + \
           ["", f"Wall time of this invocation: {wall:.0f} s (reused rows count nothing)."]
     path = atomic_write(folder / "DISORDER.md", lambda f: f.write("\n".join(md) + "\n"))
@@ -192,8 +189,8 @@ def _findings(done) -> list[str]:
         a, b = base[0], base[-1]
         lines.append(f"- From n = {a['n']} to {b['n']} the onset moves from t/L = {a['s_onset']:.3f} to "
                      f"{b['s_onset']:.3f} (t = {a['t_onset']:.4g} to {b['t_onset']:.4g}); the e-folding time from "
-                     f"{_f(a.get('efold'))} to {_f(b.get('efold'))} time units ({_f(a.get('efold_L'), '{:.3f}')} to "
-                     f"{_f(b.get('efold_L'), '{:.3f}')} L).")
+                     f"{number(a.get('efold'))} to {number(b.get('efold'))} time units ({number(a.get('efold_L'), '{:.3f}')} to "
+                     f"{number(b.get('efold_L'), '{:.3f}')} L).")
     for n in (64, 128):
         ref = next((r for r in base if r["n"] == n), None)
         var = [r for r in done if r["n"] == n and r["method"] == "spam" and r["variant"] != "SPAM, dt 0.2, table"
@@ -208,6 +205,6 @@ def _findings(done) -> list[str]:
                      f"{r['s_onset']:.3f}" for r in jit) + f", against {ref['s_onset']:.3f} unperturbed.")
     sm = [r for r in done if r["method"] == "spam_m"]
     if sm:
-        lines.append("- SPAM_M: " + ", ".join(f"n = {r['n']} onset t/L {_f(r.get('s_onset'), '{:.3f}')}"
+        lines.append("- SPAM_M: " + ", ".join(f"n = {r['n']} onset t/L {number(r.get('s_onset'), '{:.3f}')}"
                                               for r in sm) + " ('-': f never reached the threshold).")
     return lines

@@ -16,7 +16,6 @@ reused, as Table I's rows are.
 from __future__ import annotations
 
 import functools
-import math
 import time
 from pathlib import Path
 
@@ -26,6 +25,7 @@ import expansion.api as api
 from expansion.core.provenance import git, machine
 from expansion.core.record import atomic_write, write_csv
 from expansion.core.scene import Scene
+from expansion.core.text import cell
 from expansion.studies.table1 import schedule
 
 QUANTITIES = ("K", "K_particles", "energy", "momentum", "mass", "health", "dissipation")
@@ -106,14 +106,6 @@ def _stopped(rec) -> str:
     return f"{where}: end time reached"
 
 
-def _fmt(v) -> str:
-    if v is None or (isinstance(v, float) and not math.isfinite(v)):
-        return "-" if v is None else str(v)
-    if isinstance(v, float):
-        return f"{v:.4g}"
-    return str(v)
-
-
 def run_envelope(root: str = "results", full: bool = False, jobs: int = 2, force: bool = False,
                  stale: bool = False, out=print) -> Path:
     """Run (or reuse) the rows, write results/stress/ENVELOPE.md and envelope.csv."""
@@ -126,7 +118,7 @@ def run_envelope(root: str = "results", full: bool = False, jobs: int = 2, force
         row.update(summary, run="reused" if reused else "ran", folder=str(folder(root_p, row)))
         done.append(row)
         out(f"[{len(done)}/{len(todo)}] {row['method']} n = {row['n']} {row['kind']}: {row['status']}, "
-            f"{row['steps']} steps, {'reused' if reused else _fmt(row['wall_s']) + ' s'}; {row['stopped']}")
+            f"{row['steps']} steps, {'reused' if reused else cell(row['wall_s']) + ' s'}; {row['stopped']}")
 
     pending = []
     for r in todo:
@@ -167,7 +159,7 @@ def _write(done: list[dict], folder: Path, wall: float, full: bool, jobs: int, o
         cells = [r["params"], r["n"], r["run"], r["status"], r["stopped"], r["steps"], r["wall_s"], r["energy_drift"],
                  r["mass_drift"], r["momentum_max"], r["K_max/M"], r["t_max/L"], r["jac_min"], r["aspect_max"],
                  r["e_min"], r["ale_events"], r["ale_mass"], r["W_ale"]]
-        md.append("| " + " | ".join(_fmt(c).replace("|", "/") for c in cells) + " |")
+        md.append("| " + " | ".join(cell(c).replace("|", "/") for c in cells) + " |")
     bad = [r for r in table if r["status"] != "ok"]
     md += ["", f"{len(table) - len(bad)} of {len(table)} rows ok"
            + (": stopped " + "; ".join(f"{r['params']} n = {r['n']} {r['run']}" for r in bad) if bad else "") + ".",

@@ -54,6 +54,7 @@ from pathlib import Path
 import numpy as np
 
 import expansion.api as api
+from expansion.core.convergence import richardson_ladder
 from expansion.core import diagnostics as dg
 from expansion.core import provenance
 from expansion.core.errors import InputError
@@ -138,41 +139,6 @@ def on_grid(rec, s: np.ndarray) -> np.ndarray:
     return dg.interp_cubic(rec.t / m["L"], rec["K"] / m["M"], s)
 
 
-def observed_order(a, b, c) -> float:
-    """p from three levels' values (or curves: their max norms), coarse to fine, refinement 2."""
-    d1, d2 = np.max(np.abs(np.asarray(b) - np.asarray(a))), np.max(np.abs(np.asarray(c) - np.asarray(b)))
-    if d2 == 0 or d1 == 0:
-        return math.nan
-    return float(math.log2(d1 / d2))
-
-
-def richardson(coarse, fine, p):
-    return np.asarray(fine) + (np.asarray(fine) - np.asarray(coarse)) / (2.0 ** p - 1.0)
-
-
-def extrapolate(values: list, floor: float = 0.0, orders: tuple | None = None) -> dict:
-    """Richardson on a sequence of doubling levels (coarse to fine, at least three): the estimate,
-    its uncertainty (the spread of the alternative estimates, see the module docstring) and the
-    observed orders (of the three finest levels and of the triple before; ``orders`` gives them)."""
-    v = [np.asarray(x, float) for x in values]
-    p, p_prev = orders if orders is not None else (
-        observed_order(v[-3], v[-2], v[-1]), observed_order(v[-4], v[-3], v[-2]) if len(v) >= 4 else math.nan)
-    if not (math.isfinite(p) and 0.3 <= p <= 6.0):   # not in the asymptotic range: the finest, +- its last change
-        return dict(value=v[-1], err=np.maximum(np.abs(v[-1] - v[-2]), floor), order=p, order_prev=p_prev,
-                    asymptotic=False)
-    est = richardson(v[-2], v[-1], p)
-    if math.isfinite(p_prev) and 0.3 <= p_prev <= 6.0:
-        alts = [richardson(v[-3], v[-2], p_prev),        # one level coarser, with its own order
-                richardson(v[-2], v[-1], p_prev)]        # the finest pair with the coarser order
-    else:
-        # No coarser order to compare with (three levels, or a coarser triple outside the range). The
-        # coarser pair with p itself is no second estimate: p is defined by those three values, so it
-        # gives est exactly. The finest level stands in: the correction is its own uncertainty.
-        alts = [v[-1]]
-    err = np.maximum.reduce([np.abs(a - est) for a in alts] + [np.full_like(est, floor)])
-    return dict(value=est, err=err, order=p, order_prev=p_prev, asymptotic=True)
-
-
 def is_partial(rec) -> bool:
     """A level still running or interrupted: its checkpoint's history (:func:`run_ladder`)."""
     return rec.meta.get("status") == "partial"
@@ -210,8 +176,8 @@ def build(recs: list) -> dict:
     if any(np.any(np.isnan(c)) for c in curves):
         raise InputError("a reference level ends before t = L")
     inside = s <= WINDOW
-    orders = extrapolate([c[inside] for c in curves])
-    curve = extrapolate(curves, floor=1e-12, orders=(orders["order"], orders["order_prev"]))
+    orders = richardson_ladder([c[inside] for c in curves])
+    curve = richardson_ladder(curves, floor=1e-12, orders=(orders["order"], orders["order_prev"]))
     k, k_err = curve["value"], curve["err"]
     p = curve["order"]
     ext = [level_extrema(r) for r in recs]
@@ -224,7 +190,7 @@ def build(recs: list) -> dict:
         if len(vals) < 3:
             extrema[key] = dict(value=None, err=None, order=None, levels=vals, sizes=sizes)
             continue
-        r = extrapolate(vals)
+        r = richardson_ladder(vals)
         extrema[key] = dict(value=float(r["value"]), err=float(r["err"]), order=r["order"],
                             order_prev=r["order_prev"], asymptotic=r["asymptotic"], levels=vals, sizes=sizes)
     k, k_err = k.copy(), k_err.copy()
@@ -233,7 +199,7 @@ def build(recs: list) -> dict:
     window_extra = _covering(recs[len(full):], WINDOW)
     history_order, history_prev, history_asym = p, curve["order_prev"], curve["asymptotic"]
     if window_extra:
-        fit = extrapolate([c[inside] for c in curves] + [on_grid(r, s[inside]) for r in window_extra], floor=1e-12)
+        fit = richardson_ladder([c[inside] for c in curves] + [on_grid(r, s[inside]) for r in window_extra], floor=1e-12)
         k[inside], k_err[inside] = fit["value"], fit["err"]
         history_order, history_prev, history_asym = fit["order"], fit["order_prev"], fit["asymptotic"]
     # Before the shocks the levels converge at their own, higher order: that part of the curve is
@@ -242,7 +208,7 @@ def build(recs: list) -> dict:
     extra = _covering(recs[len(full):], EARLY)
     covering = full + extra
     early_curves = [c[early] for c in curves] + [on_grid(r, s[early]) for r in extra]
-    early_fit = extrapolate(early_curves, floor=1e-12)
+    early_fit = richardson_ladder(early_curves, floor=1e-12)
     k[early], k_err[early] = early_fit["value"], early_fit["err"]
     scale = float(np.max(k))
     return dict(s=s, k=k, k_err=k_err, history_order=history_order, history_order_prev=history_prev,

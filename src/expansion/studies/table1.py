@@ -6,7 +6,7 @@ folders (:func:`expansion.api.default_out`), so ``make run`` and the bench reuse
 row is reused when its parameters, scene and code match (``force`` reruns; ``stale`` reuses rows
 of other code too).
 
-Extrapolation (docs/physics.md 5): per method, K_max/M and t_max/L against 1/L, by the form (see FORMS:
+Extrapolation (docs/physics.md 5): per method, K_max/M and t_max/L against 1/L, by the form (see convergence.FORMS:
 docs/physics.md's linear fit over the three largest sizes, a quadratic, or a power law of the observed
 order) that best predicts the largest size from the smaller ones; the intercept is the continuum
 value, its uncertainty the larger of the fit's standard error and the spread to the next-best
@@ -29,8 +29,9 @@ from pathlib import Path
 import numpy as np
 
 import expansion.api as api
-from expansion.core import provenance, reference
+from expansion.core import convergence, provenance, reference
 from expansion.core.errors import InputError
+from expansion.core.text import number
 from expansion.core.record import atomic_write, write_csv
 from expansion.core.reference import KEYS, paper_row
 from expansion.core.scene import Scene
@@ -177,7 +178,7 @@ def extrapolate(done: list[dict]) -> list[dict]:
         x = np.array([1.0 / m["L"] for m in pts])
         res = dict(label=label, sizes=[m["n"] for m in pts])
         for name, y in (("K_max/M", [m["K_max"] / m["M"] for m in pts]), ("t_max/L", [m["t_max"] / m["L"] for m in pts])):
-            res[name] = linear_fit(x, np.array(y))
+            res[name] = convergence.linear_fit(x, np.array(y))
         out.append(res)
     return out
 
@@ -187,85 +188,14 @@ def _points(done, label):
                    and r["meta"].get("max_confirmed")), key=lambda m: m["L"])
 
 
-def linear_fit(x: np.ndarray, y: np.ndarray) -> tuple[float, float, float]:
-    """(intercept, its standard error from the residuals (NaN with two points), slope) of y = a + b x."""
-    A = np.column_stack([np.ones_like(x), x])
-    coef, *_ = np.linalg.lstsq(A, y, rcond=None)
-    dof = len(x) - 2
-    err = math.sqrt(np.sum((y - A @ coef) ** 2) / dof * np.linalg.inv(A.T @ A)[0, 0]) if dof > 0 else math.nan
-    return float(coef[0]), err, float(coef[1])
-
-
 # -- the continuum limit, with the form of the extrapolation chosen by measurement ----------------
 
-def _fit(form: str, x: np.ndarray, y: np.ndarray) -> tuple[float, float]:
-    """(limit at x = 1/L = 0, standard error or NaN) of ``form`` fitted to the points."""
-    if form == "linear":
-        a, err, _ = linear_fit(x[-3:], y[-3:])
-        return a, err
-    if form == "quadratic":
-        A = np.column_stack([np.ones_like(x), x, x * x])[-4:]
-        coef, *_ = np.linalg.lstsq(A, y[-4:], rcond=None)
-        dof = len(A) - 3
-        err = math.sqrt(np.sum((y[-4:] - A @ coef) ** 2) / dof * np.linalg.inv(A.T @ A)[0, 0]) if dof > 0 else math.nan
-        return float(coef[0]), err
-    d1, d2 = y[-2] - y[-3], y[-1] - y[-2]           # "order": a + b L^-p through the three largest (L doubles)
-    if d1 == 0 or d2 == 0 or d1 / d2 <= 1.0:
-        return math.nan, math.nan
-    p = math.log2(d1 / d2)
-    return float(y[-1] + d2 / (2.0 ** p - 1.0)), math.nan
-
-
-FORMS = {"linear": 3, "quadratic": 4, "order": 3}   # form -> points it needs
-
-
-def asymptotic_tail(y) -> int:
-    """How many of the largest sizes (y in increasing size, L doubling) are in the asymptotic range:
-    the longest run ending at the largest size over which the successive changes keep one sign and
-    shrink. A limit is fitted on those sizes only; fewer than three, and none is claimed."""
-    d = np.diff(np.asarray(y, dtype=float))
-    k = 1
-    while k < len(d) and np.sign(d[-k - 1]) == np.sign(d[-k]) != 0 and abs(d[-k - 1]) > abs(d[-k]):
-        k += 1
-    return min(len(y), k + 1)
-
-
 def continuum_limit(pts: list[dict], key: str) -> dict:
-    """The limit of ``key`` (K_max/M or t_max/L) over a method's sizes in the asymptotic range
-    (:func:`asymptotic_tail`), by the form that best predicts the largest size from the smaller ones
-    (each form's prediction residual shown), +- the larger of the fit's standard error and the spread
-    to the next-best form. With fewer than three sizes in that range, no limit: ``why`` says whether
-    the sequence turns over (its last change has the other sign) or does not settle."""
-    y_all = np.array([m["K_max"] / m["M"] if key == "K_max/M" else m["t_max"] / m["L"] for m in pts])
-    tail = asymptotic_tail(y_all)
-    sizes = [m["n"] for m in pts[len(pts) - tail:]]
-    if tail < 3:
-        d = np.diff(y_all)
-        turn = len(d) >= 2 and np.sign(d[-1]) != np.sign(d[-2])
-        why = (f"turns {'down' if d[-1] < 0 else 'up'} at {pts[-1]['n']}^2" if turn
-               else "changes do not shrink") + ": no limit claimed"
-        return dict(value=None, err=None, form=None, forms={}, sizes=sizes, why=why)
-    pts = pts[len(pts) - tail:]
-    x = np.array([1.0 / m["L"] for m in pts])
-    y = y_all[len(y_all) - tail:]
-    forms = {}
-    for form, need in FORMS.items():
-        if len(x) < need:
-            continue
-        value, err = _fit(form, x, y)
-        pred = _fit(form, x[:-1], y[:-1])[0] if len(x) - 1 >= need else math.nan
-        forms[form] = dict(value=value, err=err, residual=(pred - y[-1]) if math.isfinite(pred) else math.nan)
-    ranked = sorted((f for f in forms if math.isfinite(forms[f]["value"]) and math.isfinite(forms[f]["residual"])),
-                    key=lambda f: abs(forms[f]["residual"]))
-    if not ranked:
-        ranked = [f for f in forms if math.isfinite(forms[f]["value"])]
-    if not ranked:
-        return dict(value=None, err=None, form=None, forms=forms, sizes=sizes, why="no form fits: no limit claimed")
-    best = ranked[0]
-    spread = abs(forms[best]["value"] - forms[ranked[1]]["value"]) if len(ranked) > 1 else math.nan
-    candidates = [v for v in (forms[best]["err"], spread) if math.isfinite(v)]
-    err = max(candidates) if candidates else abs(forms[best]["residual"])
-    return dict(value=forms[best]["value"], err=float(err), form=best, forms=forms, sizes=sizes, why=None)
+    """The limit of ``key`` (K_max/M or t_max/L) over a method's sizes (:func:`convergence.limit`:
+    the asymptotic range only, the best-predicting form, no limit claimed where the sequence turns)."""
+    x = [1.0 / m["L"] for m in pts]
+    y = [m["K_max"] / m["M"] if key == "K_max/M" else m["t_max"] / m["L"] for m in pts]
+    return convergence.limit(x, y, [m["n"] for m in pts])
 
 
 def limits(done: list[dict]) -> list[dict]:
@@ -325,8 +255,8 @@ def limit_lines(done: list[dict]) -> list[str]:
     for lim in limits(done):
         for key, name in (("K", "K_max/M"), ("t", "t_max/L")):
             f = lim[key]["forms"]
-            md.append(f"| {lim['label']} | {name} | " + " | ".join(_f(f.get(k, {}).get("residual"), "{:+.2e}")
-                                                              for k in FORMS) + " |")
+            md.append(f"| {lim['label']} | {name} | " + " | ".join(number(f.get(k, {}).get("residual"), "{:+.2e}")
+                                                              for k in convergence.FORMS) + " |")
     return md
 
 
@@ -348,10 +278,6 @@ def table_rows(done: list[dict]) -> list[dict]:
             row[f"diff_{k}"] = (m[k] - ref[k]) / ref[k] if ref and m.get(k) is not None else None
         table.append(row)
     return table
-
-
-def _f(v, fmt="{:.4g}"):
-    return "-" if v is None or (isinstance(v, float) and not math.isfinite(v)) else fmt.format(v)
 
 
 def lagrange_clock(done: list[dict]) -> list[str]:
@@ -394,7 +320,7 @@ def write_outputs(done: list[dict], root: Path, wall: float, quick: bool, jobs: 
         cells = []
         for k in KEYS:
             d = t[f"diff_{k}"]
-            cells += [_f(t[k]) + (f" ({d:+.1%})" if d is not None else ""), _f(t[f"paper_{k}"])]
+            cells += [number(t[k]) + (f" ({d:+.1%})" if d is not None else ""), number(t[f"paper_{k}"])]
         md.append(f"| {t['method']} | {t['size']} | " + " | ".join(cells) + f" | {t['wall_s']:.1f} | {t['status']} |")
     clock = lagrange_clock(done)
     if clock:
@@ -434,7 +360,7 @@ def summary_lines(done: list[dict]) -> list[str]:
             vals = [m.get("t_max"), m.get("K_max"), m.get("t_min"), m.get("K_min")]
             scaled = [v / (m["L"] if i % 2 == 0 else m["M"]) if v is not None else None for i, v in enumerate(vals)]
             vs = ", ".join(f"{(v - p[k]) / p[k]:+.1%}" if v is not None else "-" for v, k in zip(vals, KEYS)) if p else "-"
-            md.append(f"| {label} | {r['n']}^2 | " + " | ".join(_f(v) for v in scaled) + f" | {vs} |")
+            md.append(f"| {label} | {r['n']}^2 | " + " | ".join(number(v) for v in scaled) + f" | {vs} |")
         lim = lims.get(label)
         if lim:
             cells = [_pm(lim["t"]["value"], lim["t"]["err"]) if lim["t"]["value"] is not None else lim["t"]["why"],
@@ -442,7 +368,7 @@ def summary_lines(done: list[dict]) -> list[str]:
             md.append(f"| {label} | limit 1/L -> 0 | {cells[0]} | {cells[1]} | | | |")
     if ref:
         e = [ref.get(k, {}).get("value") for k in ("t_max_L", "K_max_M", "t_min_L", "K_min_M")]
-        md.append("| continuum (`expansion reference`) | | " + " | ".join(_f(v) for v in e) + " | |")
+        md.append("| continuum (`expansion reference`) | | " + " | ".join(number(v) for v in e) + " | |")
     return md
 
 

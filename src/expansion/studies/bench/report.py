@@ -17,7 +17,7 @@ from expansion.core.errors import InputError
 
 from expansion.core.record import atomic_write
 from expansion.studies.bench.speed import pair_text
-from expansion.studies.bench.viscosity import dash_or
+from expansion.core.text import number
 from expansion.studies.bench.sweep import (EARLY, METHOD_LABEL, METRICS, TARGETS, WINDOW, cheapest, load_reference,
                                            pareto_front, read_csv, uncertainty)
 
@@ -215,7 +215,7 @@ def write_report(root="results") -> Path:
 
 def _shift_cells(row: dict) -> str:
     """The four extrema's shifts of a defaults row, as table cells."""
-    return " | ".join(dash_or(row[f"err_{k}"], "{:.1e}") for k in ("t_max", "K_max", "t_min", "K_min"))
+    return " | ".join(number(row[f"err_{k}"], "{:.1e}") for k in ("t_max", "K_max", "t_min", "K_min"))
 
 
 def defaults_md(speed: dict) -> list[str]:
@@ -247,8 +247,8 @@ def cfl_md(speed: dict) -> list[str]:
           "worst aspect | inverted |", "|---" * 12 + "|"]
     for r in rows:
         md.append(f"| {r['n']} | {r['cfl']} | {r['steps']} | {r['wall_s']:.1f} | {r['status']} | {_shift_cells(r)} | "
-                  f"{dash_or(r['worst_ratio'], '{:.3g}') if r['status'] == 'ok' else 'inf'} | "
-                  f"{dash_or(r.get('aspect'), '{:.3g}')} | {dash_or(r.get('inverted'), '{}')} |")
+                  f"{number(r['worst_ratio'], '{:.3g}') if r['status'] == 'ok' else 'inf'} | "
+                  f"{number(r.get('aspect'), '{:.3g}')} | {number(r.get('inverted'), '{}')} |")
     md += ["", f"Largest cfl meeting the rule at every size, with the next larger one still running: "
            f"{speed.get('cfl_chosen')}.", ""]
     return md

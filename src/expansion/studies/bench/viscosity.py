@@ -9,7 +9,6 @@ own folder (``results/table1/lagrange-...``), reused when finished with the same
 """
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np
@@ -18,6 +17,7 @@ import expansion.api as api
 from expansion.core import reference
 from expansion.core.record import atomic_write, write_csv
 from expansion.core.scene import Scene
+from expansion.core.text import number
 
 SIZES = (12, 24, 48, 96, 192)
 SETTINGS = [("edge, limiter", dict(viscosity="edge", limiter="christensen")),
@@ -56,15 +56,10 @@ def measure(root: Path, sizes=SIZES, settings=SETTINGS, out=print) -> list[dict]
                        inverted_max=m.get("inverted_max"), aspect_max=m.get("aspect_max"), wall_s=m["wall_s"],
                        message=m.get("message", ""))
             rows.append(row)
-            out(f"{label:18s} n = {n:3d}: K_max/M {dash_or(k)}, error {dash_or(row['err_K_max'], '{:+.2%}')}, "
-                f"W_q(t_max)/M {dash_or(row['W_q_tmax_M'])}, inverted {row['inverted_max']}, aspect {dash_or(row['aspect_max'])}, "
+            out(f"{label:18s} n = {n:3d}: K_max/M {number(k)}, error {number(row['err_K_max'], '{:+.2%}')}, "
+                f"W_q(t_max)/M {number(row['W_q_tmax_M'])}, inverted {row['inverted_max']}, aspect {number(row['aspect_max'])}, "
                 f"{row['wall_s']:.1f} s, {m['status']}")
     return rows
-
-
-def dash_or(v, fmt="{:.4g}"):
-    """v formatted, or - for a missing or non-finite value."""
-    return "-" if v is None or (isinstance(v, float) and not math.isfinite(v)) else fmt.format(v)
 
 
 def write(rows: list[dict], root: Path) -> Path:
@@ -78,10 +73,10 @@ def write(rows: list[dict], root: Path) -> Path:
           "| setting | V | t_max | K_max | t_min | K_min | K_max/M | vs continuum | W_q(t_max)/M | W_hg(t_max)/M | "
           "W_q(t_min)/M | inverted | worst aspect | wall s | status |", "|---" * 15 + "|"]
     for r in rows:
-        md.append(f"| {r['setting']} | {r['n']}^2 | {dash_or(r['t_max'])} | {dash_or(r['K_max'])} | {dash_or(r['t_min'])} | "
-                  f"{dash_or(r['K_min'])} | {dash_or(r['K_max_M'])} | {dash_or(r['err_K_max'], '{:+.2%}')} | {dash_or(r['W_q_tmax_M'], '{:.3g}')} | "
-                  f"{dash_or(r['W_hg_tmax_M'], '{:.2g}')} | {dash_or(r['W_q_tmin_M'], '{:.3g}')} | {r['inverted_max']} | "
-                  f"{dash_or(r['aspect_max'], '{:.3g}')} | {r['wall_s']:.1f} | {r['status']} |")
+        md.append(f"| {r['setting']} | {r['n']}^2 | {number(r['t_max'])} | {number(r['K_max'])} | {number(r['t_min'])} | "
+                  f"{number(r['K_min'])} | {number(r['K_max_M'])} | {number(r['err_K_max'], '{:+.2%}')} | {number(r['W_q_tmax_M'], '{:.3g}')} | "
+                  f"{number(r['W_hg_tmax_M'], '{:.2g}')} | {number(r['W_q_tmin_M'], '{:.3g}')} | {r['inverted_max']} | "
+                  f"{number(r['aspect_max'], '{:.3g}')} | {r['wall_s']:.1f} | {r['status']} |")
     return atomic_write(bench / "VISCOSITY.md", lambda f: f.write("\n".join(md) + "\n"))
 
 
