@@ -32,6 +32,9 @@ def warmup(out=print) -> float:
             api.run(method, n, scene=scene, save=False, **params)
             if method == "lagrange":     # its half step has a loop of its own without the dissipation accounts
                 api.run(method, n, scene=scene.with_(quantities=("K",)), save=False, **params)
+                # and the ALE's rezone and remap, which act only once a zone is distorted enough
+                api.run(method, n, scene=scene.with_(t_end_tau=1.0, quantities=("K",)), save=False,
+                        rezone_kappa=2.0, **params)
         except api.LammpsUnavailable as exc:
             out(f"warmup: {method} skipped ({exc})")
             continue
