@@ -271,7 +271,8 @@ def table_rows(done: list[dict]) -> list[dict]:
     table = []
     for r in done:
         m, ref = r["meta"], paper_row(r["key"], r["n"])
-        row = dict(method=r["label"], size=f"{r['n']}^2", n=r["n"], status=m["status"], wall_s=m["wall_s"])
+        setting = f" (rezone {m['rezone']})" if m.get("rezone") else ""   # which Lagrange made the row: ALE or pure
+        row = dict(method=r["label"] + setting, size=f"{r['n']}^2", n=r["n"], status=m["status"], wall_s=m["wall_s"])
         for k in KEYS:
             row[k] = m.get(k)
             row[f"paper_{k}"] = ref[k] if ref else None
