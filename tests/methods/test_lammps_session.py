@@ -103,3 +103,27 @@ def test_an_error_in_a_python_fix_ends_the_run_at_the_next_sample_and_is_raised(
         expansion.run("spam_m", N, save=False)
     every = sample_steps(Scene.table1(), Problem(N).box("particles"), spam_m.Params().dt)
     assert max(steps) == -(-20 // every) * every    # the first sample step at or after the failure
+
+
+def _deck_defaults(deck: str) -> dict:
+    """The ``variable NAME index VALUE`` defaults of a deck, as text."""
+    from expansion.methods.lammps.runner import DECKS
+    out = {}
+    for line in (DECKS / deck).read_text().splitlines():
+        parts = line.split("#")[0].split()
+        if len(parts) >= 4 and parts[0] == "variable" and parts[2] == "index":
+            out[parts[1]] = parts[3]
+    return out
+
+
+def test_the_decks_defaults_are_the_pythons():
+    # issue 29: one definition of every deck default; a plain-lmp run and a driver run agree
+    from expansion.core.problem import Problem
+    from expansion.methods import spam
+    from expansion.methods.spam_m import fix as spam_m_fix
+    d, m = _deck_defaults("in.spam"), _deck_defaults("in.spam_m")
+    assert float(d["dt"]) == spam.Params().dt and float(m["dt"]) == spam_m_fix.Params().dt
+    assert float(d["h"]) == Problem(16).h == float(m["h"])
+    assert d["pair"] == spam.Params().pair_style and int(d["table_n"]) == spam.Params().table_n
+    assert int(d["threads"]) == spam.Params().threads
+    assert float(m["skin"]) == spam_m_fix.Params().skin
