@@ -321,13 +321,15 @@ def _scene_key(scene: Scene) -> dict:
 
 
 def finished(folder: str | os.PathLike, method: str, scene: Scene, stale: bool = False, problem: dict | None = None,
-             **params) -> Record | None:
+             statuses: tuple = ("ok",), **params) -> Record | None:
     """The Record in ``folder`` if it is a finished run (status ok) of ``method`` with these parameters,
     this scene, this problem (``problem``: its overrides) and the same code
     (:func:`expansion.core.provenance.code_hash`); ``stale`` accepts results of other code too.
     Settings that only decide how a run executes (``run_only``: threads, compiled kernels) do not
     count: a Table I particle row run on one thread is the row of a run on two.
-    ``checkpoint_every`` does not count: writing checkpoints does not change a run (a test shows it)."""
+    ``checkpoint_every`` does not count: writing checkpoints does not change a run (a test shows it).
+    ``statuses``: the outcomes that count as finished (Table I also takes a run that went unstable
+    with this same code: the runs are deterministic, so running it again only repeats it)."""
     folder = Path(folder)
     try:
         meta = json.loads((folder / "summary.json").read_text())
@@ -341,7 +343,8 @@ def finished(folder: str | os.PathLike, method: str, scene: Scene, stale: bool =
         return None
     run_only = {f.name for f in dataclasses.fields(want) if f.metadata.get("run_only")}
     physics = lambda d: {k: v for k, v in (d or {}).items() if k not in run_only}   # noqa: E731
-    if meta.get("status") != "ok" or physics(meta.get("params")) != physics(_params_key(want)) \
+    unstable_again = meta.get("status") == "unstable" and not same_code   # other code may not fail: run it
+    if meta.get("status") not in statuses or unstable_again or physics(meta.get("params")) != physics(_params_key(want)) \
             or stored != _scene_key(scene) or meta.get("problem_settings") != want_problem \
             or not (same_code or stale):
         return None

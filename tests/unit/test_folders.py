@@ -151,3 +151,19 @@ def test_a_run_on_one_thread_is_reused_for_a_run_on_two(tmp_path):
     expansion.run("spam", 16, scene=scene, out=tmp_path / "r", threads=1)
     assert api.finished(tmp_path / "r", "spam", scene) is not None
     assert api.finished(tmp_path / "r", "spam", scene, dt=0.1) is None     # physics settings still count
+
+
+def test_table1_takes_an_unstable_row_of_the_same_code_as_finished(tmp_path, monkeypatch):
+    # a deterministic run that went unstable repeats itself: Table I does not run it again (SPAM_M at
+    # 512^2 costs minutes), but only with the same code, and only where asked
+    import expansion
+    from expansion import api
+    from expansion.core import provenance
+    from expansion.core.scene import Scene
+    scene = Scene.table1().with_(t_end=30.0)
+    rec = expansion.run("euler", 12, scene=scene, out=tmp_path / "r", eta=0.0)   # inviscid: fails at t = 5.8
+    assert rec.meta["status"] == "unstable"
+    assert api.finished(tmp_path / "r", "euler", scene, eta=0.0) is None
+    assert api.finished(tmp_path / "r", "euler", scene, eta=0.0, statuses=("ok", "unstable")) is not None
+    monkeypatch.setattr(provenance, "code_hash", lambda: "other code")
+    assert api.finished(tmp_path / "r", "euler", scene, eta=0.0, stale=True, statuses=("ok", "unstable")) is None

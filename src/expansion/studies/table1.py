@@ -150,7 +150,8 @@ def run_table(root: str = "results", quick: bool = False, force: bool = False, j
 
     pending = []
     for r in todo:
-        rec = None if force else api.finished(folder(root_p, r), r["method"], Scene.table1(), stale=stale, **r["params"])
+        rec = None if force else api.finished(folder(root_p, r), r["method"], Scene.table1(), stale=stale,
+                                              statuses=("ok", "unstable"), **r["params"])
         if rec is not None:
             report(r, rec.meta, True)
         else:
