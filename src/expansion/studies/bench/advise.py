@@ -78,9 +78,10 @@ def ship(root: str | Path, out=print) -> Path:
     if not src.exists():
         raise InputError(f"{src} is missing: run `expansion bench --part sweep` first")
     rows = read_csv(src)
+    code = provenance.git()   # before the front is written into the package's sources
+    meta = dict(machine=provenance.machine(), code=code, date=time.strftime("%Y-%m-%d"), calibration=calibration(),
+                source="expansion bench --part sweep (results/bench/bench.csv)", points=len(rows))
     write_csv(DATA / "front.csv", rows, CSV_FIELDS)
-    meta = dict(machine=provenance.machine(), code=provenance.git(), date=time.strftime("%Y-%m-%d"),
-                calibration=calibration(), source=str(src), points=len(rows))
     path = atomic_write(DATA / "front.json", lambda f: f.write(json.dumps(meta, indent=2) + "\n"))
     out(f"wrote {DATA / 'front.csv'} ({len(rows)} points) and {path}")
     return path
