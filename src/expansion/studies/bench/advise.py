@@ -81,7 +81,8 @@ def ship(root: str | Path, out=print) -> Path:
     code = provenance.git()   # before the front is written into the package's sources
     meta = dict(machine=provenance.machine(), code=code, date=time.strftime("%Y-%m-%d"), calibration=calibration(),
                 source="expansion bench --part sweep (results/bench/bench.csv)", points=len(rows))
-    write_csv(DATA / "front.csv", rows, CSV_FIELDS)
+    write_csv(DATA / "front.csv", [{k: r.get(k) for k in CSV_FIELDS if k != "folder"} for r in rows],
+              [k for k in CSV_FIELDS if k != "folder"])   # where the points lay on the measuring machine: not shipped
     path = atomic_write(DATA / "front.json", lambda f: f.write(json.dumps(meta, indent=2) + "\n"))
     out(f"wrote {DATA / 'front.csv'} ({len(rows)} points) and {path}")
     return path
