@@ -45,11 +45,11 @@ CASES = [
     ("unknown scene", ["run", "euler", "--n", "12", "--scene", "nope"], 2),
     ("a box too small for SPAM", ["run", "spam", "--n", "4"], 2),
     ("bench report with no results", ["bench", "--report-only", "--root", "empty"], 2),
-    ("advise with no bench", ["advise", "--error", "0.01", "--root", "empty"], 2),
+    ("advise with no local bench (the shipped front)", ["advise", "--error", "0.01", "--root", "empty"], 0),
     ("reference --levels not numbers", ["reference", "--levels", "a,b"], 2),
     ("an unstable time step", ["run", "spam", "--n", "16", "--dt", "10", "--out", "r"], 3),
     ("inviscid Euler (unstable by design)", ["run", "euler", "--n", "12", "--eta", "0", "--out", "r"], 3),
-    ("--resume with no checkpoint", ["run", "euler", "--n", "12", "--t-end", "2", "--resume", "--out", "r"], 0),
+    ("--resume with no checkpoint", ["run", "euler", "--n", "12", "--t-end", "2", "--resume", "--out", "r"], 2),
     ("bare command", [], 0),
 ]
 
