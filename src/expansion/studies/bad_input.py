@@ -80,7 +80,7 @@ def run_case(label: str, args: list[str], expect: int) -> dict:
             and (work / "notes.txt").read_text() == "mine\n"
         first = (r.stderr.strip().splitlines() or [""])[0] if r.returncode else (r.stdout.strip().splitlines() or [""])[0]
         return dict(case=label, command="expansion " + " ".join(args), exit=r.returncode, expected=expect,
-                    message=first[:160], left=_summarise(left), user_files_intact=untouched,
+                    message=first.replace(tmp, 'TMP')[:160], left=_summarise(left), user_files_intact=untouched,
                     clean="Traceback" not in r.stderr and (r.returncode != 2 or len(r.stderr.strip().splitlines()) == 1))
 
 
@@ -106,7 +106,7 @@ def signal_case() -> dict:
         _, err = p.communicate(timeout=120)
         left = sorted(_snapshot(work) - before)
         return dict(case="Ctrl-C during SPAM_M", command="expansion run spam_m --n 48 --checkpoint-every 10 (SIGINT)",
-                    exit=p.returncode, expected=130, message=(err.strip().splitlines() or [""])[0][:160],
+                    exit=p.returncode, expected=130, message=(err.strip().splitlines() or [""])[0].replace(tmp, "TMP")[:160],
                     left=_summarise(left), user_files_intact=True, clean="Exception ignored" not in err)
 
 
@@ -123,7 +123,7 @@ def damaged_dump_case() -> dict:
                            capture_output=True, text=True)
         left = sorted(_snapshot(work) - before)
         return dict(case="a gzip dump cut at 60%", command="python analysis/ke_history.py cut.lammpsdump.gz",
-                    exit=r.returncode, expected=2, message=(r.stderr.strip().splitlines() or [""])[0][:160],
+                    exit=r.returncode, expected=2, message=(r.stderr.strip().splitlines() or [""])[0].replace(tmp, "TMP")[:160],
                     left=_summarise(left), user_files_intact=True, clean="Traceback" not in r.stderr)
 
 
