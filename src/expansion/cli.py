@@ -206,9 +206,11 @@ def _add_docs(sub) -> None:
                    "register under the entry-point group expansion.methods (docs/writing-a-method.md), each with "
                    "its origin (built-in, or the plugin's distribution and version); plugins that cannot be "
                    "loaded are listed with the cause.")
-    dc = sub.add_parser("docs", help="copy the generated result pages into docs/ (validation.md, reliability.md)",
-                        description="docs/validation.md from results/table1.md, docs/reliability.md from the pages of "
-                        "results/stress/ (their pictures into docs/img/); each keeps the stamp its command wrote.")
+    dc = sub.add_parser("docs", help="copy the generated result pages into docs/ (validation, performance, reliability)",
+                        description="docs/validation.md from results/table1.md, docs/performance.md from "
+                        "results/bench/BENCH.md, docs/reliability.md from the pages of results/stress/ (their pictures "
+                        "into docs/img/), and each method page's options table from its Params; each page keeps the "
+                        "stamp its command wrote.")
     dc.add_argument("--root", default="results", help="results folder [results]")
     dc.add_argument("--docs", default="docs", help="documentation folder [docs]")
 

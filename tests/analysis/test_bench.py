@@ -203,3 +203,18 @@ def test_advise_without_a_local_bench_scales_the_shipped_front_to_this_machine(t
     assert "in 0.5 s" in advise_mod.advise(root, 0.05)                                # spam: 1.0 s x (1.0 / 2.0)
     assert calls == [1]                                                               # measured once, then cached
     assert not root.exists()                                                          # nothing written in results
+
+
+def test_a_target_is_ranked_only_where_the_reference_resolves_it():
+    # issue 29 item 8: the history's reference is uncertain to 0.59%: 5% and 3% are ranked, 2% and
+    # below are not; K_min/M's 5.2%: nothing is
+    rows = [dict(method="fv", setting="cfl 0.8", n=n, wall_s=w, status="ok", err_hist=e)
+            for n, w, e in ((48, 1.0, 0.04), (96, 5.0, 0.025), (192, 25.0, 0.012))]
+    md = bench_report.pareto_table(rows, "err_hist", 0.0059)
+    fv = next(line for line in md if line.startswith("| fv |")).split(" | ")
+    assert fv[1].startswith("1 s") and fv[2].startswith("5 s") and fv[3] == fv[4] == fv[5] == "not ranked"
+    assert "least error" in md[0] and "1.20%" in fv[6]
+    winner = next(line for line in md if line.startswith("| winner |"))
+    assert winner.count("not ranked") == 3 and "**fv** 1 s" in winner
+    assert next(line for line in bench_report.pareto_table(rows, "err_hist", 0.052)
+                if line.startswith("| winner |")).count("not ranked") == 5

@@ -1,6 +1,7 @@
 """`expansion docs`: copy the pages the commands generated into the documentation.
 
-docs/validation.md is `results/table1.md` (Table I, the continuum limits); docs/reliability.md
+docs/validation.md is `results/table1.md` (Table I, the continuum limits); docs/performance.md is
+`results/bench/BENCH.md` (run time against error, throughput) with its pictures; docs/reliability.md
 gathers `results/stress/`: STRESS.md, ENVELOPE.md, lagrange-failure/FAILURE.md, DISORDER.md and
 INPUT.md, whichever exist, their pictures copied beside into docs/img/. Each page keeps the stamp
 its command wrote (command, commit, date, machine); nothing is edited by hand. Each method page
@@ -61,6 +62,20 @@ def method_pages(docs_p: Path) -> list[Path]:
     return written
 
 
+def _pictures(page: Path, docs_p: Path, written: list) -> str:
+    """``page``'s text with each PNG it shows copied into docs/img/ and its link pointed there."""
+    text = page.read_text()
+    for img in re.findall(r"!\[[^\]]*\]\(([^)]+\.png)\)", text):
+        src = page.parent / img
+        if src.exists():
+            target = docs_p / "img" / f"{page.parent.name}-{Path(img).name}"
+            target.parent.mkdir(exist_ok=True)
+            data = src.read_bytes()
+            written.append(atomic_write(target, lambda f, d=data: f.write(d), binary=True))
+            text = text.replace(f"]({img})", f"](img/{target.name})")
+    return text
+
+
 def publish(root: str = "results", docs: str = "docs", out=print) -> list[Path]:
     root_p, docs_p = Path(root), Path(docs)
     if not docs_p.is_dir():
@@ -70,21 +85,17 @@ def publish(root: str = "results", docs: str = "docs", out=print) -> list[Path]:
     if table.exists():
         body = "# Validation: Table I and the continuum limit\n\nCopied by `expansion docs` from `results/table1.md`.\n\n"
         written.append(atomic_write(docs_p / "validation.md", lambda f: f.write(body + _shift(table.read_text()))))
+    bench = root_p / "bench" / "BENCH.md"
+    if bench.exists():
+        text = _pictures(bench, docs_p, written)
+        body = "# Performance: run time against error\n\nCopied by `expansion docs` from `results/bench/BENCH.md`.\n\n"
+        written.append(atomic_write(docs_p / "performance.md", lambda f: f.write(body + _shift(text))))
     parts = []
     for name in RELIABILITY:
         page = root_p / "stress" / name
         if not page.exists():
             continue
-        text = page.read_text()
-        for img in re.findall(r"!\[[^\]]*\]\(([^)]+\.png)\)", text):
-            src = page.parent / img
-            if src.exists():
-                target = docs_p / "img" / f"{page.parent.name}-{Path(img).name}"
-                target.parent.mkdir(exist_ok=True)
-                data = src.read_bytes()
-                written.append(atomic_write(target, lambda f, d=data: f.write(d), binary=True))
-                text = text.replace(f"]({img})", f"](img/{target.name})")
-        parts.append(_shift(text))
+        parts.append(_shift(_pictures(page, docs_p, written)))
     if parts:
         body = ("# Reliability: stress tests, the envelope, the Lagrange failure, the disorder onset\n\n"
                 "Copied by `expansion docs` from `results/stress/`.\n\n")

@@ -46,7 +46,8 @@ from expansion.studies.reference_study import EARLY, FIT_DEGREE, FIT_WINDOW
 
 WINDOW = 0.9             # s = t/L of the history error: past every method's first minimum
 END = 0.95               # the bench runs to t = END L (the minimum's fit window needs it)
-TARGETS = (0.05, 0.02, 0.01, 0.005)
+TARGETS = (0.05, 0.03, 0.02, 0.01, 0.005)
+RESOLVES = 5.0   # a target is ranked only where the reference is at least this many times more accurate
 METRICS = {"err_early": "early", "err_hist": "history", "err_tmax": "t_max", "err_kmax": "K_max", "err_tmin": "t_min",
            "err_kmin": "K_min"}
 REF_KEYS = {"err_tmax": "t_max_L", "err_kmax": "K_max_M", "err_tmin": "t_min_L", "err_kmin": "K_min_M"}
