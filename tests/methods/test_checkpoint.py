@@ -10,23 +10,25 @@ import numpy as np
 import pytest
 
 import expansion
+from expansion.core import checkpoint
 from expansion.core.scene import Scene
 
 EXE = shutil.which("expansion", path=os.path.dirname(sys.executable))
+
+
+def _faulted(fault: str) -> dict:
+    """The environment of a run that kills or interrupts itself right after its first checkpoint
+    (:data:`expansion.core.checkpoint.FAULT_ENV`): deterministic, no polling, no race with the end."""
+    return dict(os.environ, **{checkpoint.FAULT_ENV: fault})
 
 
 def _kill_and_resume(tmp_path, args, every, rtol=0.0):
     full, cut = tmp_path / "full", tmp_path / "cut"
     subprocess.run([EXE, "run", *args, "--quiet", "--out", str(full)], check=True, capture_output=True)
     ck = tmp_path / ".cut.checkpoint.npz"
-    p = subprocess.Popen([EXE, "run", *args, "--quiet", "--checkpoint-every", str(every), "--out", str(cut)],
-                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    deadline = time.time() + 120
-    while not ck.exists() and p.poll() is None and time.time() < deadline:
-        time.sleep(0.05)
-    assert p.poll() is None, "the run ended before its first checkpoint: make it longer"
-    p.send_signal(signal.SIGKILL)
-    p.wait()
+    p = subprocess.run([EXE, "run", *args, "--quiet", "--checkpoint-every", str(every), "--out", str(cut)],
+                       capture_output=True, env=_faulted("kill"))
+    assert p.returncode == -signal.SIGKILL
     assert ck.exists() and not cut.exists()           # killed: a checkpoint, no result
     r = subprocess.run([EXE, "run", *args, "--quiet", "--checkpoint-every", str(every), "--resume", "--out", str(cut)],
                        capture_output=True, text=True)
@@ -92,22 +94,15 @@ def _wait_for(path, p, seconds=120):
 
 @pytest.mark.lammps
 def test_spam_m_interrupted_exits_130_and_resumes(tmp_path):
-    # Ctrl-C arrives inside the fix's ctypes callback; it must stop the run (exit 130, no result),
-    # not be swallowed, and leave a checkpoint that resumes to the uninterrupted history.
-    # dt = 0.05 makes the run long enough (about 1000 steps) that the signal lands mid-run, not after it
-    args = ["spam_m", "--n", "32", "--dt", "0.05", "--quiet"]
+    # SIGINT right after the first checkpoint (deterministic): the run stops (exit 130, no result),
+    # says where its checkpoint is, and resumes to the uninterrupted history
+    args = ["spam_m", "--n", "32", "--quiet"]
     subprocess.run([EXE, "run", *args, "--out", "full"], cwd=tmp_path, check=True, capture_output=True)
-    p = subprocess.Popen([EXE, "run", *args, "--checkpoint-every", "10", "--out", "cut"], cwd=tmp_path,
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    _wait_for(tmp_path / ".cut.checkpoint.npz", p)
-    time.sleep(0.3)
-    assert p.poll() is None, "the run ended before the signal: make it longer"
-    p.send_signal(signal.SIGINT)
-    out, err = p.communicate(timeout=120)
-    assert p.returncode == 130, err
-    assert "interrupted" in err and "Exception ignored" not in err
-    # the one line says where the checkpoint is and the time it reached
-    assert ".cut.checkpoint.npz at t = " in err and "--resume continues it" in err
+    p = subprocess.run([EXE, "run", *args, "--checkpoint-every", "10", "--out", "cut"], cwd=tmp_path,
+                       capture_output=True, text=True, env=_faulted("interrupt"))
+    assert p.returncode == 130, p.stderr
+    assert "interrupted" in p.stderr and "Exception ignored" not in p.stderr
+    assert ".cut.checkpoint.npz at t = 10:" in p.stderr and "--resume continues it" in p.stderr
     assert not (tmp_path / "cut").exists()
     r = subprocess.run([EXE, "run", *args, "--checkpoint-every", "10", "--resume", "--out", "cut"], cwd=tmp_path,
                        capture_output=True, text=True)
@@ -118,14 +113,30 @@ def test_spam_m_interrupted_exits_130_and_resumes(tmp_path):
     assert np.max(np.abs(a[:, 1] - b[:, 1])) <= 1e-10 * np.max(np.abs(a[:, 1]))
 
 
+@pytest.mark.slow
+@pytest.mark.lammps
+def test_spam_m_ctrl_c_inside_the_fix_callback_exits_130(tmp_path):
+    # a real Ctrl-C at an arbitrary moment, most likely inside the fix's ctypes callback: it must stop
+    # the run, not be swallowed (timing-dependent by nature, so a slow test; the fault above is the
+    # deterministic one). dt = 0.05: about 1000 steps, so the signal lands mid-run
+    args = ["spam_m", "--n", "32", "--dt", "0.05", "--quiet"]
+    p = subprocess.Popen([EXE, "run", *args, "--checkpoint-every", "10", "--out", "cut"], cwd=tmp_path,
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    _wait_for(tmp_path / ".cut.checkpoint.npz", p)
+    time.sleep(0.3)
+    assert p.poll() is None, "the run ended before the signal: make it longer"
+    p.send_signal(signal.SIGINT)
+    out, err = p.communicate(timeout=120)
+    assert p.returncode == 130, err
+    assert "interrupted" in err and "Exception ignored" not in err and not (tmp_path / "cut").exists()
+
+
 @pytest.mark.lammps
 def test_particle_resume_with_a_relative_results_folder(tmp_path):
     # LAMMPS works in the staging folder: a relative restart path must not be resolved against it
     args = ["spam", "--n", "32", "--quiet", "--checkpoint-every", "10", "--out", "rel/r"]
-    p = subprocess.Popen([EXE, "run", *args], cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    _wait_for(tmp_path / "rel" / ".r.checkpoint.npz", p)
-    p.send_signal(signal.SIGKILL)
-    p.wait()
+    p = subprocess.run([EXE, "run", *args], cwd=tmp_path, capture_output=True, env=_faulted("kill"))
+    assert p.returncode == -signal.SIGKILL and (tmp_path / "rel" / ".r.checkpoint.npz").exists()
     r = subprocess.run([EXE, "run", *args, "--resume"], cwd=tmp_path, capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     assert (tmp_path / "rel" / "r" / "history.csv").exists()

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 from pathlib import Path
 
 import numpy as np
@@ -64,6 +65,8 @@ class Checkpoint:
         for old in self._restarts():
             if old != keep:
                 old.unlink()
+        _fault_after_save()
+
 
     def load(self):
         """(state, loop, cols, snaps) from a matching checkpoint, or None."""
@@ -88,3 +91,18 @@ class Checkpoint:
         for p in [self.path] + self._restarts():
             if p.exists():
                 p.unlink()
+
+
+FAULT_ENV = "EXPANSION_FAULT_AFTER_CHECKPOINT"
+
+
+def _fault_after_save() -> None:
+    """A deterministic fault for the kill-and-resume tests: with ``$EXPANSION_FAULT_AFTER_CHECKPOINT``
+    set to ``kill`` or ``interrupt`` the process SIGKILLs itself, or sends itself SIGINT, right after
+    its first checkpoint is whole on disk (tests used to poll for the file and race the run's end)."""
+    what = os.environ.get(FAULT_ENV)
+    if what == "kill":
+        os.kill(os.getpid(), signal.SIGKILL)
+    elif what == "interrupt":
+        os.environ.pop(FAULT_ENV)          # once: the resumed run (a new process) is told afresh
+        os.kill(os.getpid(), signal.SIGINT)
