@@ -130,7 +130,11 @@ def test_one_openmp_thread_runs(tmp_path):
     r = subprocess.run([exe, "run", "spam", "--n", "16", "--t-end", "5", "--threads", "1", "--quiet",
                         "--out", str(tmp_path / "r")], capture_output=True, text=True, env=env)
     assert r.returncode == 0, r.stderr
-    assert (tmp_path / "r" / "history.csv").exists()
+    # and the one-thread run is the run: its history equals an in-process two-thread run's
+    got = np.loadtxt(tmp_path / "r" / "history.csv", delimiter=",", skiprows=1)
+    ref = expansion.run("spam", 16, scene=Scene.table1().with_(t_end=5.0), save=False)
+    assert got.shape[0] == len(ref.t)
+    np.testing.assert_allclose(got[:, 1], ref["K"], rtol=1e-10, atol=1e-12 * ref["K"].max())
 
 
 @pytest.mark.parametrize("method", ["spam", "spam_m"])
