@@ -335,7 +335,10 @@ def finished(folder: str | os.PathLike, method: str, scene: Scene, stale: bool =
         meta = json.loads((folder / "summary.json").read_text())
     except (OSError, ValueError):
         return None
-    stored = {k: v for k, v in (meta.get("scene_settings") or {}).items() if k != "checkpoint_every"}
+    # a run that wrote more than the scene asks (a dump, pictures) holds everything it needs: it counts
+    extras = {"checkpoint_every"} | ({"dump_every"} if scene.dump_every is None else set()) \
+        | ({"images"} if not scene.images else set())
+    stored = {k: v for k, v in (meta.get("scene_settings") or {}).items() if k not in extras}
     same_code = (meta.get("code") or {}).get("hash") == provenance.code_hash()
     want_problem = dataclasses.asdict(Problem(meta.get("n", 4), name=scene.problem, **(problem or {})))
     want = make_params(method, **params)
@@ -345,7 +348,8 @@ def finished(folder: str | os.PathLike, method: str, scene: Scene, stale: bool =
     physics = lambda d: {k: v for k, v in (d or {}).items() if k not in run_only}   # noqa: E731
     unstable_again = meta.get("status") == "unstable" and not same_code   # other code may not fail: run it
     if meta.get("status") not in statuses or unstable_again or physics(meta.get("params")) != physics(_params_key(want)) \
-            or stored != _scene_key(scene) or meta.get("problem_settings") != want_problem \
+            or stored != {k: v for k, v in _scene_key(scene).items() if k not in extras} \
+            or meta.get("problem_settings") != want_problem \
             or not (same_code or stale):
         return None
     return Record.load(folder)

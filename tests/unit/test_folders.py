@@ -167,3 +167,18 @@ def test_table1_takes_an_unstable_row_of_the_same_code_as_finished(tmp_path, mon
     assert api.finished(tmp_path / "r", "euler", scene, eta=0.0, statuses=("ok", "unstable")) is not None
     monkeypatch.setattr(provenance, "code_hash", lambda: "other code")
     assert api.finished(tmp_path / "r", "euler", scene, eta=0.0, stale=True, statuses=("ok", "unstable")) is None
+
+
+@pytest.mark.lammps
+def test_a_run_that_holds_more_than_asked_is_reused_not_replaced(tmp_path):
+    # issue 29: a folder holding a dump is never replaced by a run that would drop it; a study that
+    # asks for the same run without a dump takes it as finished instead
+    import expansion
+    from expansion import api
+    from expansion.core.scene import Scene
+    plain = Scene.table1().with_(t_end=6.0)
+    dumped = plain.with_(dump_every=2.0)
+    expansion.run("spam", 16, scene=dumped, out=tmp_path / "d")
+    assert api.finished(tmp_path / "d", "spam", plain) is not None          # holds more: reused
+    expansion.run("spam", 16, scene=plain, out=tmp_path / "p")
+    assert api.finished(tmp_path / "p", "spam", dumped) is None             # holds less: not a dumped run
