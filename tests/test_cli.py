@@ -4,6 +4,7 @@ import os
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from expansion.cli import main
@@ -62,7 +63,11 @@ def test_run_json_summary(tmp_path, capsys):
 def test_unstable_run_exit_3_keeps_history(tmp_path, capsys):
     code, out, err = _run(["run", "spam", "--n", "16", "--dt", "10", "--out", str(tmp_path / "r")], capsys)
     assert code == 3 and "unstable" in err and "t = " in err
-    assert (tmp_path / "r" / "history.csv").exists()
+    # the history up to the failure is kept, finite, and the summary says when and why
+    meta = json.loads((tmp_path / "r" / "summary.json").read_text())
+    hist = np.loadtxt(tmp_path / "r" / "history.csv", delimiter=",", skiprows=1, ndmin=2)
+    assert meta["status"] == "unstable" and "energy drift" in meta["message"]
+    assert len(hist) >= 1 and np.all(np.isfinite(hist)) and hist[-1, 0] <= meta["t_end"]
 
 
 def test_console_script_help():
