@@ -114,3 +114,22 @@ def test_a_plugin_whose_state_turns_nan_stops_as_unstable_with_its_history(plugi
     code = main(["run", "poisoned", "--n", "12", "--out", str(tmp_path / "p")])
     err = capsys.readouterr().err
     assert code == 3 and "non-finite" in err
+
+
+def test_a_plugin_has_table1_rows_and_bench_points(plugins, tmp_path, monkeypatch):
+    plugins({"rusanov": lambda: _rusanov().METHOD})
+    from expansion.studies import table1
+    from expansion.studies.bench import report as bench_report
+    from expansion.studies.bench import sweep as bench_sweep
+    rows = table1.rows(quick=True, methods=("rusanov", "euler"))
+    assert {r["method"] for r in rows} == {"rusanov", "euler"}
+    assert [r["n"] for r in rows if r["method"] == "rusanov"] == [12, 24, 48]
+    done = table1.run_table(root=str(tmp_path), quick=True, jobs=1, methods=("rusanov",), out=lambda *a: None)
+    assert len(done) == 3 and all(r["meta"]["origin"] == "expansion-rusanov 0.1.0" for r in done)
+    assert "| Rusanov | 48^2 |" in (tmp_path / "table1.md").read_text()
+    pts = bench_sweep.sweep_points(quick=True, methods=("rusanov",))
+    assert pts and {p["method"] for p in pts} == {"rusanov"} and max(p["n"] for p in pts) == 48
+    assert bench_sweep.label_of("rusanov") == "Rusanov"
+    rows, _ = bench_sweep.run_sweep(tmp_path, points=pts[:2], out=lambda *a: None)
+    assert [r["method"] for r in rows] == ["rusanov", "rusanov"] and all(r["status"] == "ok" for r in rows)
+    assert "| Rusanov |" in "\n".join(bench_report.pareto_table(rows, "err_hist", 0.001))

@@ -56,6 +56,14 @@ def _integer(s: str) -> int:
         raise argparse.ArgumentTypeError(f"expected an integer, got {s!r}") from None
 
 
+def _names(text: str) -> tuple:
+    """Comma-separated method names, each checked (an unknown or broken one: one line, exit 2)."""
+    names = tuple(n for n in text.split(",") if n)
+    for n in names:
+        api.get(n)
+    return names
+
+
 def _number(s: str) -> float:
     try:
         return float(s)
@@ -159,6 +167,8 @@ def _add_studies(sub) -> None:
                     help="add 384^2 to the grid methods and 512^2 to the particle methods (these on 2 MPI ranks)")
     t1.add_argument("--paste", metavar="FILE", default=None,
                     help="also paste the compact results table into FILE between its table1 markers (the README)")
+    t1.add_argument("--methods", default="", metavar="NAMES",
+                    help="comma-separated methods whose rows to run (a plugin's too: `expansion methods`) [all built-in]")
     t1.add_argument("--force", action="store_true", help="rerun rows whose results exist")
     t1.add_argument("--reuse-stale", action="store_true", help="reuse finished rows of other code versions too")
     t1.add_argument("--jobs", type=_integer, default=2, help="rows run at once [2]")
@@ -236,6 +246,8 @@ def _add_bench(sub) -> None:
                     help="reuse finished sweep points of other code versions (their errors are computed again, "
                     "against the current reference; each row names the commit that ran it)")
     bn.add_argument("--report-only", action="store_true", help="rewrite BENCH.md and pareto.png from the files")
+    bn.add_argument("--methods", default="", metavar="NAMES",
+                    help="sweep: only these methods' points (a plugin's: grids 12^2-192^2 with its defaults)")
     bn.add_argument("--ship", action="store_true",
                     help="copy results/bench/bench.csv into the package as the front `advise` uses on a fresh clone, "
                     "with this machine and its calibration timings (for the package's maintainers)")
@@ -373,7 +385,7 @@ def cmd_bench(args) -> int:
         return EXIT_OK
     rerun = tuple(m for m in args.rerun.split(",") if m)
     report = run_bench(args.root, part=args.part, quick=args.quick, force=args.force, report_only=args.report_only,
-                       stale=args.reuse_stale, rerun=rerun)
+                       stale=args.reuse_stale, rerun=rerun, methods=_names(args.methods))
     print(f"report: {report}")
     return EXIT_OK
 
@@ -387,7 +399,7 @@ def _dispatch(args, rest) -> int:
         return cmd_lattice(args)
     if args.command == "table1":
         run_table(root=args.root, quick=args.quick, force=args.force, jobs=args.jobs, stale=args.reuse_stale,
-                  extended=args.extended, paste_into=args.paste)
+                  extended=args.extended, paste_into=args.paste, methods=_names(args.methods))
     elif args.command == "stress":
         if args.part == "disorder":
             run_disorder(root=args.root, full=args.full, jobs=args.jobs, stale=args.reuse_stale,

@@ -49,11 +49,15 @@ SERIES = [  # (label, method, params)
 CONVERGING = ("SPAM_M", "Euler(0.05)", "Euler(0.10)", "Lagrange", "fv")   # to the inviscid limit (docs/physics.md 7)
 
 
-def rows(quick: bool = False, extended: bool = False) -> list[dict]:
+def rows(quick: bool = False, extended: bool = False, methods: tuple = ()) -> list[dict]:
     """Every row: label, method, n, params, the paper's key, and its folder name under root;
-    ``extended`` adds EXTENDED's sizes (particle rows there on MPI_RANKS ranks, ``mpi``)."""
+    ``extended`` adds EXTENDED's sizes (particle rows there on MPI_RANKS ranks, ``mpi``);
+    ``methods``: only these methods' rows, a plugin's (its label, its defaults) among them."""
     out = []
-    for label, method, params in SERIES:
+    series = list(SERIES) + [(api.get(m).label, m, {}) for m in methods if m not in {s[1] for s in SERIES}]
+    if methods:
+        series = [s for s in series if s[1] in methods]
+    for label, method, params in series:
         layout = api.layout(method)
         sizes = (PARTICLE_SIZES if layout == "particles" else GRID_SIZES) + (EXTENDED[layout] if extended else ())
         for n in sizes:
@@ -132,12 +136,12 @@ def schedule(pending: list[dict], jobs: int, run, report) -> None:
 
 
 def run_table(root: str = "results", quick: bool = False, force: bool = False, jobs: int = 2, stale: bool = False,
-              out=print, extended: bool = False, paste_into: str | None = None) -> list[dict]:
+              out=print, extended: bool = False, paste_into: str | None = None, methods: tuple = ()) -> list[dict]:
     """Run (or reuse) the rows, write table1.md and table1.csv; return the rows with results."""
     root_p = Path(root)
     if paste_into is not None:
         _pasteable(Path(paste_into))   # before any work
-    todo = rows(quick, extended)
+    todo = rows(quick, extended, methods)
     start = time.perf_counter()
     done = []
 

@@ -24,12 +24,14 @@ from expansion.core import provenance
 from expansion.core.errors import InputError
 from expansion.core.record import atomic_write, write_csv
 from expansion.core.scene import Scene
-from expansion.studies.bench.sweep import (CSV_FIELDS, METHOD_LABEL, METRICS, cheapest, load_reference, read_csv,
+from expansion.studies.bench.sweep import (CSV_FIELDS, label_of, METRICS, cheapest, load_reference, read_csv,
                                            uncertainty)
 
 QUANTITY = {v: k for k, v in METRICS.items()}    # early, history -> err_hist, K_max -> err_kmax, ...
 DATA = Path(__file__).resolve().parents[2] / "core" / "data"
-FAMILY = {"spam": "particles", "spam_m": "particles", "euler": "grids", "lagrange": "grids", "fv": "grids"}
+def family(method: str) -> str:
+    """Which calibration scales a method's wall times: the particle methods' or the grids'."""
+    return "particles" if api.layout(method) == "particles" else "grids"
 WORK = {"particles": ("spam", 32), "grids": ("euler", 48)}   # the calibration runs, to t = L/2
 REPEAT = 3                                                    # each timed this often; the least counts
 
@@ -101,7 +103,7 @@ def _front(root: str | Path) -> tuple[list[dict], str]:
     scale = {f: here[f] / meta["calibration"][f] for f in here}
     rows = read_csv(shipped)
     for r in rows:
-        r["wall_s"] = r["wall_s"] * scale[FAMILY[r["method"]]]
+        r["wall_s"] = r["wall_s"] * scale[family(r["method"])]
     m = meta["machine"]
     where = (f"the shipped front, measured on {m['cpu']} ({m['cores']} cores) at commit "
              f"{(meta.get('code') or {}).get('commit', '-')[:7]} on {meta.get('date', '?')}; its wall times scaled to "
@@ -142,4 +144,4 @@ def advise(root: str | Path, error: float, quantity: str = "history") -> str:
 
 def _run(r) -> str:
     flags = f" {r['flags']}" if r.get("flags") else ""
-    return f"`expansion run {r['method']} --n {r['n']}{flags}` ({METHOD_LABEL[r['method']]}, {r['setting']})"
+    return f"`expansion run {r['method']} --n {r['n']}{flags}` ({label_of(r['method'])}, {r['setting']})"

@@ -14,7 +14,7 @@ from expansion.studies.bench.viscosity import run_viscosity
 
 
 def run_bench(root: str = "results", part: str = "all", quick: bool = False, force: bool = False,
-              report_only: bool = False, stale: bool = False, rerun: tuple = ()):
+              report_only: bool = False, stale: bool = False, rerun: tuple = (), methods: tuple = ()):
     """Run the requested parts (``sweep``, ``throughput``, ``viscosity``, ``speed``, ``mdanalysis`` (the
     last of speed's measurements alone), ``busy``, ``defaults`` (the particle time step and cadence), ``cfl`` (Lagrange's CFL number) or ``all``)
     and write BENCH.md; its path."""
@@ -34,7 +34,7 @@ def run_bench(root: str = "results", part: str = "all", quick: bool = False, for
             rows = defaults.grid_defaults(root=root)
             save_speed(root, dict(cfl=rows, cfl_chosen=defaults.chosen_cfl(rows)))
         if part in ("all", "sweep"):
-            run_sweep(root=root, quick=quick, force=force, stale=stale, rerun=rerun)
+            run_sweep(root=root, quick=quick, force=force, stale=stale, rerun=rerun, methods=methods)
         if part in ("all", "throughput"):
             sizes = dict(particle_sizes=(32,), grid_sizes=(48,)) if quick else {}
             run_throughput(root=root, **sizes)

@@ -18,7 +18,7 @@ from expansion.core.errors import InputError
 from expansion.core.record import atomic_write
 from expansion.studies.bench.speed import pair_text
 from expansion.core.text import number
-from expansion.studies.bench.sweep import (EARLY, METHOD_LABEL, METRICS, RESOLVES, TARGETS, WINDOW, cheapest, load_reference,
+from expansion.studies.bench.sweep import (EARLY, label_of, METRICS, RESOLVES, TARGETS, WINDOW, cheapest, load_reference,
                                            pareto_front, read_csv, uncertainty)
 
 TITLES = {"err_early": f"early history error max |K/M - K_ref/M| / max K_ref/M over t/L <= {EARLY} (before the shocks)",
@@ -76,12 +76,12 @@ def pareto_table(rows: list[dict], metric: str, ref_err: float) -> list[str]:
                                           if ex else "; no estimate (the error levels off)"))
         finite = [r for r in rows if r["method"] == m and math.isfinite(r[metric])]
         best = min(finite, key=lambda r: r[metric]) if finite else None
-        md.append(f"| {METHOD_LABEL[m]} | " + " | ".join(cells) + " | "
+        md.append(f"| {label_of(m)} | " + " | ".join(cells) + " | "
                   + (f"{best[metric]:.2%} ({best['setting']}, n = {best['n']}) |" if best else "- |"))
     win = []
     for t in TARGETS:
         r = cheapest(rows, t, metric) if resolved[t] else None
-        win.append("not ranked" if not resolved[t] else f"**{METHOD_LABEL[r['method']]}** {_cell(r)}" if r
+        win.append("not ranked" if not resolved[t] else f"**{label_of(r['method'])}** {_cell(r)}" if r
                    else "none measured")
     md.append("| winner | " + " | ".join(win) + " | |")
     unresolved = [f"{t:.1%}" for t in TARGETS if not resolved[t]]
@@ -106,7 +106,7 @@ def plot(rows: list[dict], bands: dict, path: Path, metrics=("err_early", "err_h
                 pts = sorted((r for r in rows if r["method"] == m and r["setting"] == setting
                               and math.isfinite(r[metric]) and r[metric] > 0), key=lambda r: r["n"])
                 if pts:
-                    series[metric].append((f"{METHOD_LABEL[m]} {setting}", COLOURS.get(m, "k"),
+                    series[metric].append((f"{label_of(m)} {setting}", COLOURS.get(m, "k"),
                                            [p[metric] for p in pts], [p["wall_s"] for p in pts]))
         f = pareto_front(rows, metric)
         front[metric] = ([p[metric] for p in f], [p["wall_s"] for p in f])
@@ -354,7 +354,7 @@ def sweep_md(bench: Path, csv_path: Path) -> list[str]:
            "status | reused |", "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     pct = lambda v: "-" if not math.isfinite(v) else f"{v:.2%}"
     for r in rows:
-        md.append(f"| {METHOD_LABEL[r['method']]} | {r['setting']} | {r['n']} | {r['steps']} | {r['wall_s']:.3g} | "
+        md.append(f"| {label_of(r['method'])} | {r['setting']} | {r['n']} | {r['steps']} | {r['wall_s']:.3g} | "
                   f"{pct(r['err_early'])} | {pct(r['err_hist'])} | {pct(r['err_kmax'])} | {pct(r['err_tmax'])} | {pct(r['err_kmin'])} | "
                   f"{pct(r['err_tmin'])} | {r['status']} | {'yes' if r['reused'] else 'no'} |")
     return md + [""]

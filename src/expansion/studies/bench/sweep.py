@@ -52,12 +52,19 @@ METRICS = {"err_early": "early", "err_hist": "history", "err_tmax": "t_max", "er
            "err_kmin": "K_min"}
 REF_KEYS = {"err_tmax": "t_max_L", "err_kmax": "K_max_M", "err_tmin": "t_min_L", "err_kmin": "K_min_M"}
 METHOD_LABEL = {"spam": "SPAM", "spam_m": "SPAM_M", "euler": "Euler", "lagrange": "Lagrange", "fv": "fv"}
+PLUGIN_SIZES = {"grid": (12, 24, 48, 96, 192), "particles": (16, 32, 64, 128)}
+
+
+def label_of(method: str) -> str:
+    """A method's name in the tables: the built-in ones as the paper writes them, a plugin's own label."""
+    return METHOD_LABEL.get(method) or api.get(method).label
 
 
 # -- the sweep -------------------------------------------------------------------------
 
-def sweep_points(quick: bool = False) -> list[dict]:
-    """(method, n, params, setting) of every point; ``quick``: the sizes that take seconds."""
+def sweep_points(quick: bool = False, methods: tuple = ()) -> list[dict]:
+    """(method, n, params, setting) of every point; ``quick``: the sizes that take seconds;
+    ``methods``: only these methods' points (a plugin's: PLUGIN_SIZES, its default settings)."""
     pts = []
 
     def add(method, sizes, setting, **params):
@@ -76,6 +83,11 @@ def sweep_points(quick: bool = False) -> list[dict]:
     add("lagrange", (24, 48, 96, 192), "cfl 0.3", cfl=0.3)
     add("lagrange", (48, 96, 192), "no limiter", limiter="none")
     add("fv", (12, 24, 48, 96, 192), "cfl 0.8")
+    for name in methods:
+        if name not in METHOD_LABEL:
+            add(name, PLUGIN_SIZES[api.layout(name)], "defaults")
+    if methods:
+        pts = [p for p in pts if p["method"] in methods]
     return pts
 
 
@@ -197,26 +209,28 @@ def _row(pt: dict, rec, reused: bool, ref: dict, root: Path) -> dict:
 
 def run_sweep(root: str | os.PathLike = "results", quick: bool = False, force: bool = False,
               reference_data: dict | None = None, points: list[dict] | None = None, stale: bool = False,
-              rerun: tuple = (), out=print) -> tuple[list[dict], dict]:
+              rerun: tuple = (), out=print, methods: tuple = ()) -> tuple[list[dict], dict]:
     """Run (or reuse) the sweep; write bench.csv; return (rows, reference). Every row's errors are
     computed here, against the reference of now, reused runs included; ``stale``: see :func:`run_point`;
     ``rerun``: methods whose points run again (``force`` for them alone)."""
-    unknown = set(rerun) - set(METHOD_LABEL)
+    unknown = set(rerun) - set(api.methods())
     if unknown:
-        raise InputError(f"unknown method(s) to rerun: {', '.join(sorted(unknown))}; choose from {', '.join(METHOD_LABEL)}")
+        raise InputError(f"unknown method(s) to rerun: {', '.join(sorted(unknown))}; choose from {', '.join(api.methods())}")
     root = Path(root)
     ref = reference_data if reference_data is not None else load_reference()
     out(f"reference: the continuum from fv levels {ref['levels']}; its uncertainty: history "
         f"{ref['history_err']:.3%} of max K/M, K_max/M {uncertainty(ref, 'err_kmax'):.3%}, "
         f"t_max/L {uncertainty(ref, 'err_tmax'):.3%}")
-    pts = points if points is not None else sweep_points(quick)
+    for name in methods:
+        api.get(name)                  # an unknown or broken method: one line, before any run
+    pts = points if points is not None else sweep_points(quick, methods)
     rows = []
     start = time.perf_counter()
     for i, pt in enumerate(pts, 1):
         rec, reused = run_point(pt, root, force or pt["method"] in rerun, stale)
         row = _row(pt, rec, reused, ref, root)
         rows.append(row)
-        out(f"[{i}/{len(pts)}] {METHOD_LABEL[pt['method']]} {pt['setting']} n = {pt['n']}: "
+        out(f"[{i}/{len(pts)}] {label_of(pt['method'])} {pt['setting']} n = {pt['n']}: "
             f"history {row['err_hist']:.2%}, K_max {row['err_kmax']:.2%}, t_max {row['err_tmax']:.2%}, "
             f"{row['wall_s']:.1f} s{' (reused)' if reused else ''}")
     bench = root / "bench"
