@@ -36,7 +36,7 @@ from expansion.core.reference import KEYS, paper_row
 from expansion.core.scene import Scene
 from expansion.methods import Method, all_methods, get, plugin_errors  # noqa: F401 (plugin_errors re-exported)
 from expansion.methods.lammps.decks import write_data
-from expansion.methods.lammps.runner import LammpsUnavailable, mpi_rank  # noqa: F401 (re-exported)
+from expansion.methods.lammps.runner import LammpsUnavailable, mpi_finalize, mpi_rank  # noqa: F401 (re-exported)
 
 SCHEMA = "expansion.summary/1"   # docs/outputs.md: every key of summary.json
 UNITS = dict(length="Lucy range h = 6 (particles); zone width 1 (grids)", mass="particle mass m = 1",

@@ -474,6 +474,7 @@ def main(argv=None) -> int:
     finally:
         signal.signal(signal.SIGTERM, previous)
         warnings.showwarning = old_show
+        api.mpi_finalize()     # under mpirun: every rank ends MPI before it exits
 
 
 if __name__ == "__main__":

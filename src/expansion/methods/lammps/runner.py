@@ -90,6 +90,27 @@ def lammps_version() -> str:
         lmp.close()
 
 
+_LIB = None   # the LAMMPS library of the last session closed
+
+
+def mpi_size() -> int:
+    """The number of MPI ranks of this run (mpich's PMI_SIZE), 1 otherwise."""
+    for var in ("PMI_SIZE", "OMPI_COMM_WORLD_SIZE"):
+        if var in os.environ:
+            return int(os.environ[var])
+    return 1
+
+
+def mpi_finalize() -> None:
+    """End MPI in a process that ran LAMMPS on several ranks, once, at its end. A rank that left
+    without MPI_Finalize let mpiexec kill the other ranks still shutting down (exit 9, "BAD
+    TERMINATION ... Killed (signal 9)"), in about one run in five, after the results were written."""
+    global _LIB
+    if _LIB is not None and mpi_size() > 1:
+        _LIB.lammps_mpi_finalize()
+        _LIB = None
+
+
 def mpi_rank() -> int:
     """This process's MPI rank under mpirun (mpich's PMI_RANK), 0 otherwise."""
     for var in ("PMI_RANK", "OMPI_COMM_WORLD_RANK"):
@@ -262,8 +283,10 @@ class LammpsSession:
         return v + self._dtfm() * self._gather("f") if self._in_hook else v
 
     def close(self) -> None:
+        global _LIB
         lmp = getattr(self, "lmp", None)
         if lmp is not None:
+            _LIB = lmp.lib          # for mpi_finalize, after the last instance is gone
             lmp.close()
             self.lmp = None
 
