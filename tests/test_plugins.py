@@ -133,3 +133,15 @@ def test_a_plugin_has_table1_rows_and_bench_points(plugins, tmp_path, monkeypatc
     rows, _ = bench_sweep.run_sweep(tmp_path, points=pts[:2], out=lambda *a: None)
     assert [r["method"] for r in rows] == ["rusanov", "rusanov"] and all(r["status"] == "ok" for r in rows)
     assert "| Rusanov |" in "\n".join(bench_report.pareto_table(rows, "err_hist", 0.001))
+
+
+def test_a_plugin_has_envelope_rows(plugins, tmp_path):
+    plugins({"rusanov": lambda: _rusanov().METHOD})
+    from expansion.studies import envelope
+    got = envelope.rows(methods=("rusanov",))
+    assert {r["method"] for r in got} == {"rusanov"} and {r["kind"] for r in got} == {"first-min", "10tau"}
+    small = [r for r in got if r["n"] <= 24]
+    import unittest.mock as mock
+    with mock.patch.object(envelope, "rows", lambda full=False, methods=(): [dict(r) for r in small]):
+        text = envelope.run_envelope(root=str(tmp_path), jobs=1, out=lambda *a: None, methods=("rusanov",)).read_text()
+    assert "| rusanov | 24 | 10tau/ran | ok |" in text

@@ -61,7 +61,7 @@ def test_envelope_writes_its_table_from_the_runs_and_reuses_finished_rows(tmp_pa
     from expansion.studies import envelope
     small = [dict(method="lagrange", params={}, n=12, kind="first-min", layout="grid"),
              dict(method="euler", params={"eta": 0.05}, n=12, kind="10tau", layout="grid")]
-    monkeypatch.setattr(envelope, "rows", lambda full=False: [dict(r) for r in small])
+    monkeypatch.setattr(envelope, "rows", lambda full=False, methods=(): [dict(r) for r in small])
     lines = []
     path = envelope.run_envelope(root=str(tmp_path), jobs=1, out=lines.append)
     text = path.read_text()

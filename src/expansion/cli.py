@@ -197,6 +197,8 @@ def _add_studies(sub) -> None:
     st.add_argument("--reuse-stale", action="store_true",
                     help="envelope, disorder: reuse finished rows of other code versions too")
     st.add_argument("--jobs", type=_integer, default=2, help="envelope: rows run at once [2]")
+    st.add_argument("--methods", default="", metavar="NAMES",
+                    help="envelope: only these methods' rows (a plugin's too) [every built-in method]")
 
 
 def methods_listing() -> str:
@@ -408,7 +410,7 @@ def _dispatch(args, rest) -> int:
             run_failure(root=args.root, n=args.n, out=lambda line: print(line, flush=True))
         elif args.part == "envelope":
             run_envelope(root=args.root, full=args.full, jobs=args.jobs, force=args.force, stale=args.reuse_stale,
-                         out=lambda line: print(line, flush=True))
+                         out=lambda line: print(line, flush=True), methods=_names(args.methods))
         else:
             run_stress(root=args.root, part=args.part)
     elif args.command == "bench":

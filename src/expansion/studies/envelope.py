@@ -48,10 +48,14 @@ def scene(kind: str) -> Scene:
                  quantities=QUANTITIES, k_every=4)
 
 
-def rows(full: bool = False) -> list[dict]:
-    """Every row of the envelope (``full``) or its quick subset."""
+def rows(full: bool = False, methods: tuple = ()) -> list[dict]:
+    """Every row of the envelope (``full``) or its quick subset; ``methods``: only these methods' rows,
+    a plugin's (with its defaults) among them."""
     out = []
-    for method, params in SERIES:
+    series = list(SERIES) + [(m, {}) for m in methods if m not in {s[0] for s in SERIES}]
+    if methods:
+        series = [s for s in series if s[0] in methods]
+    for method, params in series:
         layout = api.layout(method)
         sizes = PARTICLE_SIZES if layout == "particles" else GRID_SIZES
         kinds = [("first-min", n) for n in sizes] + [("10tau", n) for n in LONG[layout]]
@@ -107,10 +111,10 @@ def _stopped(rec) -> str:
 
 
 def run_envelope(root: str = "results", full: bool = False, jobs: int = 2, force: bool = False,
-                 stale: bool = False, out=print) -> Path:
+                 stale: bool = False, out=print, methods: tuple = ()) -> Path:
     """Run (or reuse) the rows, write results/stress/ENVELOPE.md and envelope.csv."""
     root_p = Path(root)
-    todo = rows(full)
+    todo = rows(full, methods)
     start = time.perf_counter()
     done = []
 
