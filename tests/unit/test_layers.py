@@ -136,6 +136,14 @@ def test_the_cli_and_the_methods_do_not_import_pyro_or_matplotlib():
     assert out.strip() == "[]"
 
 
+def _fresh_python(code: str, **env) -> list[str]:
+    """The words ``code`` prints in a fresh interpreter without the user's OMP_WAIT_POLICY and
+    NUMBA_THREADING_LAYER (``env``: set these instead)."""
+    base = {k: v for k, v in os.environ.items() if k not in ("OMP_WAIT_POLICY", "NUMBA_THREADING_LAYER")}
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=dict(base, **env),
+                          check=True).stdout.split()
+
+
 def test_import_changes_nothing_and_configure_sets_what_the_kernels_need():
     # issue 29: `import expansion` set OMP_WAIT_POLICY, numba's threading layer and an LLVM option and
     # touched sys.meta_path; now the import leaves the process alone and configure() (which every run
@@ -147,12 +155,8 @@ def test_import_changes_nothing_and_configure_sets_what_the_kernels_need():
             "      'numba.np.arraymath' in sys.modules)\n"
             "expansion.configure()\n"
             "print(os.environ['OMP_WAIT_POLICY'], numba.config.THREADING_LAYER, list(sys.meta_path) == path)\n")
-    env = {k: v for k, v in os.environ.items() if k not in ("OMP_WAIT_POLICY", "NUMBA_THREADING_LAYER")}
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True).stdout
-    assert out.split() == ["True", "True", "True", "False", "PASSIVE", "workqueue", "True"]
-    env.update(OMP_WAIT_POLICY="ACTIVE", NUMBA_THREADING_LAYER="omp")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True).stdout
-    assert out.split()[-3:] == ["ACTIVE", "omp", "True"]
+    assert _fresh_python(code) == ["True", "True", "True", "False", "PASSIVE", "workqueue", "True"]
+    assert _fresh_python(code, OMP_WAIT_POLICY="ACTIVE", NUMBA_THREADING_LAYER="omp")[-3:] == ["ACTIVE", "omp", "True"]
 
 
 def test_a_run_configures_the_process_before_its_first_kernel():
@@ -161,9 +165,7 @@ def test_a_run_configures_the_process_before_its_first_kernel():
             "print(runtime.configured())\n"
             "expansion.run('euler', 12, scene=expansion.Scene.table1().with_(t_end=1.0), save=False)\n"
             "print(runtime.configured(), os.environ['OMP_WAIT_POLICY'], numba.config.THREADING_LAYER)\n")
-    env = {k: v for k, v in os.environ.items() if k not in ("OMP_WAIT_POLICY", "NUMBA_THREADING_LAYER")}
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True).stdout
-    assert out.split() == ["False", "True", "PASSIVE", "workqueue"]
+    assert _fresh_python(code) == ["False", "True", "PASSIVE", "workqueue"]
 
 
 def test_numba_loads_without_scipy_linalg_and_np_dot_still_compiles():

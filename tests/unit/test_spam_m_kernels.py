@@ -25,9 +25,10 @@ def _reference(x, v, e, alpha, beta, eps):
     coef = (e / rho)[:, None] + (e / rho)[None, :] + Pi
     a = -(coef[..., None] * grad).sum(1)
     edot = 0.5 * (coef * (vij * grad).sum(-1)).sum(1)
+    edot_own = (((e / rho)[:, None] + 0.5 * Pi) * (vij * grad).sum(-1)).sum(1)   # the "own" split
     xsph = eps * ((w / (0.5 * (rho[:, None] + rho[None, :])))[..., None] * (-vij)).sum(1)
     smoothed = (w[..., None] * v[None, :, :]).sum(1) / w.sum(1)[:, None] - v
-    return rho, a, edot, xsph, smoothed
+    return rho, a, edot, xsph, smoothed, edot_own
 
 
 @pytest.fixture
@@ -145,18 +146,7 @@ def test_own_energy_split_matches_its_direct_sum_and_conserves_the_same_total(cl
     a_sym, ed_sym, _ = (r.copy() for r in vl.rates(x, v, rho, e, 1.0, 2.0, "xsph", energy="symmetric"))
     a_own, ed_own, _ = (r.copy() for r in vl.rates(x, v, rho, e, 1.0, 2.0, "xsph", energy="own"))
     np.testing.assert_array_equal(a_own, a_sym)                  # the forces do not change
-    d = x[:, None, :] - x[None, :, :]
-    r = np.sqrt((d ** 2).sum(-1))
-    with np.errstate(invalid="ignore", divide="ignore"):
-        grad = np.where(r[..., None] > 0, kernels.lucy_dwdr(r, H)[..., None] * d / r[..., None], 0.0)
-    vij = v[:, None, :] - v[None, :, :]
-    vr = (vij * d).sum(-1)
-    mu = H * vr / (r ** 2 + 0.01 * H * H)
-    c = np.sqrt(2 * e)
-    Pi = np.where(vr < 0, (-0.5 * (c[:, None] + c[None, :]) * mu + 2.0 * mu ** 2)
-                  / (0.5 * (rho[:, None] + rho[None, :])), 0.0)
-    direct = (((e / rho)[:, None] + 0.5 * Pi) * (vij * grad).sum(-1)).sum(1)
-    np.testing.assert_allclose(ed_own, direct, rtol=1e-9, atol=1e-14)
+    np.testing.assert_allclose(ed_own, _reference(x, v, e, 1.0, 2.0, 1.0)[5], rtol=1e-9, atol=1e-14)
     # the same total: sum edot = -sum v.a in both splits
     assert abs(ed_own.sum() - ed_sym.sum()) < 1e-12 * np.abs(ed_sym).sum()
     assert abs((v * a_own).sum() + ed_own.sum()) < 1e-12 * np.abs(v * a_own).sum()

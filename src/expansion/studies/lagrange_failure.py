@@ -20,7 +20,7 @@ import numpy as np
 
 import expansion.api as api
 import expansion.plotting as plotting
-from expansion.core.mesh import corner_quality
+from expansion.core.mesh import area_and_gradient, corner_quality
 from expansion.core.problem import Problem
 from expansion.core.provenance import git, machine
 from expansion.core.record import atomic_write
@@ -57,7 +57,7 @@ def zone_report(s, frame) -> dict:
     e = frame["e"]
     i, j = np.unravel_index(np.argmin(e), e.shape)
     kappa, jac = corner_quality(C)
-    A = 0.5 * np.sum(C[..., 0] * np.roll(C[..., 1], -1, 0) - np.roll(C[..., 0], -1, 0) * C[..., 1], axis=0)
+    A, _ = area_and_gradient(C)
     edges = [np.hypot(*(C[(k + 1) % 4, i, j] - C[k, i, j])) for k in range(4)]
     centre = C[:, i, j].mean(axis=0)
     return dict(zone=(int(i), int(j)), centre=centre, e=float(e[i, j]), A=float(A[i, j]),

@@ -42,6 +42,8 @@ import math
 import numba as nb
 import numpy as np
 
+from expansion.core.mesh import Mesh
+
 MAX_OUTFLOW = 0.5      # a sub-move may take at most this fraction of a zone's area from it
 MAX_SUBCYCLES = 16     # a move that needs more sub-moves is shortened
 _DI = np.array([1, -1, 0, 0])   # the four logical neighbours: +i, -i, +j, -j
@@ -443,24 +445,16 @@ def _dual(D, ia, ja, ib, jb, fx, fy, u, Gu, X, L, P, Kadv):
 
 @nb.njit(inline="always", **JIT)
 def _node_mass_at(M, i, j):
+    """A node's mass: a quarter of each of its four zones, summed in :func:`node_mass`'s order."""
     n = M.shape[0]
     im, jm = (i - 1) % n, (j - 1) % n
-    return 0.25 * ((M[i, j] + M[im, j]) + (M[im, jm] + M[i, jm]))
-
-
-@nb.njit(**JIT)
-def _node_mass(M):
-    n = M.shape[0]
-    m = np.empty((n, n))
-    for i in range(n):
-        for j in range(n):
-            m[i, j] = _node_mass_at(M, i, j)
-    return m
+    return 0.25 * M[i, j] + 0.25 * M[im, j] + 0.25 * M[im, jm] + 0.25 * M[i, jm]
 
 
 def node_mass(M: np.ndarray) -> np.ndarray:
-    """Node masses (n, n) from zone masses M (n, n): a quarter of each of a node's four zones."""
-    return _node_mass(M)
+    """Node masses (n, n) from zone masses M (n, n): the mesh's own gather of a quarter of each zone."""
+    n = M.shape[0]
+    return Mesh.gather(np.broadcast_to(0.25 * M[None, ..., None], (4, n, n, 1)))[..., 0]
 
 
 def step(X, u, e, M, L, flagged, sweeps=2, order=2):
