@@ -22,7 +22,7 @@ from expansion.core import runtime
 from expansion.core.errors import ExpansionWarning, InputError
 from expansion.core.record import to_json
 from expansion.core.reference import comparison_lines
-from expansion.core.scene import SCENES, Scene
+from expansion.core.scene import DUMP_FORMATS, SCENES, Scene
 from expansion.core.text import number
 from expansion.methods.lammps.runner import LammpsUnavailable, mpi_rank
 from expansion.studies.bench.main import run_bench
@@ -125,7 +125,11 @@ def _add_run(sub) -> None:
     r.add_argument("--t-end", type=_number, default=None,
                    help="run to this time (time units) instead of the scene's stop rule")
     r.add_argument("--dump-every", type=_number, default=None,
-                   help="write a LAMMPS dump (traj.lammpsdump.gz) every DT time units (particle methods)")
+                   help="write a trajectory frame every DT time units (particle methods; see --dump-format)")
+    r.add_argument("--dump-format", choices=DUMP_FORMATS, default=None,
+                   help=f"h5md: traj.h5md, written by the driver through MDAnalysis's H5MD writer (single "
+                   f"precision, read fast); lammps: LAMMPS's gzip text dump traj.lammpsdump.gz, as plain lmp "
+                   f"writes it (double precision columns) [{Scene(name='x').dump_format}]")
     r.add_argument("--checkpoint-every", type=_number, default=None,
                    help="save a checkpoint every T time units beside the results folder (every method)")
     r.add_argument("--resume", action="store_true",
@@ -172,6 +176,10 @@ def _add_studies(sub) -> None:
     t1.add_argument("--force", action="store_true", help="rerun rows whose results exist")
     t1.add_argument("--reuse-stale", action="store_true", help="reuse finished rows of other code versions too")
     t1.add_argument("--jobs", type=_integer, default=2, help="rows run at once [2]")
+    t1.add_argument("--scheduler", default=None, metavar="ADDRESS", help="run the rows on the Dask cluster of this scheduler (tcp://HOST:PORT; `local`: a LocalCluster of --jobs one-thread workers); results are written here (docs/cluster.md)")
+    t1.add_argument("--mpi-ranks", type=_integer, default=None, metavar="K",
+                    help="every particle row on K MPI ranks (LAMMPS's own MPI, one thread each) "
+                    "[1; the --extended 512^2 rows 2]")
     t1.add_argument("--root", default="results", help="results folder [results]")
     fg = sub.add_parser("figures", help="regenerate the paper's figures into results/figures (PNG) and REPORT.md",
                         description="Figs. 1 and 3-8 and a convergence plot into results/figures/, and the generated "
@@ -196,7 +204,10 @@ def _add_studies(sub) -> None:
     st.add_argument("--force", action="store_true", help="envelope: rerun rows whose results exist")
     st.add_argument("--reuse-stale", action="store_true",
                     help="envelope, disorder: reuse finished rows of other code versions too")
-    st.add_argument("--jobs", type=_integer, default=2, help="envelope: rows run at once [2]")
+    st.add_argument("--jobs", type=_integer, default=2, help="envelope, disorder: rows run at once [2]")
+    st.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                    help="envelope, disorder: run the rows on the Dask cluster of this scheduler "
+                    "(tcp://HOST:PORT, or `local`); results are written here (docs/cluster.md)")
     st.add_argument("--methods", default="", metavar="NAMES",
                     help="envelope: only these methods' rows (a plugin's too) [every built-in method]")
 
@@ -236,8 +247,13 @@ def _add_bench(sub) -> None:
                         "Writes results/bench/bench.csv, throughput.json, pareto.png and BENCH.md. Finished points "
                         "of the same code are reused.")
     bn.add_argument("--root", default="results", help="results folder [results]")
-    bn.add_argument("--part", choices=("all", "sweep", "throughput", "viscosity", "speed", "mdanalysis", "busy", "defaults", "cfl"), default="all",
-                    help="what to measure [all]; defaults: the particle time step and cadence; cfl: Lagrange's CFL number")
+    bn.add_argument("--part", choices=("all", "sweep", "throughput", "viscosity", "speed", "mdanalysis", "busy", "defaults", "cfl", "trajectory", "per-step", "cluster"),
+                    default="all",
+                    help="what to measure [all]; defaults: the particle time step and cadence; cfl: Lagrange's CFL number; "
+                    "trajectory: the text dump and the H5MD file against the in-situ K(t), at 16 384 and 65 536 atoms; "
+                    "per-step (also in speed): SPAM against plain lmp and SPAM_M against SPAM per step, start-up excluded; "
+                    "cluster (not in all): Table I (--quick: its quick rows) on the process pool, a Dask LocalCluster and two "
+                    "dask worker processes on 127.0.0.1, back to back")
     bn.add_argument("--quick", action="store_true",
                     help="only the points that take seconds (N <= 32^2, V <= 48^2) and small throughput sizes")
     bn.add_argument("--force", action="store_true", help="rerun sweep points whose results exist")
@@ -250,6 +266,9 @@ def _add_bench(sub) -> None:
     bn.add_argument("--report-only", action="store_true", help="rewrite BENCH.md and pareto.png from the files")
     bn.add_argument("--methods", default="", metavar="NAMES",
                     help="sweep: only these methods' points (a plugin's: grids 12^2-192^2 with its defaults)")
+    bn.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                    help="sweep: run the points on the Dask cluster of this scheduler (tcp://HOST:PORT, or `local`); "
+                    "each point's wall time is then its worker's (docs/cluster.md)")
     bn.add_argument("--ship", action="store_true",
                     help="copy results/bench/bench.csv into the package as the front `advise` uses on a fresh clone, "
                     "with this machine and its calibration timings (for the package's maintainers)")
@@ -272,6 +291,9 @@ def _add_reference(sub) -> None:
                     help="do not run unfinished levels: each contributes the history its checkpoint holds so far "
                     "(the extrema and the pre-shock history it covers; the rest of the curve comes from the "
                     "finished levels), e.g. while the 1024^2 level runs in the background")
+    rf.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                    help="run the missing levels on the Dask cluster of this scheduler (tcp://HOST:PORT, or `local`), "
+                    "each from t = 0 (docs/cluster.md)")
     rf.add_argument("--show", action="store_true", help="print the shipped reference's extrema and provenance")
     rf.add_argument("--json", action="store_true", help="with --show: one JSON object")
     sub.add_parser("warmup", help="compile every numba kernel into the on-disk cache (make setup runs it)",
@@ -318,8 +340,10 @@ def cmd_run(args, rest) -> int:
     scene = Scene.named(args.scene)
     if args.t_end is not None:
         scene = scene.with_(t_end=args.t_end)
+    if args.dump_format is not None and args.dump_every is None:
+        raise InputError("--dump-format needs --dump-every")
     if args.dump_every is not None:
-        scene = scene.with_(dump_every=args.dump_every)
+        scene = scene.with_(dump_every=args.dump_every, dump_format=args.dump_format or scene.dump_format)
     if args.checkpoint_every is not None:
         scene = scene.with_(checkpoint_every=args.checkpoint_every)
     if args.k_every is not None:
@@ -377,7 +401,7 @@ def cmd_reference(args) -> int:
     except ValueError:
         raise InputError(f"--levels must be comma-separated integers, got {args.levels!r}") from None
     reference_study.run_reference(args.root, levels, install=args.install, stale=args.reuse_stale, partial=args.partial,
-                                  out=lambda line: print(line, flush=True))   # a log that shows while hours pass
+                                  out=lambda line: print(line, flush=True), scheduler=args.scheduler)   # a log that shows while hours pass
     return EXIT_OK
 
 
@@ -387,7 +411,7 @@ def cmd_bench(args) -> int:
         return EXIT_OK
     rerun = tuple(m for m in args.rerun.split(",") if m)
     report = run_bench(args.root, part=args.part, quick=args.quick, force=args.force, report_only=args.report_only,
-                       stale=args.reuse_stale, rerun=rerun, methods=_names(args.methods))
+                       stale=args.reuse_stale, rerun=rerun, methods=_names(args.methods), scheduler=args.scheduler)
     print(f"report: {report}")
     return EXIT_OK
 
@@ -401,16 +425,18 @@ def _dispatch(args, rest) -> int:
         return cmd_lattice(args)
     if args.command == "table1":
         run_table(root=args.root, quick=args.quick, force=args.force, jobs=args.jobs, stale=args.reuse_stale,
-                  extended=args.extended, paste_into=args.paste, methods=_names(args.methods))
+                  extended=args.extended, paste_into=args.paste, methods=_names(args.methods),
+                  scheduler=args.scheduler, mpi_ranks=args.mpi_ranks, out=lambda line: print(line, flush=True))
     elif args.command == "stress":
         if args.part == "disorder":
             run_disorder(root=args.root, full=args.full, jobs=args.jobs, stale=args.reuse_stale,
-                         out=lambda line: print(line, flush=True))
+                         out=lambda line: print(line, flush=True), scheduler=args.scheduler)
         elif args.part == "lagrange-failure":
             run_failure(root=args.root, n=args.n, out=lambda line: print(line, flush=True))
         elif args.part == "envelope":
             run_envelope(root=args.root, full=args.full, jobs=args.jobs, force=args.force, stale=args.reuse_stale,
-                         out=lambda line: print(line, flush=True), methods=_names(args.methods))
+                         out=lambda line: print(line, flush=True), methods=_names(args.methods),
+                         scheduler=args.scheduler)
         else:
             run_stress(root=args.root, part=args.part)
     elif args.command == "bench":

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from expansion.studies import table1
-from expansion.core import convergence
+from expansion.core import convergence, pool
 from expansion import plotting
 from expansion.core.scene import Scene
 import expansion.api as api
@@ -89,7 +89,7 @@ def test_figure_writers_draw_the_data_they_are_given(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.png", "b.png", "c.png", "d.png", "m.png"]  # no temp files
 
 
-def _sleepy(row, threads=None):
+def _sleepy(row, root=None, threads=None):
     import time as _t
     start = _t.time()
     if "barrier" in row:   # returns only once the other row holding it runs too
@@ -106,6 +106,9 @@ def _rows():
             dict(label="G", method="euler", n=48, layout="grid", params={}, sleep=0.3)]
 
 
+_SLEEPY = pool.Rows(run=_sleepy, folder=None, read=None)
+
+
 def test_schedule_runs_one_row_per_core_costliest_first_particle_rows_on_one_thread():
     import multiprocessing
     rows = _rows()
@@ -117,7 +120,7 @@ def test_schedule_runs_one_row_per_core_costliest_first_particle_rows_on_one_thr
             if (r["label"], r["n"]) in {("P", 128), ("G", 192)}:
                 r["barrier"] = barrier
         got = []
-        table1.schedule(rows, 2, _sleepy, lambda r, meta: got.append((r, meta)))
+        pool.run_rows(rows, _SLEEPY, None, lambda r, meta: got.append((r, meta)), jobs=2)
     assert len(got) == 5
     spans = {(r["label"], r["n"]): (m["start"], m["end"]) for r, m in got}
     costliest = [spans[("P", 128)][0], spans[("G", 192)][0]]
@@ -132,7 +135,7 @@ def test_schedule_runs_one_row_per_core_costliest_first_particle_rows_on_one_thr
 
 def test_schedule_with_one_job_runs_the_rows_in_turn_with_their_default_threads():
     got = []
-    table1.schedule(_rows(), 1, _sleepy, lambda r, meta: got.append((r, meta)))
+    pool.run_rows(_rows(), _SLEEPY, None, lambda r, meta: got.append((r, meta)), jobs=1)
     assert [r["n"] for r, _ in got] == [128, 192, 64, 96, 48]   # costliest first
     assert all(m["threads"] is None for _, m in got)
     spans = [(m["start"], m["end"]) for _, m in got]

@@ -38,6 +38,19 @@ def code_hash() -> str:
 
 
 @functools.lru_cache(maxsize=1)
+def source_hash() -> str:
+    """sha256 (first 16 hex digits) of every source file of the package and the LAMMPS decks: what a
+    cluster worker must share with its client (the studies that run there included)."""
+    h = hashlib.sha256()
+    decks = REPO / "lammps_inputs"
+    files = sorted(PACKAGE.rglob("*.py")) + (sorted(decks.glob("*")) if decks.is_dir() else [])
+    for f in files:
+        h.update(str(f.relative_to(REPO if f.is_relative_to(REPO) else f.parent)).encode())
+        h.update(f.read_bytes())
+    return h.hexdigest()[:16]
+
+
+@functools.lru_cache(maxsize=1)
 def git() -> dict:
     """The checkout's commit and whether the run sources differ from it (None outside git)."""
     def call(*args):

@@ -19,7 +19,6 @@ Output: results/stress/DISORDER.md, disorder.csv, disorder.png (onset t/L agains
 """
 from __future__ import annotations
 
-import functools
 import math
 import time
 from pathlib import Path
@@ -28,9 +27,10 @@ import numpy as np
 
 import expansion.api as api
 import expansion.plotting as plotting
+from expansion.core import pool
 from expansion.core.problem import Problem
 from expansion.core.provenance import git, machine
-from expansion.core.record import atomic_write, write_csv
+from expansion.core.record import Record, atomic_write, write_csv
 from expansion.core.scene import Scene
 from expansion.core.text import number
 from expansion.studies import table1
@@ -53,7 +53,7 @@ def rows(full: bool = False) -> list[dict]:
     def add(variant, method, n, params=None, problem=None):
         if full or n <= QUICK_MAX:
             out.append(dict(variant=variant, method=method, n=n, params=params or {}, problem=problem or {},
-                            layout="particles", mpi=n in table1.EXTENDED["particles"]))
+                            layout="particles", mpi=table1.MPI_RANKS if n in table1.EXTENDED["particles"] else 0))
 
     for n in SIZES:
         add("SPAM, dt 0.2, table", "spam", n)
@@ -110,6 +110,10 @@ def _run(row: dict, root: str, threads: int | None = None) -> dict:
     return _summary(rec)
 
 
+def _read(row: dict, out: Path) -> dict:
+    return _summary(Record.load(out))
+
+
 def _summary(rec) -> dict:
     if rec is None:
         return dict(status="no result", wall_s=None, L=None)
@@ -118,7 +122,11 @@ def _summary(rec) -> dict:
                 **onset(rec.t, rec["K"], rec["K_particles"], m["L"]))
 
 
-def run_disorder(root: str = "results", full: bool = False, jobs: int = 2, stale: bool = False, out=print) -> Path:
+ROWS = pool.Rows(run=_run, folder=_folder, read=_read)
+
+
+def run_disorder(root: str = "results", full: bool = False, jobs: int = 2, stale: bool = False, out=print,
+                 scheduler: str | None = None) -> Path:
     """Run (or reuse) the rows; write results/stress/DISORDER.md, disorder.csv, disorder.png."""
     root_p = Path(root)
     todo = rows(full)
@@ -140,7 +148,7 @@ def run_disorder(root: str = "results", full: bool = False, jobs: int = 2, stale
             report(r, _summary(rec), True)
         else:
             pending.append(r)
-    table1.schedule(pending, max(1, jobs), functools.partial(_run, root=root), report)
+    pool.run_rows(pending, ROWS, root, report, jobs=max(1, jobs), scheduler=scheduler, out=out)
     order = {id(r): i for i, r in enumerate(todo)}
     done.sort(key=lambda r: order[id(r)])
     return _write(done, root_p / "stress", time.perf_counter() - start, full, out)

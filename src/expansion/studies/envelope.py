@@ -15,18 +15,17 @@ reused, as Table I's rows are.
 """
 from __future__ import annotations
 
-import functools
 import time
 from pathlib import Path
 
 import numpy as np
 
 import expansion.api as api
+from expansion.core import pool
 from expansion.core.provenance import git, machine
-from expansion.core.record import atomic_write, write_csv
+from expansion.core.record import Record, atomic_write, write_csv
 from expansion.core.scene import Scene
 from expansion.core.text import cell
-from expansion.studies.table1 import schedule
 
 QUANTITIES = ("K", "K_particles", "energy", "momentum", "mass", "health", "dissipation")
 GRID_SIZES = (12, 24, 48, 96, 192, 384)
@@ -110,8 +109,15 @@ def _stopped(rec) -> str:
     return f"{where}: end time reached"
 
 
+def _read_row(row: dict, out: Path) -> dict:
+    return summarize(Record.load(out))
+
+
+ROWS = pool.Rows(run=_run_row, folder=folder, read=_read_row)
+
+
 def run_envelope(root: str = "results", full: bool = False, jobs: int = 2, force: bool = False,
-                 stale: bool = False, out=print, methods: tuple = ()) -> Path:
+                 stale: bool = False, out=print, methods: tuple = (), scheduler: str | None = None) -> Path:
     """Run (or reuse) the rows, write results/stress/ENVELOPE.md and envelope.csv."""
     root_p = Path(root)
     todo = rows(full, methods)
@@ -132,14 +138,14 @@ def run_envelope(root: str = "results", full: bool = False, jobs: int = 2, force
             report(r, summarize(rec), True)
         else:
             pending.append(r)
-    schedule(pending, max(1, jobs), functools.partial(_run_row, root=root), report)
+    pool.run_rows(pending, ROWS, root, report, jobs=max(1, jobs), scheduler=scheduler, out=out)
     order = {(r["method"], r["n"], r["kind"]): i for i, r in enumerate(todo)}
     done.sort(key=lambda r: order[(r["method"], r["n"], r["kind"])])
     wall = time.perf_counter() - start
-    return _write(done, root_p / "stress", wall, full, jobs, out)
+    return _write(done, root_p / "stress", wall, full, f"--scheduler {scheduler}" if scheduler else f"--jobs {jobs}", out)
 
 
-def _write(done: list[dict], folder: Path, wall: float, full: bool, jobs: int, out) -> Path:
+def _write(done: list[dict], folder: Path, wall: float, full: bool, where: str, out) -> Path:
     folder.mkdir(parents=True, exist_ok=True)
     table = [dict({k: r.get(k) for k in FIELDS}, params=api.get(r["method"]).tag(api.make_params(r["method"],
                                                                                              **r["params"])),
@@ -167,7 +173,7 @@ def _write(done: list[dict], folder: Path, wall: float, full: bool, jobs: int, o
     bad = [r for r in table if r["status"] != "ok"]
     md += ["", f"{len(table) - len(bad)} of {len(table)} rows ok"
            + (": stopped " + "; ".join(f"{r['params']} n = {r['n']} {r['run']}" for r in bad) if bad else "") + ".",
-           f"Wall time of this invocation: {wall:.0f} s with --jobs {jobs} (reused rows count nothing)."]
+           f"Wall time of this invocation: {wall:.0f} s with {where} (reused rows count nothing)."]
     path = atomic_write(folder / "ENVELOPE.md", lambda f: f.write("\n".join(md) + "\n"))
     out(f"wrote {path} and {folder / 'envelope.csv'} ({wall:.0f} s)")
     return path

@@ -58,7 +58,8 @@ from expansion.core.convergence import richardson_ladder
 from expansion.core import diagnostics as dg
 from expansion.core import provenance
 from expansion.core.errors import InputError
-from expansion.core.record import atomic_write
+from expansion.core import pool
+from expansion.core.record import Record, atomic_write
 from expansion.core import reference
 from expansion.core.reference import DATA, KEYS_L
 from expansion.core.scene import Scene
@@ -102,14 +103,17 @@ class Ticker:
         self.out(f"{self.label}: t = {t:.6g} of {t_total:.6g} ({t / t_total:.1%}), {left}")
 
 
-def run_ladder(root: Path, levels=LADDER, stale: bool = False, partial: bool = False, out=print) -> list:
+def run_ladder(root: Path, levels=LADDER, stale: bool = False, partial: bool = False, out=print,
+               scheduler: str | None = None) -> list:
     """The ladder's Records, run where missing (finest last: the costliest), reused where finished.
     A level interrupted earlier (by this command or by ``expansion run fv --scene reference``)
     continues from its checkpoint instead of starting again: at 1024^2 that is hours of work. A
     checkpoint of other settings is refused with a message, never removed. ``partial``: an
     unfinished level is not run; the history its checkpoint holds so far stands in for it (status
-    'partial'; a level with no checkpoint is left out)."""
-    recs = []
+    'partial'; a level with no checkpoint is left out). ``scheduler``: the missing levels run on a
+    Dask cluster (:func:`expansion.core.pool.run_rows`), each from t = 0 (a checkpoint here stays
+    here, untouched)."""
+    recs, remote = {}, []
     for n in sorted(levels):
         folder = level_folder(root, n)
         rec = api.finished(folder, "fv", Scene.reference(), stale=stale)
@@ -120,17 +124,44 @@ def run_ladder(root: Path, levels=LADDER, stale: bool = False, partial: bool = F
                 continue
             out(f"reference: fv n = {n} unfinished: its checkpoint's history to t/L = "
                 f"{rec.meta['t_end'] / rec.meta['L']:.4f} ({rec.meta['steps']} steps) gives the extrema it covers")
-            recs.append(rec)
+            recs[n] = rec
+            continue
+        if rec is None and scheduler:
+            remote.append(dict(method="fv", n=n, layout="grid"))
             continue
         if rec is None:
             resume = api.checkpoint_file(folder).exists()
             out(f"reference: {'resuming' if resume else 'running'} fv n = {n}"
                 f"{' from its checkpoint' if resume else ''} (the largest level takes hours here)")
-            rec = api.run("fv", n, scene=Scene.reference().with_(checkpoint_every=n / CHECKPOINTS), out=folder,
-                          resume=resume, progress=Ticker(f"reference: fv n = {n}", out))
-        recs.append(rec)
+            rec = api.run("fv", n, scene=_scene(n), out=folder, resume=resume,
+                          progress=Ticker(f"reference: fv n = {n}", out))
+        recs[n] = rec
         out(f"reference: fv n = {n}: {rec.meta['steps']} steps, {rec.meta['wall_s']:.0f} s")
-    return recs
+
+    def report(row, rec):
+        recs[row["n"]] = rec
+        out(f"reference: fv n = {row['n']} (on the cluster): {rec.meta['steps']} steps, {rec.meta['wall_s']:.0f} s")
+    pool.run_rows(remote, LEVELS, root, report, scheduler=scheduler, out=out)
+    return [recs[n] for n in sorted(recs)]
+
+
+def _scene(n: int) -> Scene:
+    return Scene.reference().with_(checkpoint_every=n / CHECKPOINTS)
+
+
+def _run_level(row: dict, root, threads: int | None = None):
+    return api.run("fv", row["n"], scene=_scene(row["n"]), out=level_folder(Path(root), row["n"]))
+
+
+def _level(root: Path, row: dict) -> Path:
+    return level_folder(root, row["n"])
+
+
+def _read(row: dict, folder: Path):
+    return Record.load(folder)
+
+
+LEVELS = pool.Rows(run=_run_level, folder=_level, read=_read)
 
 
 def on_grid(rec, s: np.ndarray) -> np.ndarray:
@@ -272,11 +303,11 @@ def _clean(obj):
 
 
 def run_reference(root: str = "results", levels=LADDER, install: bool = False, stale: bool = False,
-                  partial: bool = False, out=print) -> dict:
+                  partial: bool = False, out=print, scheduler: str | None = None) -> dict:
     """Run (or reuse) the ladder, build the continuum, write it (and, with ``install``, ship it);
     ``partial``: unfinished levels give what their checkpoints hold instead of being run."""
     root = Path(root)
-    recs = run_ladder(root, levels, stale=stale, partial=partial, out=out)
+    recs = run_ladder(root, levels, stale=stale, partial=partial, out=out, scheduler=scheduler)
     ref = build(recs)
     meta = provenance_of(ref, recs)
     paths = write(ref, meta, root / "reference")

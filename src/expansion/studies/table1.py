@@ -15,7 +15,6 @@ compare.
 """
 from __future__ import annotations
 
-import functools
 import json
 import math
 import os
@@ -23,13 +22,12 @@ import shutil
 import subprocess
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 import numpy as np
 
 import expansion.api as api
-from expansion.core import convergence, provenance, reference
+from expansion.core import convergence, pool, provenance, reference
 from expansion.core.errors import InputError
 from expansion.core.text import number
 from expansion.core.record import atomic_write, write_csv
@@ -49,10 +47,13 @@ SERIES = [  # (label, method, params)
 CONVERGING = ("SPAM_M", "Euler(0.05)", "Euler(0.10)", "Lagrange", "fv")   # to the inviscid limit (docs/physics.md 7)
 
 
-def rows(quick: bool = False, extended: bool = False, methods: tuple = ()) -> list[dict]:
+def rows(quick: bool = False, extended: bool = False, methods: tuple = (), mpi_ranks: int | None = None) -> list[dict]:
     """Every row: label, method, n, params, the paper's key, and its folder name under root;
-    ``extended`` adds EXTENDED's sizes (particle rows there on MPI_RANKS ranks, ``mpi``);
-    ``methods``: only these methods' rows, a plugin's (its label, its defaults) among them."""
+    ``extended`` adds EXTENDED's sizes (particle rows there on MPI_RANKS ranks: ``mpi``, the ranks);
+    ``methods``: only these methods' rows, a plugin's (its label, its defaults) among them;
+    ``mpi_ranks``: every particle row on that many ranks (1: none on several)."""
+    if mpi_ranks is not None and (isinstance(mpi_ranks, bool) or not isinstance(mpi_ranks, int) or mpi_ranks < 1):
+        raise InputError(f"--mpi-ranks must be a whole number >= 1, got {mpi_ranks!r}")
     out = []
     series = list(SERIES) + [(api.get(m).label, m, {}) for m in methods if m not in {s[1] for s in SERIES}]
     if methods:
@@ -65,8 +66,16 @@ def rows(quick: bool = False, extended: bool = False, methods: tuple = ()) -> li
                 continue
             out.append(dict(label=label, method=method, n=n, params=params, layout=layout,
                             key=api.reference_key(method, **params),
-                            mpi=layout == "particles" and n in EXTENDED[layout]))
+                            mpi=_ranks(layout, n, mpi_ranks)))
     return out
+
+
+def _ranks(layout: str, n: int, asked: int | None) -> int:
+    """The MPI ranks a row runs on; 0: in this process (a particle row asked for one rank, or a grid row)."""
+    if layout != "particles":
+        return 0
+    ranks = asked if asked is not None else (MPI_RANKS if n in EXTENDED[layout] else 1)
+    return ranks if ranks > 1 else 0
 
 
 def folder(root: Path, row: dict) -> Path:
@@ -76,7 +85,7 @@ def folder(root: Path, row: dict) -> Path:
 def _run_row(row: dict, root: str, threads: int | None = None) -> dict:
     """One row in its Table I folder (a worker process runs this); ``threads`` (particle rows) overrides
     the default threads, which only decide how the run executes, not its folder or its physics. An
-    ``mpi`` row runs as ``mpiexec -np MPI_RANKS expansion run ...`` with one thread per rank (one rank
+    ``mpi`` row runs as ``mpiexec -np RANKS expansion run ...`` with one thread per rank (one rank
     and two give the same numbers: tests); its summary is read back from the folder."""
     out = folder(Path(root), row)
     if row.get("mpi"):
@@ -86,62 +95,42 @@ def _run_row(row: dict, root: str, threads: int | None = None) -> dict:
 
 
 def _run_mpi(row: dict, out: Path, extra: tuple = ()) -> dict:
-    """``expansion run`` of ``row`` on MPI_RANKS ranks into ``out`` (``extra``: more CLI arguments);
+    """``expansion run`` of ``row`` on its ``mpi`` ranks into ``out`` (``extra``: more CLI arguments);
     its summary."""
+    ranks = row["mpi"]
     mpiexec = shutil.which("mpiexec", path=os.path.dirname(sys.executable)) or shutil.which("mpiexec")
     if mpiexec is None:
-        raise InputError(f"{row['label']} n = {row['n']} runs on {MPI_RANKS} MPI ranks, and there is no mpiexec")
+        raise InputError(f"{row['label']} n = {row['n']} runs on {ranks} MPI ranks, and there is no mpiexec")
     flags = [f"--{k.replace('_', '-')}={v}" for k, v in row["params"].items()]
-    cmd = [mpiexec, "-np", str(MPI_RANKS), sys.executable, "-m", "expansion.cli", "run", row["method"],
+    cmd = [mpiexec, "-np", str(ranks), sys.executable, "-m", "expansion.cli", "run", row["method"],
            "--n", str(row["n"]), "--threads", "1", "--out", str(out), "--quiet", *extra, *flags]
     done = subprocess.run(cmd, capture_output=True, text=True)
     try:
         return json.loads((out / "summary.json").read_text())
     except (OSError, ValueError):
         last = (done.stderr.strip().splitlines() or ["no output"])[-1]
-        raise InputError(f"{row['label']} n = {row['n']} on {MPI_RANKS} ranks wrote no result "
+        raise InputError(f"{row['label']} n = {row['n']} on {ranks} ranks wrote no result "
                          f"(exit {done.returncode}: {last})") from None
 
 
-def cost(row: dict) -> float:
-    """A row's expected cost (arbitrary units, for ordering only): particles N x steps, grids cells x
-    steps; the pair work per atom-step is about 8 grid-cell updates' (measured, docs/decisions.md)."""
-    n = row["n"]
-    if row["layout"] == "particles":
-        return 8.0 * n ** 3 * (2.0 if row["method"] == "spam_m" else 1.0)
-    return float(n) ** 3 * (6.0 if row["method"] == "fv" else 1.0)
+def _read_row(row: dict, out: Path) -> dict:
+    """A finished row's summary, from its folder (a row a cluster ran)."""
+    return json.loads((out / "summary.json").read_text())
 
 
-def schedule(pending: list[dict], jobs: int, run, report) -> None:
-    """Run the rows costliest first, ``jobs`` at once, one core each: with two or more cores and rows,
-    a particle row runs on one thread. Two one-thread rows side by side finish sooner than the same
-    two rows one after the other on two threads each (measured, docs/decisions.md: SPAM and SPAM_M at n = 128,
-    37.2 s against 46.0 s; at 256^2 in Table I, 216 s against 276 s): a second thread speeds a run
-    up by 1.1-1.3 times at n = 128, and by less than two at 256^2. With one job (or one row) the
-    rows run one at a time with their default threads.
-    ``run(row, threads=...)`` in a worker process (None, or no threads: the default), ``report(row, meta)`` here."""
-    for r in [r for r in pending if r.get("mpi")]:   # on every core at once: alone, before the rest
-        report(r, run(r))
-    queue = sorted((r for r in pending if not r.get("mpi")), key=cost, reverse=True)
-    if not queue:
-        return
-    if jobs <= 1 or len(queue) <= 1:
-        for r in queue:
-            report(r, run(r))
-        return
-    with ProcessPoolExecutor(max_workers=jobs) as pool:   # its queue hands the rows out in this order
-        futures = {pool.submit(run, r, threads=1 if r["layout"] == "particles" else None): r for r in queue}
-        for f in as_completed(futures):
-            report(futures[f], f.result())
+ROWS = pool.Rows(run=_run_row, folder=folder, read=_read_row)
 
 
 def run_table(root: str = "results", quick: bool = False, force: bool = False, jobs: int = 2, stale: bool = False,
-              out=print, extended: bool = False, paste_into: str | None = None, methods: tuple = ()) -> list[dict]:
-    """Run (or reuse) the rows, write table1.md and table1.csv; return the rows with results."""
+              out=print, extended: bool = False, paste_into: str | None = None, methods: tuple = (),
+              scheduler: str | None = None, mpi_ranks: int | None = None) -> list[dict]:
+    """Run (or reuse) the rows, write table1.md and table1.csv; return the rows with results.
+    ``scheduler``: a Dask scheduler's address (or ``local``) to run the rows on
+    (:func:`expansion.core.pool.run_rows`); ``mpi_ranks``: every particle row on that many MPI ranks."""
     root_p = Path(root)
     if paste_into is not None:
         _pasteable(Path(paste_into))   # before any work
-    todo = rows(quick, extended, methods)
+    todo = rows(quick, extended, methods, mpi_ranks)
     start = time.perf_counter()
     done = []
 
@@ -160,12 +149,13 @@ def run_table(root: str = "results", quick: bool = False, force: bool = False, j
             report(r, rec.meta, True)
         else:
             pending.append(r)
-    schedule(pending, max(1, jobs), functools.partial(_run_row, root=root), report)
+    pool.run_rows(pending, ROWS, root, report, jobs=max(1, jobs), scheduler=scheduler, out=out)
     order = {(r["label"], r["n"]): i for i, r in enumerate(todo)}
     done.sort(key=lambda r: order[(r["label"], r["n"])])
     wall = time.perf_counter() - start
-    write_outputs(done, root_p, wall, quick, jobs=jobs, extended=extended)
-    out(f"wrote {root_p / 'table1.md'} and {root_p / 'table1.csv'} ({wall:.0f} s, --jobs {jobs})")
+    where = f"--scheduler {scheduler}" if scheduler else f"--jobs {jobs}"
+    write_outputs(done, root_p, wall, quick, where=where, extended=extended)
+    out(f"wrote {root_p / 'table1.md'} and {root_p / 'table1.csv'} ({wall:.0f} s, {where})")
     if paste_into is not None:
         paste(done, Path(paste_into), out)
     return done
@@ -312,7 +302,8 @@ def lagrange_clock(done: list[dict]) -> list[str]:
     return lines
 
 
-def write_outputs(done: list[dict], root: Path, wall: float, quick: bool, jobs: int = 1, extended: bool = False) -> None:
+def write_outputs(done: list[dict], root: Path, wall: float, quick: bool, where: str = "--jobs 1",
+                  extended: bool = False) -> None:
     root.mkdir(parents=True, exist_ok=True)
     table = table_rows(done)
     write_csv(root / "table1.csv", table)
@@ -341,7 +332,7 @@ def write_outputs(done: list[dict], root: Path, wall: float, quick: bool, jobs: 
             md += ["", f"Spread of the linear limits (three largest sizes), {name}: K_max/M {min(ks):.4f} to {max(ks):.4f} "
                    f"({(max(ks) - min(ks)) / np.mean(ks):.1%}), t_max/L {min(ts):.4f} to {max(ts):.4f} "
                    f"({(max(ts) - min(ts)) / np.mean(ts):.1%})."]
-    md += ["", f"Total wall time of this invocation: {wall:.0f} s with --jobs {jobs} (reused rows count nothing)."]
+    md += ["", f"Total wall time of this invocation: {wall:.0f} s with {where} (reused rows count nothing)."]
     atomic_write(root / "table1.md", lambda f: f.write("\n".join(md) + "\n"))
 
 

@@ -38,9 +38,10 @@ import numpy as np
 
 import expansion.api as api
 from expansion.core import diagnostics as dg
+from expansion.core import pool
 from expansion.core import reference
 from expansion.core.errors import InputError
-from expansion.core.record import atomic_write, write_csv
+from expansion.core.record import Record, atomic_write, write_csv
 from expansion.core.scene import Scene
 from expansion.studies.reference_study import EARLY, FIT_DEGREE, FIT_WINDOW
 
@@ -100,16 +101,16 @@ def point_folder(root: Path, pt: dict) -> Path:
     return Path(root) / "bench" / "runs" / api.default_out(pt["method"], pt["n"], bench_scene(), ".", **pt["params"]).name
 
 
-def run_point(pt: dict, root: Path, force: bool = False, stale: bool = False):
-    """(Record, reused) of one sweep point; ``stale``: reuse a finished run of other code too (its
-    row names the commit that ran it)."""
-    folder = point_folder(root, pt)
-    scene = bench_scene()
-    if not force:
-        rec = api.finished(folder, pt["method"], scene, stale=stale, **pt["params"])
-        if rec is not None:
-            return rec, True
-    return api.run(pt["method"], pt["n"], scene=scene, out=folder, **pt["params"]), False
+def _run(pt: dict, root, threads: int | None = None):
+    extra = {} if threads is None else {"threads": threads}
+    return api.run(pt["method"], pt["n"], scene=bench_scene(), out=point_folder(Path(root), pt), **pt["params"], **extra)
+
+
+def _read(pt: dict, folder: Path):
+    return Record.load(folder)
+
+
+POINTS = pool.Rows(run=_run, folder=point_folder, read=_read)
 
 
 # -- the reference and the errors ----------------------------------------------------------
@@ -209,10 +210,12 @@ def _row(pt: dict, rec, reused: bool, ref: dict, root: Path) -> dict:
 
 def run_sweep(root: str | os.PathLike = "results", quick: bool = False, force: bool = False,
               reference_data: dict | None = None, points: list[dict] | None = None, stale: bool = False,
-              rerun: tuple = (), out=print, methods: tuple = ()) -> tuple[list[dict], dict]:
+              rerun: tuple = (), out=print, methods: tuple = (), scheduler: str | None = None) -> tuple[list[dict], dict]:
     """Run (or reuse) the sweep; write bench.csv; return (rows, reference). Every row's errors are
-    computed here, against the reference of now, reused runs included; ``stale``: see :func:`run_point`;
-    ``rerun``: methods whose points run again (``force`` for them alone)."""
+    computed here, against the reference of now, reused runs included; ``stale``: reuse finished points of other code too (each row names the commit that ran it);
+    ``rerun``: methods whose points run again (``force`` for them alone); ``scheduler``: run the
+    points on a Dask cluster (:func:`expansion.core.pool.run_rows`; each point's wall time is then its
+    worker's, a particle point on one thread)."""
     unknown = set(rerun) - set(api.methods())
     if unknown:
         raise InputError(f"unknown method(s) to rerun: {', '.join(sorted(unknown))}; choose from {', '.join(api.methods())}")
@@ -223,16 +226,31 @@ def run_sweep(root: str | os.PathLike = "results", quick: bool = False, force: b
         f"t_max/L {uncertainty(ref, 'err_tmax'):.3%}")
     for name in methods:
         api.get(name)                  # an unknown or broken method: one line, before any run
-    pts = points if points is not None else sweep_points(quick, methods)
-    rows = []
+    pts = [dict(pt, layout=api.layout(pt["method"])) for pt in
+           (points if points is not None else sweep_points(quick, methods))]
+    done = {}
     start = time.perf_counter()
-    for i, pt in enumerate(pts, 1):
-        rec, reused = run_point(pt, root, force or pt["method"] in rerun, stale)
-        row = _row(pt, rec, reused, ref, root)
-        rows.append(row)
-        out(f"[{i}/{len(pts)}] {label_of(pt['method'])} {pt['setting']} n = {pt['n']}: "
+
+    def report(pt, rec, reused=False):
+        row = done[id(pt)] = _row(pt, rec, reused, ref, root)
+        out(f"[{len(done)}/{len(pts)}] {label_of(pt['method'])} {pt['setting']} n = {pt['n']}: "
             f"history {row['err_hist']:.2%}, K_max {row['err_kmax']:.2%}, t_max {row['err_tmax']:.2%}, "
             f"{row['wall_s']:.1f} s{' (reused)' if reused else ''}")
+
+    pending = []
+    for pt in pts:
+        rec = None if force or pt["method"] in rerun else \
+            api.finished(point_folder(root, pt), pt["method"], bench_scene(), stale=stale, **pt["params"])
+        if rec is not None:
+            report(pt, rec, True)
+        else:
+            pending.append(pt)
+    if scheduler:
+        pool.run_rows(pending, POINTS, root, report, scheduler=scheduler, out=out)
+    else:   # one at a time, in order, each timed alone
+        for pt in pending:
+            report(pt, _run(pt, root))
+    rows = [done[id(pt)] for pt in pts]
     bench = root / "bench"
     bench.mkdir(parents=True, exist_ok=True)
     write_csv(bench / "bench.csv", rows, CSV_FIELDS)

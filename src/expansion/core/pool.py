@@ -1,0 +1,198 @@
+"""A study's independent runs (Table I's rows, the envelope, the bench's sweep, the reference ladder),
+here on a process pool or on a Dask cluster.
+
+A study hands over its pending rows (dicts with at least ``method``, ``n`` and ``layout``) and a
+:class:`Rows`: how one row runs into its folder under a results root, where that folder is, and how
+its result is read back from the folder. Here (``jobs``), rows run in worker processes that write
+their folders themselves, costliest first. On a cluster (``scheduler``, a Dask scheduler's address,
+or ``"local"`` for a :class:`distributed.LocalCluster` of ``jobs`` one-thread workers), each row
+runs on a worker in a temporary folder of the worker's own; the worker sends the folder's files
+back and this process writes them into its own results root by the safe path every run takes
+(checked, locked, staged, marked, renamed in: :func:`expansion.core.folders.install`). A worker of
+other code (another :func:`expansion.core.provenance.source_hash`) is refused with one line; a
+worker lost mid-run has its run sent to another worker by the scheduler; Ctrl-C cancels the runs
+not yet done.
+"""
+from __future__ import annotations
+
+import functools
+import json
+import shutil
+import socket
+import tempfile
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+from expansion.core import folders, provenance
+from expansion.core.errors import InputError
+
+CONNECT_S = 20          # seconds to reach a scheduler before giving up
+WORKER_WAIT_S = 60      # seconds to wait for a first worker
+
+
+@dataclass(frozen=True)
+class Rows:
+    """How a study's rows run: ``run(row, root, threads=None)`` runs one row into its folder under
+    ``root`` (a module-level function or a partial of one: it is sent to worker processes) and
+    returns its result; ``folder(root, row)`` is that folder; ``read(row, folder)`` is the same
+    result from the finished folder (for a row a cluster ran)."""
+
+    run: Callable
+    folder: Callable
+    read: Callable
+
+
+def cost(row: dict) -> float:
+    """A row's expected cost (arbitrary units, for ordering only): particles N x steps, grids cells x
+    steps; the pair work per atom-step is about 8 grid-cell updates' (measured, docs/decisions.md)."""
+    n = row["n"]
+    if row["layout"] == "particles":
+        return 8.0 * n ** 3 * (2.0 if row["method"] == "spam_m" else 1.0)
+    return float(n) ** 3 * (6.0 if row["method"] == "fv" else 1.0)
+
+
+def threads_of(row: dict, jobs: int) -> int | None:
+    """One thread for a particle row beside other rows; None (the method's default) otherwise."""
+    return 1 if jobs > 1 and row["layout"] == "particles" and not row.get("mpi") else None
+
+
+def run_rows(pending: list[dict], rows: Rows, root: str | Path, report, jobs: int = 2,
+             scheduler: str | None = None, out=print) -> None:
+    """Run ``pending`` and call ``report(row, result)`` here as each finishes.
+
+    Here: rows that run on several MPI ranks (``row["mpi"]``) first, one at a time (they use every
+    core), then the rest costliest first, ``jobs`` at once, a particle row on one thread (two
+    one-thread rows side by side finish sooner than the same two one after the other on two
+    threads each: docs/decisions.md). With ``scheduler``, every row goes to the cluster."""
+    if scheduler:
+        return _on_cluster(pending, rows, str(root), report, jobs, scheduler, out)
+    run = functools.partial(rows.run, root=str(root))
+    for r in [r for r in pending if r.get("mpi")]:
+        report(r, run(r))
+    queue = sorted((r for r in pending if not r.get("mpi")), key=cost, reverse=True)
+    if jobs <= 1 or len(queue) <= 1:
+        for r in queue:
+            report(r, run(r))
+        return
+    with ProcessPoolExecutor(max_workers=jobs) as pool:   # its queue hands the rows out in this order
+        futures = {pool.submit(run, r, threads=threads_of(r, jobs)): r for r in queue}
+        for f in as_completed(futures):
+            report(futures[f], f.result())
+
+
+# -- on a Dask cluster ---------------------------------------------------------------------------
+
+class WorkerMismatch(InputError):
+    """A worker runs other code than this process."""
+
+
+def on_worker(run: Callable, folder: Callable, row: dict, threads: int | None, source: str) -> dict:
+    """On a worker: refuse other code, run ``row`` into a fresh temporary root of this worker's, and
+    return its folder's files (name -> bytes) and where it ran. The temporary root is this call's
+    own (mkdtemp) and goes when the call ends."""
+    mine = provenance.source_hash()
+    if mine != source:
+        raise WorkerMismatch(f"worker {socket.gethostname()} runs other expansion code (source hash {mine}, "
+                             f"this client's {source}): install the same version on every worker")
+    tmp = Path(tempfile.mkdtemp(prefix="expansion-worker-"))
+    try:
+        run(row, root=str(tmp), threads=threads)
+        made = folder(tmp, row)
+        entries = list(made.iterdir())
+        if any(not p.is_file() for p in entries):
+            raise InputError(f"{made.name}: a results folder holds only files")
+        return dict(files={p.name: p.read_bytes() for p in entries if p.name != folders.MARKER},
+                    host=socket.gethostname(), folder=str(made))
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _install(rows: Rows, root: Path, row: dict, sent: dict):
+    """A row a worker ran, into this process's results root; its result read back from there. The
+    summary says where it ran (``worker``) and where it is now (``out``)."""
+    files = dict(sent["files"])
+    target = rows.folder(root, row)
+    if "summary.json" in files:
+        meta = json.loads(files["summary.json"])
+        meta.update(out=str(target), worker=dict(host=sent["host"], folder=sent["folder"]))
+        files["summary.json"] = (json.dumps(meta, indent=2) + "\n").encode()
+    folders.install(files, target, dict(method=row["method"], n=row["n"], worker=sent["host"]))
+    return rows.read(row, target)
+
+
+def _probe(scheduler: str) -> None:
+    """A tcp:// address that refuses connections fails here at once (Dask itself retries until its
+    timeout)."""
+    host, _, port = scheduler.removeprefix("tcp://").rpartition(":")
+    if not scheduler.startswith("tcp://") or not port.isdigit() or not host:
+        if "://" not in scheduler:
+            raise InputError(f"--scheduler {scheduler}: give a Dask scheduler's address, tcp://HOST:PORT (or local)")
+        return
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=CONNECT_S).close()
+    except OSError as exc:
+        raise InputError(f"cannot reach the Dask scheduler at {scheduler}: {exc.strerror or exc}") from None
+
+
+def connect(scheduler: str, jobs: int):
+    """A Dask client of ``scheduler`` (an address, or ``local``: a LocalCluster of ``jobs``
+    one-thread worker processes) whose workers all run this code; InputError otherwise."""
+    import distributed   # deferred: dask's import costs a second and only --scheduler needs it
+    if scheduler != "local":
+        _probe(scheduler)
+    try:
+        if scheduler == "local":
+            cluster = distributed.LocalCluster(n_workers=max(1, jobs), threads_per_worker=1, processes=True,
+                                               dashboard_address=None)
+            client = distributed.Client(cluster)
+        else:
+            client = distributed.Client(scheduler, timeout=CONNECT_S)
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise InputError(f"cannot reach the Dask scheduler at {scheduler}: {str(exc).splitlines()[0]}") from None
+    try:
+        client.wait_for_workers(1, timeout=WORKER_WAIT_S)
+    except (TimeoutError, OSError):
+        client.close()
+        raise InputError(f"the Dask scheduler at {scheduler} has no workers (waited {WORKER_WAIT_S} s): "
+                         "start some with `dask worker ADDRESS --nthreads 1`") from None
+    mine = provenance.source_hash()
+    other = {addr: h for addr, h in client.run(provenance.source_hash).items() if h != mine}
+    if other:
+        client.close()
+        addr, h = next(iter(other.items()))
+        raise WorkerMismatch(f"{len(other)} worker(s) of {scheduler} run other expansion code ({addr}: source "
+                             f"hash {h}, this client's {mine}): install the same version on every worker")
+    return client
+
+
+def _on_cluster(pending, rows: Rows, root: str, report, jobs: int, scheduler: str, out) -> None:
+    import distributed   # deferred, as in connect()
+    if not pending:
+        return
+    client = connect(scheduler, jobs)
+    source = provenance.source_hash()
+    futures = {}
+    try:
+        workers = len(client.scheduler_info().get("workers", {}))
+        out(f"cluster {scheduler}: {workers} worker(s), {len(pending)} run(s)")
+        for r in sorted(pending, key=cost, reverse=True):
+            f = client.submit(on_worker, rows.run, rows.folder, r, 1 if r["layout"] == "particles" and not r.get("mpi")
+                              else None, source, pure=False, priority=int(cost(r) // 1000))
+            futures[f] = r
+        for f in distributed.as_completed(list(futures)):
+            try:
+                sent = f.result()
+            except distributed.KilledWorker as exc:
+                raise InputError(f"{futures[f]['method']} n = {futures[f]['n']} killed every worker it was "
+                                 f"sent to ({exc}); the cluster gave up on it") from None
+            report(futures[f], _install(rows, Path(root), futures[f], sent))
+    except BaseException:
+        client.cancel(list(futures), force=True)
+        raise
+    finally:
+        cluster = client.cluster
+        client.close()
+        if cluster is not None and scheduler == "local":
+            cluster.close()
