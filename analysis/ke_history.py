@@ -1,9 +1,9 @@
 #!/usr/bin/env python
-"""K(t) from a LAMMPS dump, through MDAnalysis: a results folder of `expansion run --dump-every`, or
-a dump that plain `lmp -in lammps_inputs/in.spam -var dump_every DT` wrote.
+"""K(t) from a trajectory, through MDAnalysis: a results folder of `expansion run --dump-every`, its
+traj.h5md, or a dump that plain `lmp -in lammps_inputs/in.spam -var dump_every DT` wrote.
 
-    python analysis/ke_history.py results/table1/spam-n64     (a run with --dump-every)
-    python analysis/ke_history.py spam-n32.lammpsdump.gz      (a dump of plain lmp)
+    python analysis/ke_history.py results/table1/spam-n64-h5md1.2   (a run with --dump-every)
+    python analysis/ke_history.py spam-n32.lammpsdump.gz            (a dump of plain lmp)
 
 From a results folder: the run's dt, h and L come from its summary.json, K(t) goes to
 RUN_DIR/ke_history.csv and is compared with the in-situ history.csv at the shared times. From a
@@ -32,6 +32,8 @@ HEADER = "t,K,K_particles"
 def _inputs(args):
     """(dump path, dt, h, L or None, run folder or None, output csv)."""
     src = Path(args.source)
+    if not src.exists():
+        raise DumpError(f"no such file or folder: {src}")
     if src.is_dir():
         try:
             meta = json.loads((src / "summary.json").read_text())
@@ -40,6 +42,8 @@ def _inputs(args):
         h = (meta.get("problem_settings") or {}).get("h", H)
         return dump_of(src), args.dt or meta["dt"], args.h or h, meta.get("L"), src, Path(args.out or src / "ke_history.csv")
     out = Path(args.out) if args.out else src.with_name(src.name.split(".")[0] + ".ke_history.csv")
+    if src.suffix == ".h5md":   # dt, h and L are in the file
+        return src, args.dt, args.h, None, None, out
     info = _info(src)
     dt = args.dt or info.get("dt")
     if dt is None:
@@ -67,7 +71,8 @@ def _info(dump: Path) -> dict:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("source", help="a results folder (summary.json, traj.lammpsdump.gz) or a dump file")
+    ap.add_argument("source", help="a results folder (summary.json and traj.h5md or traj.lammpsdump.gz), an H5MD "
+                    "file or a dump file")
     ap.add_argument("--dt", type=float, default=None, help="time step of the run [the run's summary.json, or DUMP.info beside a dump]")
     ap.add_argument("--h", type=float, default=None, help=f"Lucy range [the run's, or DUMP.info's; else {H:g}]")
     ap.add_argument("--out", default=None, help="CSV to write [RUN_DIR/ke_history.csv or DUMP.ke_history.csv]")
@@ -91,7 +96,8 @@ def main(argv=None) -> int:
     rec.save_history(out)
     if run is not None:
         folders.add_to_marker(run, out.name)
-    line = f"{len(res.t)} frames ({res.precision} precision, dt = {dt:g}, h = {h:g}) -> {out}"
+    line = f"{len(res.t)} frames ({res.precision} precision{'' if dt is None else f', dt = {dt:g}'}" \
+           f"{'' if h is None else f', h = {h:g}'}) -> {out}"
     if run is not None and (run / "history.csv").exists():
         insitu = Record.load(run)
         common, i, j = np.intersect1d(np.round(insitu.t, 9), np.round(res.t, 9), return_indices=True)

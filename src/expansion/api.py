@@ -52,6 +52,13 @@ DEFINITIONS = dict(
     energy_drift="max_t |E(t) - E(0)| / |E(0)| of the total (kinetic + internal) energy")
 
 
+def dump_file(scene: Scene) -> str | None:
+    """The trajectory file a run of ``scene`` writes into its folder, or None."""
+    if scene.dump_every is None:
+        return None
+    return folders.H5MD if scene.dump_format == "h5md" else folders.DUMP
+
+
 def checkpoint_file(out: str | os.PathLike) -> Path:
     """The checkpoint of the run whose results folder is ``out``: ``.<name>.checkpoint.npz`` beside it."""
     out = Path(out)
@@ -61,11 +68,12 @@ def checkpoint_file(out: str | os.PathLike) -> Path:
 def default_out(method: str, n: int, scene: Scene, root: str | os.PathLike = "results", problem: dict | None = None,
                 **params) -> Path:
     """``results/<scene>/<tag>-n<N>``: the one name of a run's folder (:meth:`Method.tag`), with any
-    change of the Problem (``-jitter_0.1``) after it, and ``-dumpDT`` for a run that writes a LAMMPS
-    dump every DT (so that a plain run never replaces a folder holding a dump, or its analysis)."""
+    change of the Problem (``-jitter_0.1``) after it, and ``-dumpDT`` (``-h5mdDT``) for a run that
+    writes a LAMMPS dump (an H5MD trajectory) every DT (so that a plain run never replaces a folder
+    holding a trajectory, or its analysis)."""
     extra = "".join(f"-{k}_{v:g}" if isinstance(v, float) else f"-{k}_{v}" for k, v in sorted((problem or {}).items()))
     if scene.dump_every is not None:
-        extra += f"-dump{scene.dump_every:g}"
+        extra += f"-{'h5md' if scene.dump_format == 'h5md' else 'dump'}{scene.dump_every:g}"
     return Path(root) / scene.name / f"{get(method).tag(make_params(method, **params))}-n{n}{extra}"
 
 
@@ -114,6 +122,8 @@ def plan(method: str, n: int, scene: Scene | None = None, out: str | os.PathLike
         m.validate(prob, scene, p)
     _check_resources(m, prob, p)
     writer = mpi_rank() == 0
+    if resume and scene.dump_every is not None:
+        raise InputError("a resumed run cannot continue a trajectory; run without --dump-every")
     if resume and not save:
         raise InputError("--resume continues a saved run; there is nothing to resume without a results folder")
     target = shown = None
@@ -121,7 +131,7 @@ def plan(method: str, n: int, scene: Scene | None = None, out: str | os.PathLike
         shown = str(out) if out is not None else str(default_out(method, n, scene, problem=problem, **params))
         target = Path(shown).absolute()
         if writer:
-            folders.check_out(target, shown, dumps=scene.dump_every is not None)
+            folders.check_out(target, shown, dump=dump_file(scene))
         if resume and not checkpoint_file(target).exists():
             raise InputError(f"--resume: no checkpoint at {checkpoint_file(target)} (the run had no "
                              "--checkpoint-every, or it finished); run without --resume to start from t = 0")
@@ -186,7 +196,7 @@ def execute(pl: Plan, progress=None) -> Record:
     created = folders.make_parents(pl.out)
     try:
         with folders.OutputLock(pl.out):
-            folders.check_out(pl.out, pl.shown, dumps=pl.scene.dump_every is not None)   # again, under the lock
+            folders.check_out(pl.out, pl.shown, dump=dump_file(pl.scene))   # again, under the lock
             replaced = folders.read_marker(pl.out) if pl.out.is_dir() else None
             stage = folders.make_stage(pl.out)
             checkpoint = _checkpoint(pl, stage)
@@ -303,7 +313,7 @@ def _save(record: Record, pl: Plan, stage: Path) -> None:
     record.save(folder)
     if pl.scene.images:
         plotting.record_images(record, pl.scene, folder)
-    for name in ["log.lammps", "traj.lammpsdump.gz"] + list(record.meta.get("artifacts", [])):
+    for name in ["log.lammps", *folders.DUMPS] + list(record.meta.get("artifacts", [])):
         if (stage / name).exists():
             os.replace(stage / name, folder / name)
     folders.write_marker(folder, dict(method=pl.method.name, n=pl.problem.n, scene=pl.scene.name,
@@ -336,7 +346,7 @@ def finished(folder: str | os.PathLike, method: str, scene: Scene, stale: bool =
     except (OSError, ValueError):
         return None
     # a run that wrote more than the scene asks (a dump, pictures) holds everything it needs: it counts
-    extras = {"checkpoint_every"} | ({"dump_every"} if scene.dump_every is None else set()) \
+    extras = {"checkpoint_every"} | ({"dump_every", "dump_format"} if scene.dump_every is None else set()) \
         | ({"images"} if not scene.images else set())
     stored = {k: v for k, v in (meta.get("scene_settings") or {}).items() if k not in extras}
     same_code = (meta.get("code") or {}).get("hash") == provenance.code_hash()

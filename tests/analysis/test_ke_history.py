@@ -147,3 +147,68 @@ def test_frames_are_never_reached_by_seeking_in_the_gzip_stream(dumped_run, monk
     res = ke_history(out / "traj.lammpsdump.gz", rec.meta["dt"], H, L=rec.meta["L"])
     assert seeks == [] and len(res.t) == len(rec.t)
     assert np.max(np.abs(res.K - rec["K"])) <= 1e-8 * np.max(rec["K"])
+
+
+# -- the driver's H5MD trajectory ---------------------------------------------------------------
+
+@pytest.fixture(scope="module", params=["spam", "spam_m"])
+def h5md_run(request, tmp_path_factory):
+    n, dt = 16, 0.05
+    L = Problem(n).box("particles")
+    every = 10 * dt
+    out = tmp_path_factory.mktemp(request.param + "-h5md") / "run"
+    # frames every 10 steps, samples every 4: the hook runs at both cadences (their gcd)
+    rec = expansion.run(request.param, n, out=out, dt=dt, scene=Scene.table1().with_(
+        t_end=30 * every, dump_every=every, dump_format="h5md", sample_every_tau=4 * dt / L, k_every=1))
+    return out, rec, every
+
+
+def test_h5md_holds_positions_velocities_time_and_box_and_gives_the_in_situ_history(h5md_run):
+    import MDAnalysis as mda
+    out, rec, every = h5md_run
+    assert not (out / "traj.lammpsdump.gz").exists()          # LAMMPS wrote no text dump beside it
+    u = mda.Universe(str(out / "traj.h5md"), format="H5MD")
+    assert u.trajectory.n_frames == 31 and u.atoms.n_atoms == rec.meta["N"]
+    ts = u.trajectory[7]
+    assert ts.has_velocities and ts.data["step"] == 70 and ts.time == pytest.approx(7 * every, rel=1e-6)
+    assert ts.dimensions[0] == pytest.approx(rec.meta["L"], rel=1e-6)
+    res = ke_history(out / "traj.h5md", None, None)             # dt, h and L from the file
+    assert res.precision == "double"
+    np.testing.assert_allclose(res.t, every * np.arange(31), rtol=1e-12)
+    insitu = dict(zip(np.round(rec.t, 9), rec["K"]))
+    shared = [(k, insitu[t]) for t, k in zip(np.round(res.t, 9), res.K) if t in insitu]
+    assert len(shared) >= 6                                       # every 20 steps a frame meets a sample
+    got, want = np.array(shared).T
+    assert np.max(np.abs(got - want)) <= 1e-12 * np.max(rec["K"])  # the same doubles: round-off
+    two = ke_history(out / "traj.h5md", None, None, backend="multiprocessing", n_workers=2)
+    np.testing.assert_allclose(two.K, res.K, rtol=1e-12)
+
+
+def test_h5md_run_has_its_own_folder_name_and_the_script_reads_it(h5md_run, tmp_path):
+    out, rec, every = h5md_run
+    scene = Scene.table1().with_(dump_every=every, dump_format="h5md")
+    assert expansion.api.default_out("spam", 16, scene, tmp_path).name == f"spam-n16-h5md{every:g}"
+    r = subprocess.run([sys.executable, str(SCRIPT), str(out)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert "31 frames (double precision" in r.stdout and "max |dK| / K_max" in r.stdout
+
+
+def test_a_damaged_h5md_file_is_one_line(h5md_run, tmp_path):
+    out, _, _ = h5md_run
+    bad = tmp_path / "traj.h5md"
+    bad.write_bytes((out / "traj.h5md").read_bytes()[:5000])   # the writer killed early
+    r = subprocess.run([sys.executable, str(SCRIPT), str(bad)], capture_output=True, text=True)
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
+    assert "cannot read" in r.stderr and not (tmp_path / "traj.ke_history.csv").exists()
+
+
+def test_a_trajectory_cannot_be_resumed_and_a_format_needs_a_spacing(tmp_path):
+    from expansion.core.errors import InputError
+    with pytest.raises(InputError, match="cannot continue a trajectory"):
+        expansion.api.plan("spam", 16, Scene.table1().with_(dump_every=1.0, dump_format="h5md"),
+                           out=tmp_path / "r", resume=True)
+    with pytest.raises(InputError, match="unknown dump format"):
+        Scene.table1().with_(dump_every=1.0, dump_format="xyz")
+    r = subprocess.run([sys.executable, "-m", "expansion.cli", "run", "spam", "--n", "16", "--dump-format", "h5md",
+                        "--out", str(tmp_path / "x")], capture_output=True, text=True)
+    assert r.returncode == 2 and "--dump-format needs --dump-every" in r.stderr and not (tmp_path / "x").exists()

@@ -118,12 +118,15 @@ def test_a_folder_holding_a_dump_or_an_analysis_output_is_not_replaced_by_a_run_
     out = _results(tmp_path / "r", extra=(folders.DUMP,))
     with pytest.raises(InputError, match="traj.lammpsdump.gz, which this run would not write again"):
         folders.check_out(out)
-    folders.check_out(out, dumps=True)             # a run that writes its dump again may replace it
+    folders.check_out(out, dump=folders.DUMP)             # a run that writes its dump again may replace it
     (out / "ke_history.csv").write_text("t,K,K_particles\n")
     folders.add_to_marker(out, "ke_history.csv")
     with pytest.raises(InputError, match="ke_history.csv"):
-        folders.check_out(out, dumps=True)         # the analysis would go: refused either way
+        folders.check_out(out, dump=folders.DUMP)         # the analysis would go: refused either way
     assert (out / "ke_history.csv").exists() and (out / folders.DUMP).exists()
+    other = _results(tmp_path / "h", extra=(folders.DUMP,))
+    with pytest.raises(InputError, match="traj.lammpsdump.gz"):
+        folders.check_out(other, dump=folders.H5MD)       # an H5MD run does not write the text dump again
 
 
 def test_a_dump_run_has_its_own_folder_and_a_replacement_is_said(tmp_path):

@@ -1,4 +1,4 @@
-"""LAMMPS dumps -> K(t) through MDAnalysis (docs/design.md).
+"""Trajectories (LAMMPS dumps, the driver's H5MD files) -> K(t) through MDAnalysis (docs/design.md).
 
 :class:`KineticEnergyHistory` is an ``AnalysisBase`` whose ``_single_frame`` calls the package's one
 hydrodynamic-KE function, :func:`expansion.core.diagnostics.hydrodynamic_ke_particles`, on each frame.
@@ -29,6 +29,7 @@ import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
+import h5py
 import MDAnalysis as mda
 import numpy as np
 from MDAnalysis.analysis.backends import BackendMultiprocessing
@@ -132,6 +133,7 @@ class KineticEnergyHistory(AnalysisBase):
     h : Lucy range; m : particle mass.
     L : box side (double precision; :func:`scan` reads it from the dump's header). Default: the
         Universe's box, which MDAnalysis keeps in single precision.
+    dt : the run's time step (a frame's time is its step times dt); default: the trajectory's.
 
     Results
     -------
@@ -145,9 +147,10 @@ class KineticEnergyHistory(AnalysisBase):
     def get_supported_backends(cls):
         return ("serial", "multiprocessing", "dask")
 
-    def __init__(self, universe, h: float, m: float = 1.0, L: float | None = None, **kwargs):
+    def __init__(self, universe, h: float, m: float = 1.0, L: float | None = None, dt: float | None = None,
+                 **kwargs):
         super().__init__(universe.trajectory, **kwargs)
-        self.u, self.h, self.m, self.L = universe, h, m, L
+        self.u, self.h, self.m, self.L, self.dt = universe, h, m, L, dt
 
     def _prepare(self):
         self.results.t = np.zeros(self.n_frames)
@@ -172,7 +175,7 @@ class KineticEnergyHistory(AnalysisBase):
         if not (np.all(np.isfinite(x)) and np.all(np.isfinite(v))):
             raise ValueError("non-finite positions or velocities")
         i = self._frame_index
-        self.results.t[i] = ts.data["step"] * self._trajectory.dt
+        self.results.t[i] = ts.data["step"] * (self.dt if self.dt is not None else self._trajectory.dt)
         self.results.K[i] = dg.hydrodynamic_ke_particles(x, v, L, self.h, self.m)
         self.results.K_particles[i] = dg.particle_ke(v, self.m)
         self.results.precision[i] = precision
@@ -236,10 +239,12 @@ def _run_kwargs(backend: str, n_workers) -> dict:
     return dict(backend=backend, n_workers=n_workers)
 
 
-def ke_history(path, dt: float, h: float, L: float | None = None, backend: str = "serial", n_workers=None):
-    """K(t) of every frame of a dump (``results.t, .K, .K_particles, .precision``); L from the
-    dump's header if not given. ``backend``/``n_workers``: MDAnalysis's parallel analysis
-    (``multiprocessing`` on spawned workers, :class:`SpawnedWorkers`; ``dask`` if installed).
+def ke_history(path, dt: float | None, h: float | None, L: float | None = None, backend: str = "serial",
+               n_workers=None):
+    """K(t) of every frame of a trajectory (``results.t, .K, .K_particles, .precision``): a LAMMPS
+    dump (``*.lammpsdump[.gz]``; L from its header if not given) or the driver's H5MD file
+    (``*.h5md``; dt, h and L from the file where not given). ``backend``/``n_workers``: MDAnalysis's
+    parallel analysis (``multiprocessing`` on spawned workers, :class:`SpawnedWorkers`; ``dask``).
 
     Raises DumpError, with ``results`` holding the frames before the first bad one, when the dump is
     truncated, its gzip stream damaged or a frame corrupt.
@@ -247,6 +252,10 @@ def ke_history(path, dt: float, h: float, L: float | None = None, backend: str =
     if not os.path.exists(path):
         raise DumpError(f"no dump file {path}")
     runtime.configure()   # before the K deposit's compiled kernel
+    if str(path).endswith(".h5md"):
+        return _h5md_history(path, dt, h, L, backend, n_workers)
+    if dt is None or h is None:
+        raise DumpError(f"{path}: a LAMMPS dump's frames hold steps, not times: give dt and h")
     with tempfile.TemporaryDirectory(prefix="expansion-dump-") as tmp:
         # MDAnalysis reaches each frame by seeking to its offset; in a gzip text stream a seek behind the
         # read-ahead decompresses from the start again, so each frame cost more than the one before
@@ -290,10 +299,47 @@ def ke_history(path, dt: float, h: float, L: float | None = None, backend: str =
     return a.results
 
 
+def h5md_settings(path) -> dict:
+    """dt, h and L (double precision) of the driver's H5MD file, {} for one without them."""
+    try:
+        with h5py.File(path, "r") as f:
+            g = f.get("expansion")
+            return {k: float(g.attrs[k]) for k in ("dt", "h", "L") if g is not None and k in g.attrs}
+    except OSError as exc:
+        raise DumpError(f"cannot read {path}: {str(exc).splitlines()[0]}") from None
+
+
+def _h5md_history(path, dt, h, L, backend, n_workers):
+    got = h5md_settings(path)
+    dt, h, L = (dt if dt is not None else got.get("dt")), (h if h is not None else got.get("h")), \
+        (L if L is not None else got.get("L"))
+    if dt is None or h is None:
+        raise DumpError(f"{path}: no dt or h in the file (not written by expansion?); give them")
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            u = mda.Universe(str(path), format="H5MD")
+    except Exception as exc:
+        text = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise DumpError(f"cannot read {path}: {text}") from None
+    if u.trajectory.n_frames == 0:
+        raise DumpError(f"{path}: no frame found")
+    a = KineticEnergyHistory(u, h=h, L=L, dt=dt)
+    try:
+        a.run(**_run_kwargs(backend, n_workers))
+    except Exception as exc:
+        k = getattr(a, "frames_done", 0)
+        text = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        res = Results(t=a.results.t[:k], K=a.results.K[:k], K_particles=a.results.K_particles[:k], precision=None)
+        raise DumpError(f"{path}: frame {k} cannot be read ({text}); kept the {k} frames before it", res) from None
+    return a.results
+
+
 def _empty_results():
     return Results(t=np.zeros(0), K=np.zeros(0), K_particles=np.zeros(0), precision=None)
 
 
 def dump_of(run_dir) -> Path:
-    """The dump of a results folder."""
-    return Path(run_dir) / "traj.lammpsdump.gz"
+    """The trajectory of a results folder: its H5MD file if it has one, else its LAMMPS dump."""
+    h5 = Path(run_dir) / "traj.h5md"
+    return h5 if h5.exists() else Path(run_dir) / "traj.lammpsdump.gz"

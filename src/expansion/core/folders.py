@@ -75,14 +75,16 @@ def foreign_entries(folder: Path) -> list[str]:
     return sorted(p.name for p in Path(folder).iterdir() if p.name not in ours)
 
 
-DUMP = "traj.lammpsdump.gz"
+DUMP = "traj.lammpsdump.gz"          # LAMMPS's gzip text dump
+H5MD = "traj.h5md"                   # the driver's H5MD trajectory
+DUMPS = (DUMP, H5MD)
 
 
-def check_out(out: Path, shown: str | None = None, dumps: bool = False) -> None:
+def check_out(out: Path, shown: str | None = None, dump: str | None = None) -> None:
     """Refuse ``out`` (InputError) unless a results folder may be written or replaced there;
     ``shown`` is the folder as the user wrote it, for the message. A results folder is not replaced
-    by a run that would not write again what it holds beyond the record: its LAMMPS dump (unless
-    the new run ``dumps`` too) and the files an analysis added (:func:`add_to_marker`)."""
+    by a run that would not write again what it holds beyond the record: its trajectory (unless
+    the new run writes the same ``dump`` file) and the files an analysis added (:func:`add_to_marker`)."""
     out = Path(out)
     name = shown or str(out)
     why = _forbidden(out)
@@ -99,7 +101,7 @@ def check_out(out: Path, shown: str | None = None, dumps: bool = False) -> None:
             raise InputError(f"refusing to replace {name}: it {what} ({listed}); choose another --out "
                              "or move them away yourself")
         meta = read_marker(out) or {}
-        kept = sorted(set(meta.get("added", [])) | ({DUMP} & set(meta.get("files", [])) if not dumps else set()))
+        kept = sorted(set(meta.get("added", [])) | ((set(DUMPS) & set(meta.get("files", []))) - {dump}))
         if kept:
             raise InputError(f"refusing to replace {name}: it holds {', '.join(kept)}, which this run would not "
                              "write again; choose another --out or move them away yourself")
@@ -159,6 +161,33 @@ def replace_folder(new: Path, out: Path) -> list[str]:
         return []
     except OSError:
         return [str(old)]
+
+
+def install(files: dict[str, bytes], out: Path, meta: dict | None = None) -> list[str]:
+    """Write a results folder made elsewhere (``files``: name -> bytes, e.g. what a cluster worker
+    sent) into ``out`` by the path every run takes: parents made, ``out`` checked and locked, the
+    files written into a staging folder, marked, renamed in (:func:`replace_folder`); return what
+    :func:`replace_folder` could not remove."""
+    out = Path(out)
+    created = make_parents(out)
+    try:
+        with OutputLock(out):
+            check_out(out, dump=next((d for d in DUMPS if d in files), None))
+            stage = make_stage(out)
+            try:
+                record = stage / "record"
+                record.mkdir()
+                for name, data in files.items():
+                    if name != Path(name).name or name in (MARKER, STAGE_MARKER):
+                        raise InputError(f"{out}: refusing a sent file named {name!r}")
+                    atomic_write(record / name, lambda f, d=data: f.write(d), binary=True)
+                write_marker(record, meta)
+                return replace_folder(record, out)
+            finally:
+                shutil.rmtree(stage, ignore_errors=True)
+    except BaseException:
+        remove_if_empty(created)
+        raise
 
 
 # -- parents, staging folders ----------------------------------------------------------------

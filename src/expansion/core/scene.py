@@ -47,6 +47,9 @@ IMAGES = ("mesh", "snapshots")
 EXPECTED_STOP_TAU = 0.9   # the first minimum is confirmed near t = 0.83-0.86 L in every Table I run
 
 
+DUMP_FORMATS = ("h5md", "lammps")
+
+
 @dataclass(frozen=True)
 class Scene:
     """What to record, when, and when to stop.
@@ -61,7 +64,9 @@ class Scene:
     t_end_tau : end time (``t-end``) or cap (``first-min``), in tau.
     t_end : end time in time units; overrides ``t_end_tau`` and implies ``t-end``.
     snapshots_tau : times (in tau) at which particle / mesh snapshots are kept.
-    dump_every : LAMMPS dump spacing in time units (particle methods; None: no dump).
+    dump_every : trajectory frame spacing in time units (particle methods; None: no trajectory).
+    dump_format : ``h5md`` (the driver writes ``traj.h5md`` through MDAnalysis's H5MD writer) or
+        ``lammps`` (LAMMPS writes its gzip text dump ``traj.lammpsdump.gz``, as plain ``lmp`` does).
     quantities : the recorded time series, a subset of QUANTITIES.
     rise : relative rise (drop) of K that confirms a minimum (maximum).
     images : PNGs to write beside the record: ``mesh`` (the initial and final Lagrangian mesh),
@@ -81,6 +86,7 @@ class Scene:
     t_end: float | None = None
     snapshots_tau: tuple[float, ...] = ()
     dump_every: float | None = None
+    dump_format: str = "lammps"
     quantities: tuple[str, ...] = ("K", "K_particles", "energy", "health", "dissipation")
     rise: float = 0.05
     images: tuple[str, ...] = ()
@@ -99,6 +105,8 @@ class Scene:
             v = getattr(self, key)
             if v is not None and not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise InputError(f"{key.replace('_', '-')} must be a positive finite number, got {v!r}")
+        if self.dump_format not in DUMP_FORMATS:
+            raise InputError(f"unknown dump format {self.dump_format!r}; choose from {', '.join(DUMP_FORMATS)}")
         if isinstance(self.k_every, bool) or not isinstance(self.k_every, int) or self.k_every < 1:
             raise InputError(f"k-every must be a whole number of samples >= 1, got {self.k_every!r}")
         if any(not (math.isfinite(x) and x >= 0) for x in self.snapshots_tau):

@@ -24,7 +24,7 @@ from expansion.core.errors import InputError
 from expansion.core.params import check, option
 from expansion.methods.lammps.decks import deck_variables, resume_from, write_data
 from expansion.methods.lammps.runner import LammpsSession
-from expansion.methods.lammps.sampling import numba_threads, run_lammps_method, sample_steps
+from expansion.methods.lammps.sampling import numba_threads, hook_steps, run_lammps_method
 from expansion.methods.lammps.tables import lucy_table
 
 PAIR_STYLES = ("table", "lepton")
@@ -74,7 +74,7 @@ def open_session(problem, scene, params: Params, workdir, checkpoint=None, hooke
         deck["table_file"] = str(table)   # the cached table: the deck skips pair_write
     variables = deck_variables(problem, scene, data, params.dt, params.threads, **deck)
     resumed, variables = resume_from(checkpoint, variables)
-    hook = sample_steps(scene, L, params.dt) if hooked else None
+    hook = hook_steps(scene, L, params.dt) if hooked else None
     return LammpsSession("in.spam", variables, workdir, hook_every=hook), resumed
 
 

@@ -42,7 +42,8 @@ def deck_variables(problem, scene, data: str, dt: float, threads: int, **deck) -
     further deck variables of the method (``pair``, ``table_n``, ``skin``). ``t_end = 0``: the deck
     only sets up; the driver steps."""
     return dict(n=problem.n, lattice=0, data=data, dt=repr(dt), h=repr(problem.h), threads=threads, t_end=0,
-                dump_every=repr(scene.dump_every or 0), dump_file=DUMP_FILE, **deck)
+                dump_every=repr((scene.dump_every or 0) if scene.dump_format == "lammps" else 0), dump_file=DUMP_FILE,
+                **deck)
 
 
 def resume_from(checkpoint, variables: dict):

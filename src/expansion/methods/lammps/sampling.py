@@ -30,6 +30,8 @@ from expansion.core import diagnostics as dg
 from expansion.core.errors import LammpsError
 from expansion.core.record import Record
 from expansion.core.thinning import Thinning
+from expansion.methods.lammps.runner import mpi_rank
+from expansion.methods.lammps.trajectory import H5MD_FILE, H5mdTrajectory
 
 
 class DeferredInterrupt:
@@ -187,6 +189,40 @@ def sample_steps(scene, L: float, dt: float) -> int:
     return max(1, int(round(interval / dt))) if interval is not None else 1
 
 
+def frame_steps(scene, dt: float) -> int | None:
+    """Steps between the frames of an H5MD trajectory the driver writes (None: it writes none)."""
+    if scene.dump_every is None or scene.dump_format != "h5md":
+        return None
+    return max(1, int(round(scene.dump_every / dt)))
+
+
+def hook_steps(scene, L: float, dt: float) -> int:
+    """The session's hook cadence: every sample step, and every frame step of an H5MD trajectory."""
+    frames = frame_steps(scene, dt)
+    every = sample_steps(scene, L, dt)
+    return every if frames is None else math.gcd(every, frames)
+
+
+class _Frames:
+    """The H5MD trajectory of a run (rank 0 writes; every rank gathers): a frame at each of its steps."""
+
+    def __init__(self, session, scene, L: float, dt: float, h: float, writer: bool):
+        self.s, self.every, self.dt, self.last = session, frame_steps(scene, dt), dt, None
+        self.file = H5mdTrajectory(session.workdir / H5MD_FILE, session.natoms(), L, dt, h) if writer else None
+
+    def at(self, step: int) -> None:
+        if step % self.every or step == self.last:
+            return
+        self.last = step
+        x, v = self.s.positions(), self.s.velocities()   # collective: on every rank
+        if self.file is not None:
+            self.file.write(step, step * self.dt, x, v)
+
+    def close(self) -> None:
+        if self.file is not None:
+            self.file.close()
+
+
 class _Loop:
     """What happens at a sample step: the sample, the stability guard, the checkpoint's and the stop
     rule's verdicts. It runs inside LAMMPS's run (the session's hook) and, for a run's last step that
@@ -225,8 +261,8 @@ def run_lammps_method(session, problem, scene, params, L, progress=None, interna
                       checkpoint=None, resumed=None, raise_if_failed=None, guard=None) -> Record:
     """Sample the running ``session`` until ``scene`` is satisfied; return a Record.
 
-    The session must have been made with ``hook_every = sample_steps(scene, L, dt)``: the samples
-    are taken inside LAMMPS's run, which goes on in one piece to the next snapshot, checkpoint or
+    The session must have been made with ``hook_every = hook_steps(scene, L, dt)``: the samples
+    (and the frames of an H5MD trajectory, ``scene.dump_format``) are taken inside LAMMPS's run, which goes on in one piece to the next snapshot, checkpoint or
     stop. ``internal_energy(session)``, if given, returns the per-particle internal energy by atom ID,
     for the entropy (SPAM_M); SPAM's is rho/2. ``checkpoint`` saves a LAMMPS restart and the
     history every ``scene.checkpoint_every``; ``resumed`` = (loop, cols, snaps) continues one (the
@@ -236,15 +272,20 @@ def run_lammps_method(session, problem, scene, params, L, progress=None, interna
     """
     dt = params.dt
     every = sample_steps(scene, L, dt)
-    if session.hook_every != every:
-        raise ValueError(f"the session samples every {session.hook_every} steps, the scene every {every}")
+    if session.hook_every != hook_steps(scene, L, dt):
+        raise ValueError(f"the session's hook runs every {session.hook_every} steps, the scene's every "
+                         f"{hook_steps(scene, L, dt)}")
     t_stop = scene.end_time(L)
     nmax = int(math.ceil(t_stop / dt - 1e-9))
     h = _History(Observers(session, problem, scene, L, internal_energy), params.max_drift, scene.k_every)
     snap_steps = sorted({int(round(x * L / dt)) for x in scene.snapshots_tau if x * L <= t_stop + 1e-9})
     loop_start = time.perf_counter()
     ck_every = scene.checkpoint_every if checkpoint is not None else None
-    with DeferredInterrupt() as interrupt, session:
+    frames = _Frames(session, scene, L, dt, problem.h, mpi_rank() == 0) if frame_steps(scene, dt) else None
+    with DeferredInterrupt() as interrupt, session, contextlib.ExitStack() as stack:
+        if frames is not None:
+            stack.callback(frames.close)
+            frames.at(session.step)
         loop = _Loop(h, scene, L, dt, every, nmax, progress, interrupt)
         if resumed is None:
             loop.seen, loop.why = session.step, h.sample(loop.clock(session.step))
@@ -257,6 +298,8 @@ def run_lammps_method(session, problem, scene, params, L, progress=None, interna
         def hook(step: int) -> bool:
             if raise_if_failed is not None:
                 raise_if_failed()       # a Python fix's error ends the run at the next sample step
+            if frames is not None:
+                frames.at(step)
             return loop.at(step)
 
         session.on_step = hook
@@ -276,6 +319,8 @@ def run_lammps_method(session, problem, scene, params, L, progress=None, interna
                 raise_if_failed()
             if session.step in snap_steps:
                 h.snaps[f"X_t{session.step * dt:.6g}"] = session.positions()
+            if frames is not None:
+                frames.at(session.step)
             loop.at(session.step)       # the run's last step, if it is a sample the hook did not see
             if loop.checkpoint_due and loop.why is None:
                 checkpoint.save({}, dict(step=session.step, next_sample=loop.next_sample, E0=h.E0, drift=h.drift,

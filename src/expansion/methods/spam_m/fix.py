@@ -49,7 +49,7 @@ from expansion.core.errors import InputError
 from expansion.core.params import check, option
 from expansion.methods.lammps.decks import deck_variables, resume_from, write_data
 from expansion.methods.lammps.runner import LammpsSession
-from expansion.methods.lammps.sampling import numba_threads, run_lammps_method, sample_steps
+from expansion.methods.lammps.sampling import numba_threads, hook_steps, run_lammps_method
 from expansion.methods.spam_m import equations
 from expansion.methods.spam_m.equations import ENERGIES, MOTIONS
 
@@ -251,7 +251,7 @@ def open_session(problem, scene, params: Params, workdir, checkpoint=None, hooke
         holder["fix"] = MonaghanFix(lmp, problem.h, params, resumed=resumed is not None)
         holder["fix"].attach(lmp)
 
-    hook = sample_steps(scene, L, params.dt) if hooked else None
+    hook = hook_steps(scene, L, params.dt) if hooked else None
     session = LammpsSession("in.spam_m", variables, workdir, before_setup=attach, hook_every=hook)
     return session, resumed, holder["fix"]
 

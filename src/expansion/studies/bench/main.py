@@ -6,7 +6,7 @@ from pathlib import Path
 
 from expansion.core.provenance import machine, versions
 from expansion.core.record import atomic_write, to_json
-from expansion.studies.bench import defaults, speed
+from expansion.studies.bench import cluster, defaults, speed, trajectory
 from expansion.studies.bench.report import write_report
 from expansion.studies.bench.sweep import run_sweep
 from expansion.studies.bench.throughput import run_throughput
@@ -14,17 +14,25 @@ from expansion.studies.bench.viscosity import run_viscosity
 
 
 def run_bench(root: str = "results", part: str = "all", quick: bool = False, force: bool = False,
-              report_only: bool = False, stale: bool = False, rerun: tuple = (), methods: tuple = ()):
+              report_only: bool = False, stale: bool = False, rerun: tuple = (), methods: tuple = (),
+              scheduler: str | None = None):
     """Run the requested parts (``sweep``, ``throughput``, ``viscosity``, ``speed``, ``mdanalysis`` (the
-    last of speed's measurements alone), ``busy``, ``defaults`` (the particle time step and cadence), ``cfl`` (Lagrange's CFL number) or ``all``)
+    last of speed's measurements alone), ``busy``, ``defaults`` (the particle time step and cadence), ``cfl`` (Lagrange's CFL number), ``trajectory`` (the dump and H5MD
+    paths against the in-situ history), ``cluster`` (Table I on
+    the process pool against Dask; not part of ``all``) or ``all``)
     and write BENCH.md; its path."""
     if not report_only:
         if part in ("all", "speed"):   # each measurement saved as it finishes: a later failure keeps it
-            for key, measure in (("spam_vs_lmp", speed.spam_vs_lmp), ("spam_m_vs_spam", speed.spam_m_vs_spam),
+            for key, measure in (("per_step", speed.per_step), ("spam_vs_lmp", speed.spam_vs_lmp),
+                                 ("spam_m_vs_spam", speed.spam_m_vs_spam),
                                  ("cold_start", speed.cold_start), ("skin", speed.skin_scan)):
                 save_speed(root, {key: measure()})
+        if part == "per-step":
+            save_speed(root, dict(per_step=speed.per_step()))
         if part in ("all", "speed", "mdanalysis"):
             save_speed(root, dict(mdanalysis=speed.mdanalysis_rates()))
+        if part in ("all", "trajectory"):
+            save_speed(root, dict(trajectory=trajectory.measure()))
         if part in ("all", "busy"):
             save_speed(root, dict(busy=speed.busy()))
         if part in ("all", "defaults"):
@@ -33,8 +41,10 @@ def run_bench(root: str = "results", part: str = "all", quick: bool = False, for
         if part in ("all", "cfl"):
             rows = defaults.grid_defaults(root=root)
             save_speed(root, dict(cfl=rows, cfl_chosen=defaults.chosen_cfl(rows)))
+        if part == "cluster":   # not in "all": it runs Table I three times over
+            save_speed(root, dict(cluster=cluster.measure(quick=quick)))
         if part in ("all", "sweep"):
-            run_sweep(root=root, quick=quick, force=force, stale=stale, rerun=rerun, methods=methods)
+            run_sweep(root=root, quick=quick, force=force, stale=stale, rerun=rerun, methods=methods, scheduler=scheduler)
         if part in ("all", "throughput"):
             sizes = dict(particle_sizes=(32,), grid_sizes=(48,)) if quick else {}
             run_throughput(root=root, **sizes)

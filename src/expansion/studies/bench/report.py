@@ -264,6 +264,20 @@ def cfl_md(speed: dict) -> list[str]:
 def speed_md(speed: dict) -> list[str]:
     """Whole-process speed (``--part speed``) and the busy-machine table (``--part busy``)."""
     md = []
+    if "per_step" in speed:
+        md += ["## Per step, start-up excluded", "",
+               "Each side a whole process at two run lengths; a step is the difference over the steps between them; "
+               "a ratio per alternating round: median (range).", "",
+               "| n | steps | lmp ms/step | SPAM ms/step | SPAM_M ms/step | SPAM / lmp rate | SPAM_M / SPAM | "
+               "whole process lmp / SPAM | imports s | numba s | set-up s | K samples s |", "|---" * 12 + "|"]
+        for r in speed["per_step"]:
+            s_ = r["startup"]
+            md.append(f"| {r['n']} | {r['steps']} | {r['step_ms']['lmp']:.2f} | {r['step_ms']['spam']:.2f} | "
+                      f"{r['step_ms']['spam_m']:.2f} | {r['spam_rate_over_lmp']:.2f} ({r['spam_rate_range'][0]:.2f}-"
+                      f"{r['spam_rate_range'][1]:.2f}) | {r['spam_m_over_spam']:.2f} ({r['spam_m_range'][0]:.2f}-"
+                      f"{r['spam_m_range'][1]:.2f}) | {r['whole_process_lmp_over_spam']:.2f} | {s_['imports_s']:.2f} | "
+                      f"{s_['numba_s']:.2f} | {s_['run_s'] - s_['loop_s']:.2f} | {s_['sample_s']:.2f} |")
+        md.append("")
     if "spam_vs_lmp" in speed:
         md += ["## SPAM against plain lmp, whole process", "",
                "| n | steps | lmp s | expansion run spam s | lmp atom-steps/s | ours | ours / lmp | pairs: median (range) |",
@@ -294,6 +308,25 @@ def speed_md(speed: dict) -> list[str]:
         md += ["## The MDAnalysis path", "", "| N | workers | frames | wall s | frames/s |", "|---" * 5 + "|"]
         md += [f"| {r['N']} | {r['workers']} | {r['frames']} | {r['wall_s']:.1f} | {r['frames_per_s']:.2f} |"
                for r in speed["mdanalysis"]]
+        md.append("")
+    if "trajectory" in speed:
+        md += ["## The trajectory path: run with a trajectory, then ke_history", "",
+               "A frame every 1.2 time units; ke_history in-process; bare: MDAnalysis reading the same frames' "
+               "positions, velocities and double columns; pipeline: the run plus `analysis/ke_history.py` as a process.", "",
+               "| N | t_end | format | frames | run s (in-situ s) | ke_history s/frame | bare s/frame | ratio | kB/frame | "
+               "read MB/s | pipeline s | / in-situ |", "|---" * 12 + "|"]
+        md += [f"| {r['N']} | {r['t_end']:g} | {r['format']} | {r['frames']} | {r['run_s']:.1f} ({r['insitu_s']:.1f}) | "
+               f"{r['ke_history_s_per_frame']:.3f} | {r['bare_s_per_frame']:.3f} | {r['over_bare']:.2f} | "
+               f"{r['bytes_per_frame'] / 1e3:.0f} | {r['read_bytes_per_s'] / 1e6:.0f} | {r['pipeline_s']:.1f} | "
+               f"{r['pipeline_over_insitu']:.2f} |" for r in speed["trajectory"]]
+        md.append("")
+    if "cluster" in speed:
+        c = speed["cluster"]
+        md += [f"## Table I's sweep on a process pool and on Dask ({c['table']} table, {c['rows']} rows)", "",
+               f"Each way {c['repeat']} time(s) in turn, each from nothing; ratio: median against the process pool's.", "",
+               "| way | wall s | median s | ratio | rows identical to the process pool's |", "|---" * 5 + "|"]
+        md += [f"| {w['way']} | {', '.join(f'{v:.1f}' for v in w['walls'])} | {w['median_s']:.1f} | {w['ratio']:.2f} | "
+               f"{'yes' if w['rows_identical'] else 'NO'} |" for w in c["ways"]]
         md.append("")
     if "busy" in speed:
         md += ["## A busy machine", "", "Median of three whole-process runs at n = 64, alone and beside a busy loop.", "",

@@ -22,6 +22,7 @@ median and range say how far one run's ratio can be trusted on a machine whose s
 """
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import statistics
@@ -239,3 +240,67 @@ def mdanalysis_rates(sizes=(64, 256), frames: int = 6, workers=(1, 2), out=print
                 out(f"mdanalysis: N = {n * n}, {w} worker(s): {len(res.t)} frames in {wall:.1f} s, "
                     f"{len(res.t) / wall:.2f} frames/s")
     return rows
+
+
+def per_step(sizes=(128, 256), lengths=(95.0, 190.0), dt: float = 0.2, threads: int = 2, repeat: int = 3,
+             out=print) -> list[dict]:
+    """Per step, start-up excluded: plain ``lmp``, ``expansion run spam`` and ``expansion run spam_m``,
+    each timed at two run lengths (whole processes); a step's cost is the difference over the steps
+    between them. ``repeat`` alternating rounds (each round runs every side at both lengths), a ratio
+    per round: their median and range. The start-up of ``expansion run spam`` is broken down from the
+    longer run's summary (``wall_s`` against ``loop_s`` and ``sample_s``) and a bare import and a
+    first K sample timed in fresh processes."""
+    short, long_ = lengths
+    steps = round((long_ - short) / dt)
+    rows = []
+    for n in sizes:
+        N = n * n
+        with tempfile.TemporaryDirectory(prefix="expansion-step-") as d:
+            _timed(lmp_cmd(n, 0.0, dt, threads, d), d, _env(threads))     # Lucy's table, untimed
+            _timed(run_cmd("spam_m", 16, 5.0, d), d)                       # the numba cache, warm
+            walls = {k: {short: [], long_: []} for k in ("lmp", "spam", "spam_m")}
+            for _ in range(repeat):
+                for t_end in (short, long_):
+                    walls["lmp"][t_end].append(_timed(lmp_cmd(n, t_end, dt, threads, d), d, _env(threads)))
+                    for m in ("spam", "spam_m"):
+                        shutil.rmtree(f"{d}/{m}-{n}", ignore_errors=True)
+                        walls[m][t_end].append(_timed(run_cmd(m, n, t_end, d, "--dt", repr(dt), "--threads",
+                                                              str(threads)), d, _env(threads)))
+            summary = _summary(f"{d}/spam_m-{n}"), _summary(f"{d}/spam-{n}")
+        step_s = {k: [(b - a) / steps for a, b in zip(v[short], v[long_])] for k, v in walls.items()}
+        spam_rate = [l / s for l, s in zip(step_s["lmp"], step_s["spam"])]      # ours / lmp's rate
+        m_over = [m / s for m, s in zip(step_s["spam_m"], step_s["spam"])]
+        spam_sum = summary[1]
+        whole = statistics.median(walls["spam"][long_])
+        row = dict(n=n, N=N, dt=dt, threads=threads, lengths=list(lengths), steps=steps, walls=walls,
+                   step_ms={k: 1e3 * statistics.median(v) for k, v in step_s.items()},
+                   spam_rate_over_lmp=statistics.median(spam_rate), spam_rate_range=[min(spam_rate), max(spam_rate)],
+                   spam_m_over_spam=statistics.median(m_over), spam_m_range=[min(m_over), max(m_over)],
+                   whole_process_lmp_over_spam=statistics.median(walls["lmp"][long_]) / whole,
+                   startup=dict(process_s=whole, run_s=spam_sum.get("wall_s"), loop_s=spam_sum.get("loop_s"),
+                                sample_s=spam_sum.get("sample_s"), **startup_parts()))
+        rows.append(row)
+        s = row["startup"]
+        out(f"speed: per step at n = {n} (t {short:g} -> {long_:g}, {steps} steps): SPAM {row['spam_rate_over_lmp']:.2f} "
+            f"of lmp's rate ({row['spam_rate_range'][0]:.2f}-{row['spam_rate_range'][1]:.2f}), SPAM_M / SPAM "
+            f"{row['spam_m_over_spam']:.2f} ({row['spam_m_range'][0]:.2f}-{row['spam_m_range'][1]:.2f}); whole process "
+            f"lmp / spam {row['whole_process_lmp_over_spam']:.2f}; start-up: imports {s['imports_s']:.2f} s, numba "
+            f"{s['numba_s']:.2f} s, set-up {s['run_s'] - s['loop_s']:.2f} s, K samples {s['sample_s']:.2f} s in the loop")
+    return rows
+
+
+def _summary(folder: str) -> dict:
+    try:
+        return json.loads(Path(folder, "summary.json").read_text())
+    except (OSError, ValueError):
+        return {}
+
+
+def startup_parts(repeat: int = 3) -> dict:
+    """Fresh processes: the CLI's imports alone, and a first K sample after them (numba loading its
+    compiled kernels from the cache); the best of ``repeat``."""
+    imports = min(_timed([sys.executable, "-c", "import expansion.cli"], ".") for _ in range(repeat))
+    first_k = min(_timed([sys.executable, "-c", "import numpy as np, expansion.cli, expansion; expansion.configure(); "
+                          "from expansion.core.diagnostics import hydrodynamic_ke_particles as k; "
+                          "k(np.zeros((4, 2)), np.zeros((4, 2)), 24.0, 6.0)"], ".") for _ in range(repeat))
+    return dict(imports_s=imports, numba_s=first_k - imports)
