@@ -25,7 +25,7 @@ def dumped_run(request, tmp_path_factory):
     every = 10 * dt
     # K at every sample (k_every 1), so that every frame has its in-situ value to compare with
     rec = expansion.run(request.param, n, out=out, dt=dt, scene=Scene.table1().with_(
-        t_end=30 * every, dump_every=every, sample_every_tau=every / L, k_every=1))
+        t_end=30 * every, dump_every=every, dump_format="lammps", sample_every_tau=every / L, k_every=1))
     return out, rec
 
 

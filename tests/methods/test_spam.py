@@ -93,7 +93,8 @@ def test_lmp_executable_runs_the_same_trajectory(tmp_path):
                     "-var", "table_file", str(tmp_path / "lucy.table"), "-log", str(tmp_path / "log.lammps"),
                     "-screen", "none"], cwd=tmp_path, check=True)
     rec = expansion.run("spam", n, out=tmp_path / "py", dt=dt,
-                        scene=Scene.table1().with_(t_end=t_end, dump_every=every, sample_every_tau=every / L))
+                        scene=Scene.table1().with_(t_end=t_end, dump_every=every, dump_format="lammps",
+                                                  sample_every_tau=every / L))
     import gzip
     a = gzip.open(tmp_path / "lmp.lammpsdump.gz", "rt").read()
     b = gzip.open(tmp_path / "py" / "traj.lammpsdump.gz", "rt").read()

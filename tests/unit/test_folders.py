@@ -133,9 +133,10 @@ def test_a_dump_run_has_its_own_folder_and_a_replacement_is_said(tmp_path):
     import expansion
     from expansion import api
     from expansion.core.scene import Scene
-    plain, dumped = Scene.table1(), Scene.table1().with_(dump_every=5.0)
+    plain, dumped = Scene.table1(), Scene.table1().with_(dump_every=5.0, dump_format="lammps")
     assert api.default_out("spam", 32, plain, tmp_path) != api.default_out("spam", 32, dumped, tmp_path)
     assert api.default_out("spam", 32, dumped, tmp_path).name == "spam-n32-dump5"
+    assert api.default_out("spam", 32, plain.with_(dump_every=5.0), tmp_path).name == "spam-n32-h5md5"   # the default
     scene = Scene.table1().with_(t_end=2.0)
     first = expansion.run("euler", 12, scene=scene, out=tmp_path / "e")
     assert "replaced" not in first.meta

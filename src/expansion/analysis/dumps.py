@@ -326,7 +326,9 @@ def _h5md_history(path, dt, h, L, backend, n_workers):
         raise DumpError(f"{path}: no frame found")
     a = KineticEnergyHistory(u, h=h, L=L, dt=dt)
     try:
-        a.run(**_run_kwargs(backend, n_workers))
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message="Reader has no dt")   # the times are step * dt
+            a.run(**_run_kwargs(backend, n_workers))
     except Exception as exc:
         k = getattr(a, "frames_done", 0)
         text = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__

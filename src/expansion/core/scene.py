@@ -65,8 +65,9 @@ class Scene:
     t_end : end time in time units; overrides ``t_end_tau`` and implies ``t-end``.
     snapshots_tau : times (in tau) at which particle / mesh snapshots are kept.
     dump_every : trajectory frame spacing in time units (particle methods; None: no trajectory).
-    dump_format : ``h5md`` (the driver writes ``traj.h5md`` through MDAnalysis's H5MD writer) or
-        ``lammps`` (LAMMPS writes its gzip text dump ``traj.lammpsdump.gz``, as plain ``lmp`` does).
+    dump_format : ``h5md`` (the default: the driver writes ``traj.h5md`` through MDAnalysis's H5MD
+        writer; docs/decisions.md) or ``lammps`` (LAMMPS writes its gzip text dump
+        ``traj.lammpsdump.gz``, as plain ``lmp`` does).
     quantities : the recorded time series, a subset of QUANTITIES.
     rise : relative rise (drop) of K that confirms a minimum (maximum).
     images : PNGs to write beside the record: ``mesh`` (the initial and final Lagrangian mesh),
@@ -86,7 +87,7 @@ class Scene:
     t_end: float | None = None
     snapshots_tau: tuple[float, ...] = ()
     dump_every: float | None = None
-    dump_format: str = "lammps"
+    dump_format: str = "h5md"
     quantities: tuple[str, ...] = ("K", "K_particles", "energy", "health", "dissipation")
     rise: float = 0.05
     images: tuple[str, ...] = ()

@@ -229,7 +229,7 @@ def mdanalysis_rates(sizes=(64, 256), frames: int = 6, workers=(1, 2), out=print
         L = Problem(n).box("particles")
         with tempfile.TemporaryDirectory(prefix="expansion-dump-") as d:
             every = 0.02 * L
-            api.run("spam", n, scene=Scene.table1().with_(t_end=every * (frames - 1), dump_every=every,
+            api.run("spam", n, scene=Scene.table1().with_(t_end=every * (frames - 1), dump_every=every, dump_format="lammps",
                                                           quantities=("K",)), out=Path(d) / "r", dt=0.2)
             for w in workers:
                 t0 = time.perf_counter()

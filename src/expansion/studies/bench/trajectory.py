@@ -17,6 +17,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import warnings
 from pathlib import Path
 
 import h5py
@@ -35,7 +36,9 @@ def _bare_read(path: Path) -> tuple[int, float]:
     import MDAnalysis as mda   # deferred: a second to import
     from expansion.analysis.dumps import EXTRA
     kw = dict(format="H5MD") if path.suffix == ".h5md" else dict(format="LAMMPSDUMP", additional_columns=EXTRA)
-    u = mda.Universe(str(path), **kw)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")   # masses guessed, no dt: nothing this read uses
+        u = mda.Universe(str(path), **kw)
     t0 = time.perf_counter()
     frames = 0
     for ts in u.trajectory:
