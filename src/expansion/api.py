@@ -397,6 +397,13 @@ def layout(method: str) -> str:
     return get(method).layout
 
 
+def threads(method: str, threads: int | None) -> dict:
+    """``{"threads": threads}`` for a method that has the setting (None, or a method without it: {})."""
+    if threads is None or "threads" not in {f.name for f in dataclasses.fields(get(method).Params)}:
+        return {}
+    return {"threads": threads}
+
+
 def label(method: str, **params) -> str:
     """The paper's name of a run's method: ``Euler(0.05)``, ``SPAM_M``."""
     return get(method).display(make_params(method, **params))

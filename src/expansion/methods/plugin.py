@@ -1,4 +1,5 @@
-"""The public interface for a method of your own: a grid solver class becomes a Method.
+"""The public interface for a method of your own: a solver class becomes a Method (grid_method,
+particle_method).
 
 A plugin package registers its Method under the entry-point group ``expansion.methods``
 (``docs/writing-a-method.md`` walks through one, ``examples/plugins/rusanov/`` is a complete one).
@@ -35,9 +36,19 @@ from expansion.methods.grid_driver import run_grid
 
 
 def grid_method(name: str, label: str, Params: type, Solver: type, summary: str, **declared) -> Method:
-    """A Method whose runs go through the package's grid loop with ``Solver(problem, params)``
-    (see the module docstring); ``declared``: further Method fields (``identity``, ``memory_bytes``,
-    ``libraries``)."""
+    """A Method whose runs go through the package's loop with ``Solver(problem, params)`` on the
+    unit grid L = n (see the module docstring); ``declared``: further Method fields (``identity``,
+    ``memory_bytes``, ``libraries``)."""
+    return _method(name, label, "grid", Params, Solver, summary, **declared)
+
+
+def particle_method(name: str, label: str, Params: type, Solver: type, summary: str, **declared) -> Method:
+    """The same for a particle method: N = n^2 unit masses in the box L = problem.box("particles"),
+    K the particles' hydrodynamic K (:func:`expansion.core.diagnostics.hydrodynamic_ke_particles`)."""
+    return _method(name, label, "particles", Params, Solver, summary, **declared)
+
+
+def _method(name, label, layout, Params, Solver, summary, **declared) -> Method:
     if not dataclasses.is_dataclass(Params):
         raise TypeError(f"Params of {name!r} must be a frozen dataclass")
 
@@ -46,10 +57,9 @@ def grid_method(name: str, label: str, Params: type, Solver: type, summary: str,
         missing = [a for a in ("init", "max_dt", "advance", "check", "energy", "observers") if not hasattr(solver, a)]
         if missing or "K" not in solver.observers:
             raise TypeError(f"the solver of {name!r} lacks {', '.join(missing) or 'the K observer'}")
-        record = run_grid(_Guarded(solver), scene, problem.box("grid"), progress=progress, checkpoint=checkpoint)
-        return record
+        return run_grid(_Guarded(solver), scene, problem.box(layout), progress=progress, checkpoint=checkpoint)
 
-    return Method(name, label, "grid", Params, run, summary, **declared)
+    return Method(name, label, layout, Params, run, summary, **declared)
 
 
 class _Guarded:

@@ -104,7 +104,7 @@ def _run(row: dict, root: str, threads: int | None = None) -> dict:
         table1._run_mpi(row, out, extra=["--t-end", repr(sc.t_end), "--k-every", "1"])
         rec = api.finished(out, row["method"], sc, stale=True, **row["params"])   # the run just written
     else:
-        extra = {} if threads is None else {"threads": threads}
+        extra = api.threads(row["method"], threads)
         rec = api.run(row["method"], row["n"], scene=sc, out=out, problem=row["problem"] or None,
                       **row["params"], **extra)
     return _summary(rec)

@@ -71,7 +71,7 @@ def folder(root: Path, row: dict) -> Path:
 
 
 def _run_row(row: dict, root: str, threads: int | None = None) -> dict:
-    extra = {} if threads is None else {"threads": threads}
+    extra = api.threads(row["method"], threads)
     rec = api.run(row["method"], row["n"], scene=scene(row["kind"]), out=folder(Path(root), row),
                   **row["params"], **extra)
     return summarize(rec)

@@ -90,7 +90,7 @@ def _run_row(row: dict, root: str, threads: int | None = None) -> dict:
     out = folder(Path(root), row)
     if row.get("mpi"):
         return _run_mpi(row, out)
-    extra = {} if threads is None else {"threads": threads}
+    extra = api.threads(row["method"], threads)
     return api.run(row["method"], row["n"], out=out, **row["params"], **extra).meta
 
 

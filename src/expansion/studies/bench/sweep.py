@@ -102,7 +102,7 @@ def point_folder(root: Path, pt: dict) -> Path:
 
 
 def _run(pt: dict, root, threads: int | None = None):
-    extra = {} if threads is None else {"threads": threads}
+    extra = api.threads(pt["method"], threads)
     return api.run(pt["method"], pt["n"], scene=bench_scene(), out=point_folder(Path(root), pt), **pt["params"], **extra)
 
 
