@@ -33,7 +33,7 @@ from expansion.core.errors import ExpansionWarning, InputError
 from expansion.core.problem import Problem
 from expansion.core.record import Record, to_json
 from expansion.core.reference import KEYS, paper_row
-from expansion.core.scene import Scene
+from expansion.core.scene import COLUMNS, Scene
 from expansion.methods import Method, all_methods, get, plugin_errors  # noqa: F401 (plugin_errors re-exported)
 from expansion.methods.lammps.decks import write_data
 from expansion.methods.lammps.runner import LammpsUnavailable, mpi_finalize, mpi_rank  # noqa: F401 (re-exported)
@@ -291,7 +291,7 @@ def _summarize(record: Record, pl: Plan, wall: float, load: float) -> None:
     if ref is not None:
         meta["paper"] = dict(ref, **{f"diff_{k}": (meta[k] - ref[k]) / ref[k] if meta.get(k) is not None else None
                                      for k in KEYS})
-    skipped = [q for q in scene.quantities if not any(c in record.columns for c in _COLUMNS[q])]
+    skipped = [q for q in scene.quantities if not any(c in record.columns for c in COLUMNS[q])]
     meta.update(quantities=[q for q in scene.quantities if q not in skipped], quantities_not_offered=skipped,
                 params=dataclasses.asdict(p), problem_settings=dataclasses.asdict(prob),
                 scene_settings=dataclasses.asdict(scene), units=UNITS,
@@ -303,8 +303,6 @@ def _summarize(record: Record, pl: Plan, wall: float, load: float) -> None:
     record.meta = meta
 
 
-_COLUMNS = dict(K=("K",), K_particles=("K_particles",), energy=("E",), momentum=("px",), mass=("mass",),
-                entropy=("S",), health=("K_cb", "E_hg"), dissipation=("W_q",))
 
 
 def _save(record: Record, pl: Plan, stage: Path) -> None:

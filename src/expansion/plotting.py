@@ -13,7 +13,7 @@ import numpy as np
 
 from expansion.core.kernels import grid_fields
 from expansion.core.mesh import Mesh
-from expansion.core.record import atomic_write
+from expansion.core.record import atomic_write, nearest
 
 _LAST = {}   # what the last figure drew, per kind (for tests)
 
@@ -98,11 +98,10 @@ def lattice_png(x: np.ndarray, L: float, path: Path, title: str) -> Path:
 
 def snapshot_panels(snaps: dict, L: float, taus, title: str, path: Path) -> Path:
     """One panel per time in ``taus`` (units of tau = L): particle positions (N, 2) or mesh nodes
-    (n, n, 2) from ``snaps`` (name ``X_t<time>`` -> array), the nearest stored time for each
-    (Figs. 2, 4, 6). Only the first panel carries the y axis labels, so neighbours do not crowd."""
+    (n, n, 2) from ``snaps`` (time -> array), the nearest stored time for each (Figs. 2, 4, 6).
+    Only the first panel carries the y axis labels, so neighbours do not crowd."""
     plt = _pyplot()
-    times = {k: float(k[3:]) for k in snaps if k.startswith("X_t")}
-    keys = [min(times, key=lambda k: abs(times[k] - tau * L)) for tau in taus] if times else []
+    keys = [nearest(snaps, tau * L)[0] for tau in taus] if snaps else []
     fig, axes = plt.subplots(1, max(1, len(keys)), figsize=(3.0 * max(1, len(keys)), 3.4), squeeze=False)
     for i, (ax, k) in enumerate(zip(axes[0], keys)):
         X = snaps[k]
@@ -111,10 +110,10 @@ def snapshot_panels(snaps: dict, L: float, taus, title: str, path: Path) -> Path
         else:
             x = (X[:, :2] + L / 2) % L - L / 2
             ax.scatter(x[:, 0], x[:, 1], s=0.6, c="k", linewidths=0)
-        _square(ax, L, f"t/tau = {times[k] / L:.3g}", ylabel=(i == 0))
+        _square(ax, L, f"t/tau = {k / L:.3g}", ylabel=(i == 0))
     fig.suptitle(title)
     fig.tight_layout()
-    _LAST["snapshots"] = dict(times=[times[k] for k in keys])
+    _LAST["snapshots"] = dict(times=list(keys))
     return save_png(fig, path)
 
 
@@ -154,12 +153,11 @@ def density_surfaces(snaps: dict, L: float, times, path: Path, h: float) -> Path
     c = (np.arange(ng) + 0.5) * L / ng - L / 2
     Xg, Yg = np.meshgrid(c, c, indexing="ij")
     for k, (name, t) in enumerate(times):
-        key = min((s for s in snaps if s.startswith("X_t")), key=lambda s: abs(float(s[3:]) - t))
-        x = snaps[key]
+        key, x = nearest(snaps, t)
         rho, _, _ = grid_fields(x, np.zeros_like(x), L, ng, h)
         ax = fig.add_subplot(1, 2, k + 1, projection="3d")
         ax.plot_surface(Xg, Yg, rho, cmap="viridis", linewidth=0, rstride=2, cstride=2)
-        ax.set_title(f"{name}: t = {float(key[3:]):.4g}")
+        ax.set_title(f"{name}: t = {key:.4g}")
         ax.set_xlabel("x")
         ax.set_ylabel("y")
         ax.set_zlabel("rho")
@@ -205,18 +203,19 @@ def pareto(series, front, targets, band, path: Path, title: str) -> Path:
 def record_images(record, scene, folder: Path) -> list[Path]:
     """The PNGs the scene asks for (``scene.images``) from a Record's snapshots, beside its files."""
     meta, out = record.meta, []
-    if "snapshots" in scene.images and any(k.startswith("X_t") for k in record.snapshots):
+    if "snapshots" in scene.images and record.snapshots and next(iter(record.snapshots.values())).ndim == 2:
         out.append(snapshot_panels(record.snapshots, meta["L"], scene.snapshots_tau,
                                    f"{meta['method']}, {scene.name}, n = {meta['n']}", Path(folder) / "snapshots.png"))
     if "mesh" in scene.images:
-        for key in ("X_t0", "X_final"):
-            X = record.snapshots.get(key)
-            if X is None or X.ndim != 3:
+        ends = (("t0", min(record.snapshots)), ("final", max(record.snapshots))) if record.snapshots else ()
+        for key, t in ends:
+            X = record.snapshots[t]
+            if X.ndim != 3 or (key == "final" and t == 0.0):
                 continue
-            when = f"t = {meta.get('t_end', 0):.4g} (final)" if key == "X_final" else "t = 0"
+            when = f"t = {t:.4g} (final)" if key == "final" else "t = 0"
             title = f"{meta['method']} n = {meta['n']}, {when}, viscosity {meta.get('viscosity')}, " \
                     f"hourglass {meta.get('hourglass')}"
-            out.append(mesh_png(X, meta["L"], Path(folder) / f"mesh-{key[2:]}.png", title))
+            out.append(mesh_png(X, meta["L"], Path(folder) / f"mesh-{key}.png", title))
     return out
 
 

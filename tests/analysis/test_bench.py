@@ -176,7 +176,7 @@ def test_the_cadence_measurement_reads_runs_with_k_at_every_sample(tmp_path):
     assert all(s["samples_kept"] == s["samples_taken"] and s["scene_settings"]["k_every"] == 1 for s in summaries)
     for r in rows:                                     # the base run at full cadence is its own baseline
         if r["dt"] == 0.2 and r["cadence"] == "tau/200":
-            assert all(r[f"err_{k}"] == 0 for k in defaults.KEYS4)
+            assert all(r[f"err_{k}"] == 0 for k in defaults.KEYS)
 
 
 def test_advise_without_a_local_bench_scales_the_shipped_front_to_this_machine(tmp_path, monkeypatch):

@@ -72,7 +72,7 @@ def test_lagrange_clock_verdict_is_computed_from_the_rows():
 
 def test_figure_writers_draw_the_data_they_are_given(tmp_path):
     x, L = Problem(16).lattice()
-    snaps = {f"X_t{t * L:.6g}": x for t in (0.125, 0.25, 0.5, 1.0, 2.0)}
+    snaps = {t * L: x for t in (0.125, 0.25, 0.5, 1.0, 2.0)}
     t, K = np.linspace(0, 60, 30), np.linspace(0, 1, 30)
     plotting.snapshot_panels(snaps, L, (0.125, 1.0), "t", tmp_path / "a.png")
     assert plotting.last_figure_data("snapshots")["times"] == pytest.approx([0.125 * L, L])

@@ -91,7 +91,7 @@ def test_mesh_pngs(tmp_path):
                         out=tmp_path / "r")
     files = sorted(p.name for p in (tmp_path / "r").iterdir())
     assert "mesh-t0.png" in files and "mesh-final.png" in files and "snapshots.npz" in files
-    assert rec.snapshots["X_final"].shape == (12, 12, 2)
+    assert list(rec.snapshots) == [0.0, 2.0] and rec.snapshots[2.0].shape == (12, 12, 2)   # the initial and final mesh
 
 
 @pytest.mark.parametrize("kw", [dict(viscosity="bulk"), dict(hourglass=-1.0), dict(cfl=5.0)])

@@ -31,10 +31,11 @@ def test_bad_scene(kw):
 def test_record_round_trip(tmp_path):
     rec = Record({"t": np.array([0.0, 0.5]), "K": np.array([0.0, 1.0 / 3])},
                  {"method": "spam", "n": 4, "bad": float("nan"), "arr": np.arange(2)},
-                 {"x": np.ones((3, 2))})
+                 {0.0: np.ones((3, 2)), 0.1 + 0.2: np.zeros((3, 2))})
     rec.save(tmp_path)
     back = Record.load(tmp_path)
     assert back["K"][1] == 1.0 / 3  # %.17g round-trips doubles exactly
     assert back.meta["bad"] is None and back.meta["arr"] == [0, 1]
-    np.testing.assert_array_equal(back.snapshots["x"], np.ones((3, 2)))
+    assert list(back.snapshots) == [0.0, 0.1 + 0.2]          # time -> positions, the times exact
+    np.testing.assert_array_equal(back.snapshots[0.0], np.ones((3, 2)))
     assert sorted(os.listdir(tmp_path)) == ["history.csv", "snapshots.npz", "summary.json"]

@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from expansion.core.errors import InputError
-from expansion.core.record import atomic_write
+from expansion.core.record import atomic_write, snapshot_arrays, snapshots_of
 
 
 class Checkpoint:
@@ -60,7 +60,7 @@ class Checkpoint:
         else:
             arrays["state"] = np.asarray(state)
         arrays.update({f"col:{k}": np.asarray(v, dtype=float) for k, v in cols.items()})
-        arrays.update({f"snap:{k}": v for k, v in snaps.items()})
+        arrays.update({f"snap:{k}": v for k, v in snapshot_arrays(snaps).items()} if snaps else {})
         atomic_write(self.path, lambda f: np.savez(f, **arrays), binary=True)
         for old in self._restarts():
             if old != keep:
@@ -82,7 +82,7 @@ class Checkpoint:
             else:
                 state = {k.split(":", 1)[1]: z[k] for k in z.files if k.startswith("state:")}
             cols = {k.split(":", 1)[1]: list(z[k]) for k in z.files if k.startswith("col:")}
-            snaps = {k.split(":", 1)[1]: z[k] for k in z.files if k.startswith("snap:")}
+            snaps = snapshots_of({k.split(":", 1)[1]: z[k] for k in z.files if k.startswith("snap:")})
         return state, loop, cols, snaps
 
     def clear(self) -> None:

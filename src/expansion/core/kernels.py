@@ -64,7 +64,7 @@ def _w(r, h):
 
 
 @nb.njit(cache=True)
-def _cells(x, L, rc):
+def cells(x, L, rc):
     """Linked cells of side >= rc: (nc, head, nxt, cx, cy)."""
     N = x.shape[0]
     nc = max(1, int(L // rc))
@@ -116,7 +116,7 @@ def _pair_sweep(x, L, rc, nc, head, nxt, cx, cy, fill, I, J, DX, DY, R):
 
 @nb.njit(cache=True)
 def _pair_list(x, L, rc):
-    nc, head, nxt, cx, cy = _cells(x, L, rc)
+    nc, head, nxt, cx, cy = cells(x, L, rc)
     e_i = np.empty(0, np.int64)
     e_f = np.empty(0)
     P = _pair_sweep(x, L, rc, nc, head, nxt, cx, cy, False, e_i, e_i, e_f, e_f, e_f)

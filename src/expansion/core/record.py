@@ -24,11 +24,12 @@ import numpy as np
 @dataclass
 class Record:
     """Time series ``columns`` (equal-length 1-D arrays, ``t`` among them),
-    ``meta`` (a JSON-able dict) and optional ``snapshots`` (name -> array)."""
+    ``meta`` (a JSON-able dict) and optional ``snapshots`` (time -> positions: particles (N, 2),
+    mesh nodes (n, n, 2)), in increasing time."""
 
     columns: dict[str, np.ndarray]
     meta: dict
-    snapshots: dict[str, np.ndarray] = field(default_factory=dict)
+    snapshots: dict[float, np.ndarray] = field(default_factory=dict)
 
     @property
     def t(self) -> np.ndarray:
@@ -53,7 +54,8 @@ class Record:
         folder.mkdir(parents=True, exist_ok=True)
         self.save_history(folder / "history.csv")
         if self.snapshots:
-            atomic_write(folder / "snapshots.npz", lambda f: np.savez_compressed(f, **self.snapshots), binary=True)
+            atomic_write(folder / "snapshots.npz", lambda f: np.savez_compressed(f, **snapshot_arrays(self.snapshots)),
+                         binary=True)
         atomic_write(folder / "summary.json", lambda f: f.write(to_json(self.meta, indent=2) + "\n"))
         return folder
 
@@ -68,8 +70,27 @@ class Record:
         snaps = {}
         if (folder / "snapshots.npz").exists():
             with np.load(folder / "snapshots.npz") as z:
-                snaps = {k: z[k] for k in z.files}
+                snaps = snapshots_of({k: z[k] for k in z.files})
         return cls(columns, meta, snaps)
+
+
+def snapshot_arrays(snaps: dict) -> dict:
+    """Snapshots (time -> array) as named arrays for an .npz: ``times`` and ``x0``, ``x1``, ..."""
+    times = sorted(snaps)
+    return dict(times=np.asarray(times, dtype=float), **{f"x{i}": np.asarray(snaps[t]) for i, t in enumerate(times)})
+
+
+def snapshots_of(arrays: dict) -> dict:
+    """The inverse of :func:`snapshot_arrays` (time -> array)."""
+    if "times" not in arrays:
+        return {}
+    return {float(t): arrays[f"x{i}"] for i, t in enumerate(arrays["times"])}
+
+
+def nearest(snaps: dict, t: float) -> tuple[float, np.ndarray]:
+    """(time, array) of the snapshot nearest time ``t``."""
+    when = min(snaps, key=lambda s: abs(s - t))
+    return when, snaps[when]
 
 
 def _clean(obj):

@@ -17,6 +17,13 @@ import numpy as np
 
 DATA = Path(__file__).resolve().parent / "data"     # the continuum reference shipped with the package
 KEYS_L = ("t_max_L", "K_max_M", "t_min_L", "K_min_M")  # the extrema per unit L and M
+# how the continuum is built and compared with (expansion reference; the bench's errors use the same)
+DS = 1.0 / 200.0     # spacing in s = t/L of the reference's curve
+S_END = 1.0
+WINDOW = 0.9         # s range of the history norms (past every method's first minimum)
+EARLY = 0.3          # the smooth part: before the shocks the levels converge at second order
+FIT_WINDOW = 0.06    # half-width (in s) of the quartic fitted around each extremum
+FIT_DEGREE = 4
 
 TABLE1 = {
     ("spam", 32): (19.9, 104.78, 47.7, 6.38),

@@ -42,6 +42,10 @@ from dataclasses import dataclass, replace
 from expansion.core.errors import InputError
 
 QUANTITIES = ("K", "K_particles", "energy", "momentum", "mass", "entropy", "health", "dissipation")
+# the columns each quantity writes into history.csv (health and dissipation: a method's own checks;
+# these are the columns that say a method recorded them, each method adds its others)
+COLUMNS = dict(K=("K",), K_particles=("K_particles",), energy=("U", "E"), momentum=("px", "py"), mass=("mass",),
+               entropy=("S",), health=("K_cb", "E_hg"), dissipation=("W_q",))
 STOPS = ("first-min", "t-end")
 IMAGES = ("mesh", "snapshots")
 EXPECTED_STOP_TAU = 0.9   # the first minimum is confirmed near t = 0.83-0.86 L in every Table I run

@@ -11,6 +11,23 @@ def number(v, fmt: str = "{:.4g}") -> str:
     return fmt.format(v)
 
 
+def plus_minus(v, e) -> str:
+    """``v +- e`` with as many decimals as ``e``'s first two digits need; '-' for a missing ``v``."""
+    if v is None:
+        return "-"
+    digits = max(1, -int(math.floor(math.log10(e))) + 1) if e and math.isfinite(e) and e > 0 else 4
+    return f"{v:.{digits}f} +- {e:.1g}" if e and math.isfinite(e) else f"{v:.4g}"
+
+
+def setting(v) -> str:
+    """A setting as a run's folder name writes it (``on``/``off``, 0.05, 1e-06, winslow)."""
+    if isinstance(v, bool):
+        return "on" if v else "off"
+    if isinstance(v, float):
+        return f"{v:.2f}" if 0.01 <= abs(v) < 1 and round(v, 2) == v else f"{v:g}"
+    return str(v)
+
+
 def cell(v) -> str:
     """A table cell: numbers by :func:`number`, anything else as text."""
     return number(v) if v is None or isinstance(v, float) else str(v)

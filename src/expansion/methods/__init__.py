@@ -22,6 +22,7 @@ from typing import Callable
 
 from expansion.core import params as options
 from expansion.core.errors import InputError
+from expansion.core.text import setting
 from expansion.methods import euler, fv, lagrange, spam, spam_m
 from expansion.methods.lammps import runner as lammps_runner
 
@@ -54,8 +55,8 @@ class Method:
         """The run's folder name (without ``-n<N>``): the method, its identity settings, then every
         other setting that differs from its default (run-only ones such as threads excluded).
         ``euler-0.05``, ``spam-dt_0.2``, ``lagrange-viscosity_zone``."""
-        parts = [self.name] + [_fmt(getattr(params, k)) for k in self.identity]
-        parts += [f"{k}_{_fmt(v)}" for k, v in options.non_default(params).items() if k not in self.identity]
+        parts = [self.name] + [setting(getattr(params, k)) for k in self.identity]
+        parts += [f"{k}_{setting(v)}" for k, v in options.non_default(params).items() if k not in self.identity]
         return "-".join(parts)
 
     def display(self, params) -> str:
@@ -66,14 +67,6 @@ class Method:
     def reference_key(self, params) -> str:
         """The key of the paper's Table I rows for this run (``euler-0.05``)."""
         return "-".join([self.name] + [f"{getattr(params, k):.2f}" for k in self.identity])
-
-
-def _fmt(v) -> str:
-    if isinstance(v, bool):
-        return "on" if v else "off"
-    if isinstance(v, float):
-        return f"{v:.2f}" if 0.01 <= abs(v) < 1 and round(v, 2) == v else f"{v:g}"
-    return str(v)
 
 
 METHODS = {

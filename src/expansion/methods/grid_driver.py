@@ -17,8 +17,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from expansion.core import diagnostics as dg
 from expansion.core.record import Record
+from expansion.methods.controller import CheckpointClock, EnergyGuard, first_min_confirmed, report_progress
 
 
 class ConservedTotals:
@@ -46,8 +46,8 @@ class _History:
         self.solver, self.scene = solver, scene
         self.wanted = [q for q in scene.quantities if q in solver.observers]
         self.cols: dict[str, list] = {}
-        self.snaps: dict[str, np.ndarray] = {}
-        self.E0, self.drift = None, 0.0
+        self.snaps: dict[float, np.ndarray] = {}
+        self.guard = EnergyGuard()
         keep = scene.snapshots_tau if hasattr(solver, "snapshot") else ()
         self.snap_times = sorted(x * L for x in keep if x * L <= scene.end_time(L))
         self.keep_ends = "mesh" in scene.images and hasattr(solver, "snapshot")
@@ -57,12 +57,10 @@ class _History:
         for q in self.wanted:
             for k, v in self.solver.observers[q](state).items():
                 self.cols.setdefault(k, []).append(v)
-        E = self.solver.energy(state)
-        self.E0 = E if self.E0 is None else self.E0
-        self.drift = max(self.drift, abs(E - self.E0) / abs(self.E0))
+        self.guard.update(self.solver.energy(state))
 
-    def keep(self, name, state):
-        self.snaps[name] = np.array(self.solver.snapshot(state))
+    def keep(self, t, state):
+        self.snaps[float(f"{t:.12g}")] = np.array(self.solver.snapshot(state))
 
 
 @dataclass
@@ -113,13 +111,12 @@ def run_grid(solver, scene, L: float, progress=None, max_steps: int = 50_000_000
         state, loop, loaded, h.snaps = saved
         h.cols.update(loaded)
         clock = _Clock(loop["t"], loop["steps"], loop["evals"], loop["k"], loop["dts"])
-        h.E0, h.drift = loop["E0"], loop["drift"]
+        h.guard.restore(loop["E0"], loop["drift"])
     else:
         h.record(0.0, state)
         if h.keep_ends or 0.0 in h.snap_times:
-            h.keep("X_t0", state)
-    ck_every = scene.checkpoint_every if checkpoint is not None else None
-    next_ck = (math.floor(clock.t / ck_every + 1e-9) + 1) * ck_every if ck_every else math.inf
+            h.keep(0.0, state)
+    ck = CheckpointClock(scene.checkpoint_every if checkpoint is not None else None, clock.t)
     while clock.t < t_stop * (1 - 1e-12):
         t_sample = min((clock.k + 1) * every, t_stop) if every is not None else t_stop
         t_next = min([t_sample] + [ts for ts in h.snap_times if ts > clock.t * (1 + 1e-12)])
@@ -133,23 +130,22 @@ def run_grid(solver, scene, L: float, progress=None, max_steps: int = 50_000_000
         if every is None:
             t_sample = clock.t     # a sample after every step
         if any(abs(clock.t - ts) <= 1e-9 * max(1.0, ts) for ts in h.snap_times):
-            h.keep(f"X_t{clock.t:.6g}", state)
+            h.keep(clock.t, state)
         if clock.t < t_sample * (1 - 1e-12):
             continue  # a snapshot time between samples
         h.record(clock.t, state)
-        if clock.t >= next_ck * (1 - 1e-12):
+        if ck.due(clock.t):
             checkpoint.save(state, dict(t=clock.t, steps=clock.steps, evals=clock.evals, k=clock.k, dts=clock.dts,
-                                        E0=h.E0, drift=h.drift), h.cols, h.snaps)
-            next_ck += ck_every
-        if progress is not None:
-            progress(clock.t, scene.progress_total(L, clock.t))
-        if scene.stop == "first-min" and dg.first_extrema(h.cols["t"], h.cols["K"], scene.rise)["min_confirmed"]:
+                                        E0=h.guard.E0, drift=h.guard.drift), h.cols, h.snaps)
+            ck.advance()
+        report_progress(progress, scene, L, clock.t)
+        if first_min_confirmed(scene, h.cols["t"], h.cols["K"]):
             break
     if h.keep_ends:
-        h.keep("X_final", state)
+        h.keep(clock.t, state)
     columns = {name: np.asarray(v, dtype=float) for name, v in h.cols.items()}
     dts = clock.dts
     meta = dict(status=status, message=message, steps=clock.steps, evaluations=clock.evals, t_end=clock.t,
                 dt=float(np.median(dts)) if dts else None, dt_min=float(min(dts)) if dts else None,
-                loop_s=time.perf_counter() - start, threads=1, E0=h.E0, energy_drift=h.drift)
+                loop_s=time.perf_counter() - start, threads=1, E0=h.guard.E0, energy_drift=h.guard.drift)
     return Record(columns, meta, h.snaps)

@@ -36,7 +36,7 @@ def fig1_meshes(root: Path, figs: Path) -> dict:
     for ctl, name in ((False, "no_controls"), (True, "controls")):
         rec = figure_run("lagrange", 12, scene, root, controls=ctl)
         ratio = rec["E_hg"][-1] / rec["K"][-1]
-        made[f"fig1_{name}"] = plotting.mesh_png(rec.snapshots["X_final"], rec.meta["L"],
+        made[f"fig1_{name}"] = plotting.mesh_png(rec.snapshots[max(rec.snapshots)], rec.meta["L"],
                                                  figs / f"fig1_mesh12_{name}.png",
                                                  f"12 x 12 at t = tau, {'with' if ctl else 'without'} controls "
                                                  f"(E_hg/K = {ratio:.2g})")

@@ -61,16 +61,10 @@ from expansion.core.errors import InputError
 from expansion.core import pool
 from expansion.core.record import Record, atomic_write
 from expansion.core import reference
-from expansion.core.reference import DATA, KEYS_L
+from expansion.core.reference import DATA, DS, EARLY, FIT_DEGREE, FIT_WINDOW, KEYS_L, S_END, WINDOW
 from expansion.core.scene import Scene
 
 LADDER = (64, 128, 256, 512, 1024)
-DS = 1.0 / 200.0
-S_END = 1.0
-WINDOW = 0.9         # s range of the history norms (past every method's first minimum)
-EARLY = 0.3          # the smooth part: before the shocks the levels converge at second order
-FIT_WINDOW = 0.06    # half-width (in s) of the quartic fitted around each extremum
-FIT_DEGREE = 4
 
 
 def level_folder(root: Path, n: int) -> Path:

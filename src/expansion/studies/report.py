@@ -11,7 +11,7 @@ import expansion.api as api
 from expansion.core import diagnostics as dg
 from expansion.core.kernels import grid_fields
 from expansion.core.problem import Problem
-from expansion.core.record import Record, atomic_write
+from expansion.core.record import Record, atomic_write, nearest
 from expansion.core.scene import Scene
 
 HG_ON, HG_OFF = 0.01, 0.05   # E_hg/K below which the mesh counts as free of zero-energy modes, above which as full
@@ -67,8 +67,7 @@ def fig8_text(rec: Record, h: float) -> str:
     for name, t in (("maximum", e["t_max"]), ("minimum", e["t_min"])):
         if t is None:
             continue
-        key = min((k for k in rec.snapshots if k.startswith("X_t")), key=lambda k: abs(float(k[3:]) - t))
-        x = rec.snapshots[key]
+        _, x = nearest(rec.snapshots, t)
         rho, _, _ = grid_fields(x, np.zeros_like(x), L, ng, h)
         centre = rho[ng // 2 - 1:ng // 2 + 1, ng // 2 - 1:ng // 2 + 1].mean()
         mean = rho.mean()

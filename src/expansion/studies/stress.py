@@ -1,4 +1,4 @@
-"""`expansion stress`: numerical stability under stress, one row per case (issue 7, part 3).
+"""`expansion stress`: numerical stability under stress, one row per case.
 
 Cases, each on a small size so the whole set takes minutes:
 

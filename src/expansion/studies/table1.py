@@ -29,7 +29,7 @@ import numpy as np
 import expansion.api as api
 from expansion.core import convergence, pool, provenance, reference
 from expansion.core.errors import InputError
-from expansion.core.text import number
+from expansion.core.text import number, plus_minus
 from expansion.core.record import atomic_write, write_csv
 from expansion.core.reference import KEYS, paper_row
 from expansion.core.scene import Scene
@@ -218,7 +218,7 @@ def limit_lines(done: list[dict]) -> list[str]:
     if ref:
         e = {k: ref[k] for k in ("t_max_L", "K_max_M", "t_min_L", "K_min_M")}
         md += ["The continuum (`expansion reference`: fv, Richardson-extrapolated; +- its uncertainty): "
-               + ", ".join(f"{k.replace('_L', '/L').replace('_M', '/M')} = {_pm(v['value'], v['err'])}"
+               + ", ".join(f"{k.replace('_L', '/L').replace('_M', '/M')} = {plus_minus(v['value'], v['err'])}"
                            for k, v in e.items() if v.get("value") is not None) + ".", ""]
     md += ["Each method's limit of K_max/M and t_max/L in 1/L, fitted only on the sizes in the asymptotic range "
            "(the largest sizes over which the successive changes keep one sign and shrink; fewer than three, and "
@@ -241,9 +241,9 @@ def limit_lines(done: list[dict]) -> list[str]:
             if r and r.get("value") is not None:
                 d = (c["value"] - r["value"]) / r["value"]
                 sigma = abs(c["value"] - r["value"]) / math.hypot(c["err"], r["err"] or 0.0)
-                cells += [c["form"], _pm(c["value"], c["err"]), f"{d:+.2%}", f"{sigma:.1f} sigma"]
+                cells += [c["form"], plus_minus(c["value"], c["err"]), f"{d:+.2%}", f"{sigma:.1f} sigma"]
             else:
-                cells += [c["form"], _pm(c["value"], c["err"]), "-", "-"]
+                cells += [c["form"], plus_minus(c["value"], c["err"]), "-", "-"]
         md.append(f"| {lim['label']} | " + " | ".join(cells) + " |")
     md += ["", "Prediction residuals of each form (its fit without the largest size, minus the largest size's value):", "",
            "| method | quantity | linear | quadratic | order |", "|---|---|---|---|---|"]
@@ -253,13 +253,6 @@ def limit_lines(done: list[dict]) -> list[str]:
             md.append(f"| {lim['label']} | {name} | " + " | ".join(number(f.get(k, {}).get("residual"), "{:+.2e}")
                                                               for k in convergence.FORMS) + " |")
     return md
-
-
-def _pm(v, e):
-    if v is None:
-        return "-"
-    digits = max(1, -int(math.floor(math.log10(e))) + 1) if e and math.isfinite(e) and e > 0 else 4
-    return f"{v:.{digits}f} +- {e:.1g}" if e and math.isfinite(e) else f"{v:.4g}"
 
 
 def table_rows(done: list[dict]) -> list[dict]:
@@ -360,8 +353,8 @@ def summary_lines(done: list[dict]) -> list[str]:
             md.append(f"| {label} | {r['n']}^2 | " + " | ".join(number(v) for v in scaled) + f" | {vs} |")
         lim = lims.get(label)
         if lim:
-            cells = [_pm(lim["t"]["value"], lim["t"]["err"]) if lim["t"]["value"] is not None else lim["t"]["why"],
-                     _pm(lim["K"]["value"], lim["K"]["err"]) if lim["K"]["value"] is not None else lim["K"]["why"]]
+            cells = [plus_minus(lim["t"]["value"], lim["t"]["err"]) if lim["t"]["value"] is not None else lim["t"]["why"],
+                     plus_minus(lim["K"]["value"], lim["K"]["err"]) if lim["K"]["value"] is not None else lim["K"]["why"]]
             md.append(f"| {label} | limit 1/L -> 0 | {cells[0]} | {cells[1]} | | | |")
     if ref:
         e = [ref.get(k, {}).get("value") for k in ("t_max_L", "K_max_M", "t_min_L", "K_min_M")]

@@ -29,7 +29,9 @@ import numpy as np
 from expansion.core import diagnostics as dg
 from expansion.core.errors import LammpsError
 from expansion.core.record import Record
+from expansion.core.scene import COLUMNS
 from expansion.core.thinning import Thinning
+from expansion.methods.controller import CheckpointClock, EnergyGuard, first_min_confirmed, report_progress
 from expansion.methods.lammps.runner import mpi_rank
 from expansion.methods.lammps.trajectory import H5MD_FILE, H5mdTrajectory
 
@@ -68,8 +70,7 @@ class Observers:
     without a copy (the sum does not care about the order).
     """
 
-    ALL = {"K": ("K",), "K_particles": ("K_particles",), "energy": ("U", "E"), "momentum": ("px", "py"),
-           "entropy": ("S",)}
+    ALL = {q: COLUMNS[q] for q in ("K", "K_particles", "energy", "momentum", "entropy")}   # what a LAMMPS run offers
 
     def __init__(self, session, problem, scene, L: float, internal_energy=None):
         self.s, self.problem, self.L, self.h = session, problem, L, problem.h
@@ -130,7 +131,7 @@ class _History:
         self.obs, self.max_drift = obs, max_drift
         self.thin = Thinning(k_every if "K" in obs.wanted else 1, obs.k_of)
         self.snaps = {}
-        self.E0, self.drift = None, 0.0
+        self.guard = EnergyGuard(max_drift)
         self.seconds = 0.0          # time spent in the observers
         self.fresh_k = False        # the last sample evaluated K
 
@@ -146,19 +147,14 @@ class _History:
             return str(exc)
         finally:
             self.seconds += time.perf_counter() - t0
-        self.E0 = E if self.E0 is None else self.E0
-        drift = abs(E - self.E0) / abs(self.E0)
-        self.drift = max(self.drift, drift) if math.isfinite(drift) else math.inf
-        if not math.isfinite(drift) or drift > self.max_drift:
-            return f"energy drift {drift:.3g} exceeds {self.max_drift:g}"
-        return None
+        return self.guard.update(E)
 
-    def min_confirmed(self, rise: float) -> bool:
+    def min_confirmed(self, scene) -> bool:
         """Whether the samples so far confirm K's first minimum (looked at only when K is new)."""
         if not self.fresh_k:
             return False
         known = self.thin.known()
-        return dg.first_extrema([r["t"] for r in known], [r["K"] for r in known], rise)["min_confirmed"]
+        return first_min_confirmed(scene, [r["t"] for r in known], [r["K"] for r in known])
 
     def finish(self) -> None:
         t0 = time.perf_counter()
@@ -231,7 +227,7 @@ class _Loop:
     def __init__(self, h: _History, scene, L, dt, every, nmax, progress, interrupt):
         self.h, self.scene, self.L, self.dt, self.every, self.nmax = h, scene, L, dt, every, nmax
         self.progress, self.interrupt = progress, interrupt
-        self.next_sample, self.next_ck, self.why = every, math.inf, None
+        self.next_sample, self.ck, self.why = every, CheckpointClock(None), None
         self.seen = None            # the last step sampled
         self.checkpoint_due = self.done = False
 
@@ -249,11 +245,10 @@ class _Loop:
         self.why = self.h.sample(self.clock(step))
         if self.why is not None:
             return True
-        if step * self.dt >= self.next_ck * (1 - 1e-12):
+        if self.ck.due(step * self.dt):
             self.checkpoint_due = True      # LAMMPS writes restarts between runs only
-        if self.progress is not None:
-            self.progress(step * self.dt, self.scene.progress_total(self.L, step * self.dt))
-        self.done = self.scene.stop == "first-min" and self.h.min_confirmed(self.scene.rise)
+        report_progress(self.progress, self.scene, self.L, step * self.dt)
+        self.done = self.scene.stop == "first-min" and self.h.min_confirmed(self.scene)
         return self.done or self.checkpoint_due or self.interrupt.pending is not None
 
 
@@ -290,10 +285,10 @@ def run_lammps_method(session, problem, scene, params, L, progress=None, interna
         if resumed is None:
             loop.seen, loop.why = session.step, h.sample(loop.clock(session.step))
             if 0 in snap_steps:
-                h.snaps["X_t0"] = session.positions()
+                h.snaps[0.0] = session.positions()
         else:
             loop.next_sample = _resume(session, h, resumed)
-        loop.next_ck = (math.floor(session.step * dt / ck_every + 1e-9) + 1) * ck_every if ck_every else math.inf
+        loop.ck = CheckpointClock(ck_every, session.step * dt)
 
         def hook(step: int) -> bool:
             if raise_if_failed is not None:
@@ -318,22 +313,23 @@ def run_lammps_method(session, problem, scene, params, L, progress=None, interna
             if raise_if_failed is not None:
                 raise_if_failed()
             if session.step in snap_steps:
-                h.snaps[f"X_t{session.step * dt:.6g}"] = session.positions()
+                h.snaps[loop.clock(session.step)] = session.positions()
             if frames is not None:
                 frames.at(session.step)
             loop.at(session.step)       # the run's last step, if it is a sample the hook did not see
             if loop.checkpoint_due and loop.why is None:
-                checkpoint.save({}, dict(step=session.step, next_sample=loop.next_sample, E0=h.E0, drift=h.drift,
+                checkpoint.save({}, dict(step=session.step, next_sample=loop.next_sample, E0=h.guard.E0, drift=h.guard.drift,
                                          thinning=h.thin.state()),
                                 h.columns(), h.snaps, write_restart=session.write_restart)
-                loop.checkpoint_due, loop.next_ck = False, loop.next_ck + ck_every
+                loop.checkpoint_due = False
+                loop.ck.advance()
         session.on_step = None
     h.finish()
     why = loop.why
     status, message = ("ok", "") if why is None else ("unstable", f"stopped at t = {session.step * dt:.6g}: {why}")
     meta = dict(status=status, message=message, steps=session.step, dt=dt, t_end=session.step * dt,
                 sample_every_steps=every, loop_s=time.perf_counter() - loop_start, sample_s=h.seconds,
-                E0=h.E0, energy_drift=h.drift, samples_taken=h.thin.count, samples_kept=len(h.thin.rows),
+                E0=h.guard.E0, energy_drift=h.guard.drift, samples_taken=h.thin.count, samples_kept=len(h.thin.rows),
                 lammps_runs=session.runs)
     return Record(h.columns(), meta, h.snaps)
 
@@ -347,5 +343,5 @@ def _resume(session, h: _History, resumed) -> int:
     rows = [{k: float(loaded[k][i]) for k in keys} for i in range(min((len(loaded[k]) for k in keys), default=0))]
     h.thin.restore(rows, loop["thinning"])
     h.snaps.update(snaps)
-    h.E0, h.drift = loop["E0"], loop["drift"]
+    h.guard.restore(loop["E0"], loop["drift"])
     return loop["next_sample"]

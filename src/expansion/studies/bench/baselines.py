@@ -1,4 +1,4 @@
-"""A minimal compiled Lucy pair-force loop, the particle throughput baseline (issue 7, part 2).
+"""A minimal compiled Lucy pair-force loop, the particle throughput baseline.
 
 Not used by a method: the smallest numba loop doing the work of a SPAM step,
 to show what this machine can do per pair. Tests check it against a direct
@@ -21,7 +21,7 @@ import math
 import numba as nb
 import numpy as np
 
-from expansion.core.kernels import _cells
+from expansion.core.kernels import cells
 
 # -- SPAM: Lucy pair forces over a cell list ------------------------------------------------
 
@@ -55,10 +55,10 @@ def lucy_forces(x, L, h, f):
     """Forces on every particle (into f, zeroed here) from pairs closer than h; returns the pair count.
 
     Half stencil: a cell with itself (later particles only) and with 4 of its 8 neighbours,
-    over the project's linked cells (``kernels._cells``, side >= h), which must be at least 3
+    over the project's linked cells (``kernels.cells``, side >= h), which must be at least 3
     per side for the stencil to visit each pair once.
     """
-    nc, head, nxt, _, _ = _cells(x, L, h)
+    nc, head, nxt, _, _ = cells(x, L, h)
     if nc < 3:
         raise ValueError("the box must be at least 3 h wide")
     coef = 12.0 * (5.0 / (math.pi * h * h)) / (h * h)
@@ -87,7 +87,7 @@ def lucy_forces(x, L, h, f):
 def lucy_forces_parallel(x, L, h, f):
     """As :func:`lucy_forces`, each particle summing its own force over all 9 cells (prange).
     """
-    nc, head, nxt, cx, cy = _cells(x, L, h)
+    nc, head, nxt, cx, cy = cells(x, L, h)
     if nc < 3:
         raise ValueError("the box must be at least 3 h wide")
     coef = 12.0 * (5.0 / (math.pi * h * h)) / (h * h)

@@ -215,7 +215,7 @@ def write_report(root="results") -> Path:
         ["Throughput: not measured yet (`expansion bench --part throughput`).", ""]
     md += speed_md(speed)
     if visc.exists():
-        md += ["", f"Lagrange's viscosity settings: [VISCOSITY.md](VISCOSITY.md)."]
+        md += ["", "Lagrange's viscosity settings: [VISCOSITY.md](VISCOSITY.md)."]
     atomic_write(bench / "BENCH.md", lambda f: f.write("\n".join(md) + "\n"))
     return bench / "BENCH.md"
 

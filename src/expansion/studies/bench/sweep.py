@@ -40,12 +40,11 @@ import expansion.api as api
 from expansion.core import diagnostics as dg
 from expansion.core import pool
 from expansion.core import reference
+from expansion.core.reference import EARLY, FIT_DEGREE, FIT_WINDOW, WINDOW
 from expansion.core.errors import InputError
-from expansion.core.record import Record, atomic_write, write_csv
+from expansion.core.record import Record, write_csv
 from expansion.core.scene import Scene
-from expansion.studies.reference_study import EARLY, FIT_DEGREE, FIT_WINDOW
 
-WINDOW = 0.9             # s = t/L of the history error: past every method's first minimum
 END = 0.95               # the bench runs to t = END L (the minimum's fit window needs it)
 TARGETS = (0.05, 0.03, 0.02, 0.01, 0.005)
 RESOLVES = 5.0   # a target is ranked only where the reference is at least this many times more accurate

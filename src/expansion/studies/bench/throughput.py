@@ -1,4 +1,4 @@
-"""Throughput against baselines measured in the same run (issue 7, part 2).
+"""Throughput against baselines measured in the same run.
 
 Particles, atom-steps per second on the sinusoid lattice from t = 0:
 
@@ -14,7 +14,7 @@ Particles, atom-steps per second on the sinusoid lattice from t = 0:
 Grids, cell-steps per second (a step: one update of every zone), on a
 quarter tau of the Table I problem: Euler with RK4 and with RKL2, and
 Lagrange, each run with its compiled kernels (the default) and with their
-NumPy forms, beside the kernels alone (``methods/compiled.py``: the same
+NumPy forms, beside the kernels alone (each method's ``kernels.py``: the same
 arithmetic in one fused loop; a run's evaluations times the time of one
 call), the floor for this arithmetic in a step-by-step code.
 
@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import cProfile
 import io
-import json
 import os
 import pstats
 import re
