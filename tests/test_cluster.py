@@ -122,3 +122,27 @@ def test_install_writes_a_sent_folder_by_the_safe_path_and_refuses_a_foreign_one
         folders.install({"../x": b""}, tmp_path / "b" / "run")
     assert not (tmp_path / "b").exists() and not (tmp_path / "x").exists()
     assert len(provenance.source_hash()) == 16
+
+
+def test_mpi_ranks_puts_every_particle_row_on_k_ranks_and_refuses_nonsense():
+    rows = table1.rows(quick=True, mpi_ranks=2)
+    assert {r["mpi"] for r in rows if r["layout"] == "particles"} == {2}
+    assert {r["mpi"] for r in rows if r["layout"] == "grid"} == {0}
+    assert {r["mpi"] for r in table1.rows(quick=True, mpi_ranks=1)} == {0}      # one rank: in this process
+    assert {r["mpi"] for r in table1.rows(extended=True) if r["n"] == 512} == {table1.MPI_RANKS}
+    for bad in (0, -1, True, 1.5):
+        with pytest.raises(InputError, match="--mpi-ranks"):
+            table1.rows(quick=True, mpi_ranks=bad)
+
+
+def test_table1_rows_on_two_mpi_ranks_give_the_one_rank_numbers(tmp_path):
+    one = _cli("table1", "--quick", "--methods", "spam", "--root", str(tmp_path / "one"), cwd=tmp_path)
+    two = _cli("table1", "--quick", "--methods", "spam", "--mpi-ranks", "2", "--root", str(tmp_path / "two"), cwd=tmp_path)
+    assert one.returncode == 0 and two.returncode == 0, one.stderr + two.stderr
+    a, b = table_rows(tmp_path / "one"), table_rows(tmp_path / "two")
+    assert [r["size"] for r in a] == [r["size"] for r in b] == ["32^2", "64^2"]
+    for ra, rb in zip(a, b):      # LAMMPS's own MPI: the same run to round-off (sums in another order;
+        for key in ("t_max", "K_max", "t_min", "K_min"):     # measured: 3e-14 at most)
+            assert float(rb[key]) == pytest.approx(float(ra[key]), rel=1e-12), key
+    summary = json.loads((tmp_path / "two" / "table1" / "spam-n32" / "summary.json").read_text())
+    assert summary["command"].count("--threads 1") == 1 and "run spam" in summary["command"]
