@@ -4,6 +4,7 @@ import pytest
 
 import expansion
 from expansion.methods.lagrange import solver as lagrange
+from expansion.methods.lagrange.reference import NumpyLagrange
 from expansion.core import mesh as lagrange_mesh
 from expansion.core.problem import Problem
 from expansion.core.scene import Scene
@@ -32,7 +33,7 @@ def test_area_gradient_is_the_derivative_of_the_area():
 def test_hourglass_rate_ignores_linear_velocity_fields():
     # Flanagan-Belytschko gamma, as the solver computes it, is orthogonal to u = a + G x on any
     # quadrilateral (here a jittered mesh), and sees the pure hourglass pattern
-    s = lagrange.LagrangeSolver(Problem(12), lagrange.Params())
+    s = NumpyLagrange(Problem(12), lagrange.Params())     # the definition; the compiled forces equal it (test_baselines)
     X = s.init()["X"] + 0.1 * np.random.default_rng(5).normal(size=(12, 12, 2))
     C = s.mesh.corners(X)
     A, B = lagrange_mesh.area_and_gradient(C)
@@ -144,7 +145,7 @@ def test_compiled_step_and_its_dissipation_accounts_equal_the_numpy_step(kw):
     # the compiled step sums the viscous and hourglass work in a zone loop of its own (no corner
     # shares stored): one step of each, from the same state, with the accounts on
     fast = lagrange.LagrangeSolver(Problem(12, jitter=0.1, seed=4), lagrange.Params(**kw))
-    slow = lagrange.LagrangeSolver(Problem(12, jitter=0.1, seed=4), lagrange.Params(**kw, compiled=False))
+    slow = NumpyLagrange(Problem(12, jitter=0.1, seed=4), lagrange.Params(**kw))
     st = fast.init()
     for _ in range(15):
         st, _ = fast.advance(st, fast.max_dt(st))

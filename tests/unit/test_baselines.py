@@ -6,6 +6,7 @@ from expansion.core import kernels
 from expansion.studies.bench import baselines
 from expansion.methods.euler import solver as euler
 from expansion.methods.lagrange import solver as lagrange
+from expansion.methods.lagrange.reference import NumpyLagrange
 from expansion.core import mesh as lagrange_mesh
 from expansion.methods.euler import kernels as euler_kernels
 from expansion.methods.lagrange import kernels as lagrange_kernels
@@ -79,7 +80,8 @@ def test_compiled_lagrange_forces_equal_the_numpy_form(params):
     st = s.init()
     for _ in range(15):
         st, _ = s.advance(st, s.max_dt(st))
-    ref, aux_ref = s.forces_numpy(st["X"], st["u"], st["e"], st["M"])
+    ref, aux_ref = NumpyLagrange(Problem(12, jitter=0.1, seed=4), lagrange.Params(**params)).forces_numpy(
+        st["X"], st["u"], st["e"], st["M"])
     got, aux = s.forces(st["X"], st["u"], st["e"], st["M"])
     assert np.max(np.abs(got - ref)) <= 1e-12 * np.max(np.abs(ref))
     assert set(aux) == set(aux_ref)
@@ -92,9 +94,13 @@ def test_compiled_lagrange_forces_equal_the_numpy_form(params):
 def test_runs_with_compiled_kernels_equal_the_numpy_runs(method, params, monkeypatch):
     from expansion.api import run
     from expansion.core.scene import Scene
+    from expansion.methods.grid_driver import run_grid
     scene = Scene.table1().with_(t_end=12.0)
     fast = run(method, 24, scene=scene, save=False, **params)
-    slow = run(method, 24, scene=scene, save=False, compiled=False, **params)
+    if method == "lagrange":      # the NumPy definition of every step, through the same loop
+        slow = run_grid(NumpyLagrange(Problem(24), lagrange.Params(**params)), scene, 24.0)
+    else:
+        slow = run(method, 24, scene=scene, save=False, compiled=False, **params)
     assert len(fast.t) == len(slow.t) and fast.meta["steps"] == slow.meta["steps"]
     assert np.max(np.abs(fast["K"] - slow["K"])) <= 1e-11 * np.max(slow["K"])
 

@@ -26,6 +26,7 @@ from expansion.core.provenance import git, machine
 from expansion.core.record import atomic_write
 from expansion.core.scene import Scene
 from expansion.methods.lagrange import solver as lagrange
+from expansion.methods.lagrange.reference import NumpyLagrange
 
 KEEP = 400   # steps of per-zone history kept before the failure
 
@@ -33,8 +34,8 @@ KEEP = 400   # steps of per-zone history kept before the failure
 def trace(n: int = 48, t_end_tau: float = 10.0, params: dict | None = None) -> dict:
     """Step the pure Lagrangian method (``params`` override) to t_end_tau or to the first zone with
     e <= 0; return the last KEEP steps' states and per-zone heating and how the run ended."""
-    p = lagrange.Params(rezone="none", hourglass_dt=False, compiled=False, **(params or {}))
-    s = lagrange.LagrangeSolver(Problem(n), p)
+    p = lagrange.Params(rezone="none", hourglass_dt=False, **(params or {}))
+    s = NumpyLagrange(Problem(n), p)      # its step reports each zone's viscous and hourglass heating
     s.accounts = True
     st = s.init()
     t, steps, t_end = 0.0, 0, t_end_tau * s.L

@@ -155,7 +155,7 @@ def _edge_q(xa, ya, xb, yb, ua, va, ub, vb, cx, cy, psi, rho, g, c1c):
 
 @nb.njit(cache=True, error_model="numpy", fastmath=FAST, inline="always")
 def _zone_forces(visc, mode, P, e, M, c1, c2, c_lin, c_quad, kappa, S, F, Z, U):  # noqa: C901
-    """``LagrangeSolver.forces_numpy`` from the padded nodes P and the limiter's psi S (zeros: no
+    """``NumpyLagrange.forces_numpy`` (reference.py) from the padded nodes P and the limiter's psi S (zeros: no
     limiter). ``mode`` STATE: f into F (4, 2, n, n: corner k, component d, zone) and the zone rows
     into Z (11, n, n: A, rho, q, ell, dA/dt, aspect, the hourglass rate qhg x, y, the hourglass
     control's stiffness bound ``hg_rate`` (see :func:`stable_dt`), and the zone's quality kappa and

@@ -59,7 +59,7 @@ Dissipation, each switchable (``--viscosity``, ``--hourglass``, ``--no-controls`
   linear flow on any quadrilateral, and heats compatibly (sum f . u <= 0).
 
 The forces, both viscosities and the limiter run as a compiled kernel (``kernels.py`` beside
-this file), the same arithmetic as ``forces_numpy`` to round-off. The scene's ``dissipation``
+this file), the same arithmetic to round-off as their NumPy definition (``reference.py``). The scene's ``dissipation``
 quantity records W_q and W_hg, the work the viscosity and the hourglass forces have done so far
 (-sum_t dt sum_p f . ubar of each part: the heat each has made out of kinetic energy).
 
@@ -78,11 +78,10 @@ import numpy as np
 
 from expansion.core import diagnostics as dg
 from expansion.core.params import check, option
-from expansion.core.problem import GAMMA, pressure, sound_speed
 from expansion.methods.grid_driver import run_grid
 from expansion.methods.lagrange import ale
 from expansion.methods.lagrange import kernels as compiled
-from expansion.core.mesh import Mesh, area_and_gradient, corner_quality, hourglass_vectors
+from expansion.core.mesh import Mesh, area_and_gradient
 
 VISCOSITIES = ("none", "edge", "zone")   # the kernel's viscosity modes 0, 1, 2
 CFL_EDGE = 0.6    # by the time-step rule (module docstring); 1.2 fails at 192^2
@@ -119,7 +118,6 @@ class Params:
                                  "the initial mesh's worst is 9.5)", low=1.0, low_open=True)
     rezone_sweeps: int = option(2, "Winslow sweeps per rezone", low=1, high=100)
     remap_order: int = option(2, "remap: 2, limited linear reconstructions; 1, donor cell", low=1, high=2)
-    compiled: bool = option(True, "compiled (numba) forces; off: the NumPy definition", run_only=True)
 
     def __post_init__(self):
         check(self)
@@ -180,14 +178,11 @@ class LagrangeSolver:
                     ale=np.zeros(3))   # ALE events, mass moved, kinetic energy turned into heat
 
     # -- forces -------------------------------------------------------------------
-    def forces(self, X, u, e, M, parts: bool = False, slot: str = "half"):
-        """Corner forces f (4, n, n, 2) and per-zone quantities (see :meth:`forces_numpy`) for zone
-        masses M: the compiled kernel (``params.compiled``, the default) or the NumPy definition.
-        ``parts``: also the viscous and hourglass shares of f (``f_q``, ``f_hg``), from the NumPy
-        definition: the compiled step sums their work directly (:meth:`_advance_compiled`). The
-        compiled results live in the workspace ``slot`` and are valid until its next call."""
-        if parts or not self.p.compiled:
-            return self.forces_numpy(X, u, e, M, parts)
+    def forces(self, X, u, e, M, slot: str = "half"):
+        """Corner forces f (4, n, n, 2) and per-zone quantities (see
+        :meth:`expansion.methods.lagrange.reference.NumpyLagrange.forces_numpy`, the definition) for
+        zone masses M, by the compiled kernel. The results live in the workspace ``slot`` and are
+        valid until its next call."""
         f, A, rho, q, qhg, ell, dAdt, aspect, hg, kappa, jac = self._workspace(slot).forces(X, u, e, M, self.L,
                                                                                              *self._kernel_args)
         return f, dict(A=A, rho=rho, q=q, qhg=qhg, ell=ell, dAdt=dAdt, aspect=aspect, hg_rate=hg, kappa=kappa, jac=jac)
@@ -196,64 +191,6 @@ class LagrangeSolver:
         if slot not in self._workspaces:
             self._workspaces[slot] = compiled.Workspace(self.n)
         return self._workspaces[slot]
-
-    def forces_numpy(self, X, u, e, M, parts: bool = False):
-        """``forces`` in NumPy: the definition (module docstring) and the kernel's test oracle.
-
-        Returns f (4, n, n, 2) and, per zone (n, n): A, rho, q (the largest viscous pressure),
-        qhg (n, n, 2, the hourglass rate), ell (the shortest height, A over the longest edge),
-        dAdt, aspect (longest edge^2 / A, 1 for a square), hg_rate (the hourglass control's
-        stiffness bound, :meth:`max_dt`), kappa and jac (the zone's quality,
-        :func:`expansion.core.mesh.corner_quality`); with ``parts``, f_q and f_hg.
-        """
-        p = self.p
-        C = self.mesh.corners(X)
-        A, B = area_and_gradient(C)
-        rho = M / A
-        c = sound_speed(e)
-        U = self.mesh.corner_values(u)
-        f = pressure(rho, e)[None, ..., None] * B
-        f_q = np.zeros_like(f)
-        q = np.zeros_like(A)
-        if p.active_viscosity == "zone":
-            div = np.sum(B * U, axis=(0, -1)) / A          # dA/dt / A
-            l = np.sqrt(np.abs(A))
-            psi = zone_limiter(div) if p.limiter == "christensen" else 0.0
-            q = np.where(div < 0, (1.0 - psi) * rho * (p.c_quad * l ** 2 * div ** 2 + p.c_lin * c * l * np.abs(div)), 0.0)
-            f_q = q[None, ..., None] * B
-        elif p.active_viscosity == "edge":
-            psi = edge_limiter(X, u, self.L) if p.limiter == "christensen" else np.zeros((4,) + A.shape)
-            centre = C.mean(axis=0)
-            g = 0.25 * (GAMMA + 1.0) * p.c2
-            for k in range(4):
-                a, b = k, (k + 1) % 4
-                du = U[b] - U[a]
-                dx = C[b] - C[a]
-                dun = np.sqrt(np.sum(du * du, axis=-1))
-                compress = np.sum(du * dx, axis=-1) < 0
-                qe = np.where(compress, (1.0 - psi[k]) * rho * (g * dun + np.sqrt(g * g * dun ** 2 + (p.c1 * c) ** 2)) * dun, 0.0)
-                S = np.sqrt(np.sum((0.5 * (C[a] + C[b]) - centre) ** 2, axis=-1))
-                with np.errstate(invalid="ignore", divide="ignore"):
-                    fe = np.where(dun[..., None] > 0, (qe * S / np.where(dun > 0, dun, 1.0))[..., None] * du, 0.0)
-                f_q[a] += fe
-                f_q[b] -= fe
-                q = np.maximum(q, qe)
-        # Flanagan-Belytschko hourglass: gamma = (h - (h.x) b_x / A - (h.y) b_y / A) / 4
-        gam = hourglass_vectors(C, A, B)
-        qhg = np.sum(gam[..., None] * U, axis=0)             # (n, n, 2)
-        f_hg = np.zeros_like(f)
-        coef = 4.0 * p.active_hourglass * rho * c * np.sqrt(np.abs(A))
-        if p.active_hourglass > 0:
-            f_hg = -(coef[..., None] * qhg)[None] * gam[..., None]
-        f = f + f_q + f_hg
-        longest = np.max(np.stack([np.sqrt(np.sum((C[(k + 1) % 4] - C[k]) ** 2, axis=-1)) for k in range(4)]), axis=0)
-        kappa, jac = corner_quality(C)
-        aux = dict(A=A, rho=rho, q=q, qhg=qhg, ell=np.abs(A) / longest, dAdt=np.sum(B * U, axis=(0, -1)),
-                   aspect=longest ** 2 / np.abs(A),
-                   hg_rate=coef * np.max(np.abs(gam), axis=0) * np.sum(np.abs(gam), axis=0), kappa=kappa, jac=jac)
-        if parts:
-            aux.update(f_q=f_q, f_hg=f_hg)
-        return f, aux
 
     def forces_at(self, s):
         """``forces`` of state ``s``, computed once: the time-step limit, the step's
@@ -273,31 +210,15 @@ class LagrangeSolver:
         grows until the zone's energy turns negative (docs/methods/lagrange.md, "Why ALE")."""
         _, aux = self.forces_at(s)
         hg_rate = aux["hg_rate"] if self.p.hourglass_dt else np.zeros_like(aux["A"])
-        if self.p.compiled:
-            return float(compiled.stable_dt(s["e"], aux["q"], aux["rho"], aux["ell"], aux["dAdt"], aux["A"],
-                                            hg_rate, s["m"], self.p.step_cfl, self.p.max_dvol))
-        c2 = GAMMA * (GAMMA - 1.0) * np.maximum(s["e"], 0.0)
-        cs = np.sqrt(c2 + 2.0 * np.abs(aux["q"]) / np.abs(aux["rho"]))
-        dt = self.p.step_cfl * np.min(aux["ell"] / np.maximum(cs, 1e-300))   # ell: the zone's shortest height
-        rate = np.max(np.abs(aux["dAdt"] / aux["A"]))
-        if rate > 0:
-            dt = min(dt, self.p.max_dvol / rate)
-        lam = np.max(self.mesh.gather(np.broadcast_to(hg_rate[None, ..., None], (4, self.n, self.n, 1)))[..., 0]
-                     / s["m"])
-        if lam > 0:
-            dt = min(dt, self.p.step_cfl * 2.0 / lam)
-        return float(dt)
-
-    def _work(self, f, u):
-        """Per zone, sum_k f_k . u_k over its corners."""
-        return np.sum(f * self.mesh.corner_values(u), axis=(0, -1))
+        return float(compiled.stable_dt(s["e"], aux["q"], aux["rho"], aux["ell"], aux["dAdt"], aux["A"],
+                                        hg_rate, s["m"], self.p.step_cfl, self.p.max_dvol))
 
     def advance(self, s, dt):
         """One predictor-corrector step (module docstring), then, with ``rezone`` on, an ALE event
         if the new mesh has a zone whose condition number exceeds ``rezone_kappa`` (:mod:`ale`).
         The viscous and hourglass work of the corrector's forces on ubar is added to the state's
         running accounts W_q, W_hg; the ALE's to ``ale`` (events, mass moved, heat made)."""
-        out = self._advance_compiled(s, dt) if self.p.compiled else self._advance_numpy(s, dt)
+        out = self._step(s, dt)
         if self.p.active_rezone != "none":
             out = self._ale(out)
         return out, 2
@@ -315,30 +236,10 @@ class LagrangeSolver:
         return dict(s, X=done["X"], u=done["u"], e=done["e"], M=done["M"], m=ale.node_mass(done["M"]),
                     ale=s["ale"] + np.array([1.0, done["mass"], done["dK"]]))
 
-    def _advance_numpy(self, s, dt):
-        X, u, e, M, m = s["X"], s["u"], s["e"], s["M"], s["m"][..., None]
-        f, _ = self.forces_at(s)
-        F = self.mesh.gather(f)
-        # predictor: half step with the forces at t^n
-        uh = u + 0.5 * dt * F / m
-        Xh = X + 0.5 * dt * u
-        eh = e - 0.5 * dt * self._work(f, u) / M
-        fh, aux = self.forces(Xh, uh, eh, M, parts=self.accounts)
-        Fh = self.mesh.gather(fh)
-        u1 = u + dt * Fh / m
-        ubar = 0.5 * (u + u1)
-        X1 = X + dt * ubar
-        e1 = e - dt * self._work(fh, ubar) / M
-        out = dict(s, X=X1, u=u1, e=e1)
-        if self.accounts:   # the work the controls did: heat in the zones, taken from the flow
-            w_q, w_hg = self._work(aux["f_q"], ubar), self._work(aux["f_hg"], ubar)
-            out["W_q"] = s["W_q"] - dt * float(np.sum(w_q))
-            out["W_hg"] = s["W_hg"] - dt * float(np.sum(w_hg))
-            out["zone_heat"] = (-dt * w_q / M, -dt * w_hg / M)   # this step's viscous and hourglass shares of e1 - e
-        return out
-
-    def _advance_compiled(self, s, dt):
-        """:meth:`_advance_numpy` in compiled passes, the same arithmetic: the predictor reads the
+    def _step(self, s, dt):
+        """The predictor-corrector step in compiled passes (:meth:`NumpyLagrange._step
+        <expansion.methods.lagrange.reference.NumpyLagrange._step>` is its definition, the same
+        arithmetic): the predictor reads the
         state's forces and padded velocities from the "state" workspace and writes the half step's
         nodes, padded, into the "half" one; the half step needs f alone, and the accounts only the
         work of its viscous and hourglass shares on ubar (a zone loop that stores nothing)."""

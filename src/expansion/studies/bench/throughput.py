@@ -52,6 +52,8 @@ from expansion.methods.euler import EulerSolver
 from expansion.methods.euler import Params as EP
 from expansion.methods.lagrange import LagrangeSolver
 from expansion.methods.lagrange import Params as LP
+from expansion.methods.lagrange.reference import NumpyLagrange
+from expansion.methods.grid_driver import run_grid
 from expansion.methods import get
 from expansion.core.provenance import machine, versions
 from expansion.core.record import atomic_write, to_json
@@ -180,8 +182,12 @@ def grid_rows(sizes=(96, 192), t_end_tau: float = 0.25, repeat: int = 2) -> list
     def loops(method, L, **params):
         out = {}
         for numpy_form in (True, False):
+            if method == "lagrange" and numpy_form:   # the NumPy definition of every step, through the same loop
+                out[True] = _best(lambda: run_grid(NumpyLagrange(Problem(n), LP(**params)), _scene(t_end_tau * L),
+                                                   L).meta, repeat)
+                continue
             out[numpy_form] = _best(lambda: run(method, n, scene=_scene(t_end_tau * L), save=False,
-                                                compiled=not numpy_form, **params).meta, repeat)
+                                                **({"compiled": False} if numpy_form else {}), **params).meta, repeat)
         return out[True], out[False]
 
     def row(method, m_np, m, kernel_s):
@@ -220,7 +226,8 @@ def grid_rows(sizes=(96, 192), t_end_tau: float = 0.25, repeat: int = 2) -> list
         for _ in range(20):
             s, _ = ls.advance(s, ls.max_dt(s))
         tk = _time_calls(lambda: ls.forces(s["X"], s["u"], s["e"], s["M"]), rep)
-        tk_np = _time_calls(lambda: ls.forces_numpy(s["X"], s["u"], s["e"], s["M"]), max(3, rep // 4))
+        ref = NumpyLagrange(problem, LP())
+        tk_np = _time_calls(lambda: ref.forces_numpy(s["X"], s["u"], s["e"], s["M"]), max(3, rep // 4))
         m_np, m = loops("lagrange", L)
         r = row("lagrange", m_np, m, m["evaluations"] * tk)
         r.update(eval_ms=1e3 * tk, numpy_eval_ms=1e3 * tk_np)
