@@ -43,13 +43,16 @@ def options_table(method) -> str:
 
 
 def method_pages(docs_p: Path) -> list[Path]:
-    """Each method page's options table, regenerated between its markers (see the module docstring)."""
+    """Each method page's options table, regenerated between its markers (see the module docstring);
+    a page for a built-in method without one (a plugin's only where its page exists)."""
     written = []
     folder = docs_p / "methods"
     folder.mkdir(exist_ok=True)
     for name, m in api.methods().items():
         page = folder / f"{name}.md"
         block = f"{OPTIONS_BEGIN}\n{options_table(m)}\n{OPTIONS_END}"
+        if not page.exists() and m.origin != "built-in":
+            continue            # a plugin installed here is not the docs' business unless it has a page
         if not page.exists():
             text = f"# {m.label}: {m.summary}\n\n`expansion run {name} --n N`.\n\n## Options\n\n{block}\n"
         else:

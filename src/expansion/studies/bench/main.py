@@ -2,9 +2,11 @@
 from __future__ import annotations
 
 import json
+import sys
+import time
 from pathlib import Path
 
-from expansion.core.provenance import machine, versions
+from expansion.core.provenance import git, machine, versions
 from expansion.core.record import atomic_write, to_json
 from expansion.studies.bench import cluster, defaults, speed, trajectory
 from expansion.studies.bench.report import write_report
@@ -54,9 +56,13 @@ def run_bench(root: str = "results", part: str = "all", quick: bool = False, for
 
 
 def save_speed(root, parts: dict) -> Path:
-    """Merge ``parts`` into results/bench/speed.json (with the machine and versions)."""
+    """Merge ``parts`` into results/bench/speed.json (with the machine and versions), each part with
+    what measured it (``measured``: the command, the commit and whether the run sources differed
+    from it, the date)."""
     path = Path(root) / "bench" / "speed.json"
     path.parent.mkdir(parents=True, exist_ok=True)
     data = json.loads(path.read_text()) if path.exists() else {}
+    stamp = dict(command=" ".join(["expansion"] + sys.argv[1:]), **git(), date=time.strftime("%Y-%m-%d %H:%M"))
+    data.setdefault("measured", {}).update({k: stamp for k in parts})
     data.update(parts, machine=machine(), versions=dict(versions()))
     return atomic_write(path, lambda f: f.write(to_json(data, indent=2) + "\n"))

@@ -261,11 +261,20 @@ def cfl_md(speed: dict) -> list[str]:
     return md
 
 
+def measured(speed: dict, key: str) -> str:
+    """What measured a part of speed.json: its command, commit and date (blank line if unknown)."""
+    m = (speed.get("measured") or {}).get(key)
+    if not m:
+        return "Measured before speed.json recorded its commits."
+    dirty = " with uncommitted changes" if m.get("dirty") else ""
+    return f"Measured by `{m.get('command')}` at commit {m.get('commit')}{dirty}, {m.get('date')}."
+
+
 def speed_md(speed: dict) -> list[str]:
     """Whole-process speed (``--part speed``) and the busy-machine table (``--part busy``)."""
     md = []
     if "per_step" in speed:
-        md += ["## Per step, start-up excluded", "",
+        md += ["## Per step, start-up excluded", "", measured(speed, "per_step"),
                "Each side a whole process at two run lengths; a step is the difference over the steps between them; "
                "a ratio per alternating round: median (range).", "",
                "| n | steps | lmp ms/step | SPAM ms/step | SPAM_M ms/step | SPAM / lmp rate | SPAM_M / SPAM | "
@@ -310,7 +319,7 @@ def speed_md(speed: dict) -> list[str]:
                for r in speed["mdanalysis"]]
         md.append("")
     if "trajectory" in speed:
-        md += ["## The trajectory path: run with a trajectory, then ke_history", "",
+        md += ["## The trajectory path: run with a trajectory, then ke_history", "", measured(speed, "trajectory"),
                "A frame every 1.2 time units; ke_history in-process; bare: MDAnalysis reading the same frames' "
                "positions, velocities and double columns; pipeline: the run plus `analysis/ke_history.py` as a process.", "",
                "| N | t_end | format | frames | run s (in-situ s) | ke_history s/frame | bare s/frame | ratio | kB/frame | "
@@ -323,6 +332,7 @@ def speed_md(speed: dict) -> list[str]:
     if "cluster" in speed:
         c = speed["cluster"]
         md += [f"## Table I's sweep on a process pool and on Dask ({c['table']} table, {c['rows']} rows)", "",
+               measured(speed, "cluster"),
                f"Each way {c['repeat']} time(s) in turn, each from nothing; ratio: median against the process pool's.", "",
                "| way | wall s | median s | ratio | rows identical to the process pool's |", "|---" * 5 + "|"]
         md += [f"| {w['way']} | {', '.join(f'{v:.1f}' for v in w['walls'])} | {w['median_s']:.1f} | {w['ratio']:.2f} | "
