@@ -17,7 +17,7 @@ def lammps_available() -> bool:
         return False
 
 
-_SPAWNS = ("subprocess.", "Popen", "_run_mpi", "mpiexec")
+_SPAWNS = ("subprocess.", "Popen", "run_on_ranks", "mpiexec")
 
 
 def _spawns(item) -> bool:

@@ -94,3 +94,40 @@ def test_pysph_plugin_gives_spam_m_s_table1_row_at_32(tmp_path):
     # (a wrong kernel normalisation or equation of state moves them by tens of percent)
     for key in ("t_max", "K_max", "t_min"):
         assert ours.meta[key] == pytest.approx(ref.meta[key], rel=0.01), key
+
+
+
+class OwnLoop(Drift):
+    """The drifting lattice as a code that owns its loop: it goes to a time itself, in steps of at
+    most dt that land on it, and reports them (no max_dt, no advance)."""
+
+    def __getattribute__(self, name):
+        if name in ("max_dt", "advance"):
+            raise AttributeError(name)
+        return super().__getattribute__(name)
+
+    def advance_to(self, s, t_from, t_to):
+        steps = max(1, int(np.ceil((t_to - t_from) / self.p.dt - 1e-9)))
+        x, v = s
+        for _ in range(steps):
+            x = (x + (t_to - t_from) / steps * v + self.L / 2) % self.L - self.L / 2
+        return (x, v), steps, steps
+
+
+def test_a_code_that_owns_its_loop_advances_to_each_sample_time(monkeypatch, tmp_path):
+    m = particle_method("drift", "Drift", Params, OwnLoop, "the drift, advanced to each time")
+    monkeypatch.setattr(methods, "_entry_points", lambda group: [_Entry()] if group == methods.GROUP else [])
+    methods._plugins.cache_clear()
+    monkeypatch.setattr(_Entry, "load", lambda self: m, raising=False)
+    scene = Scene.table1().with_(t_end=5.0, quantities=("K", "momentum"))
+    own = api.run("drift", 16, scene=scene, out=tmp_path / "own", dt=0.05)
+    L = own.meta["L"]
+    want = np.append(np.arange(len(own.t) - 1) * L / 200, 5.0)          # every sample time, then the end
+    np.testing.assert_allclose(own.t, want, rtol=1e-9, atol=1e-12)
+    assert own.meta["steps"] == sum(int(np.ceil(d / 0.05 - 1e-9)) for d in np.diff(want))   # its own steps, reported
+    stepped = particle_method("drift", "Drift", Params, Drift, "the drift, stepped by the loop")
+    monkeypatch.setattr(_Entry, "load", lambda self: stepped, raising=False)
+    methods._plugins.cache_clear()
+    ref = api.run("drift", 16, scene=scene, save=False, dt=0.05)
+    np.testing.assert_allclose(own["K"], ref["K"], rtol=1e-12)            # the same motion either way
+    np.testing.assert_allclose(own["px"], 25.6, rtol=1e-12)

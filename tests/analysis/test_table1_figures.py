@@ -191,8 +191,8 @@ def test_extended_rows_add_384_grids_and_512_particles_on_mpi():
 
 @pytest.mark.lammps
 def test_an_mpi_row_runs_on_two_ranks_and_reads_its_summary_back(tmp_path):
-    row = dict(label="SPAM", method="spam", n=16, params={}, layout="particles", key="spam", mpi=True)
-    meta = table1._run_mpi(row, tmp_path / "spam-n16")
+    row = dict(label="SPAM", method="spam", n=16, params={}, layout="particles", key="spam", mpi=2)
+    meta = pool.run_on_ranks(row, tmp_path / "spam-n16")
     assert meta["status"] == "ok" and meta["n"] == 16 and meta["versions"]
     one = api.run("spam", 16, save=False).meta
     assert meta["K_max"] == pytest.approx(one["K_max"], rel=1e-12)

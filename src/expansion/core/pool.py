@@ -17,8 +17,11 @@ from __future__ import annotations
 
 import functools
 import json
+import os
 import shutil
 import socket
+import subprocess
+import sys
 import tempfile
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
@@ -29,6 +32,7 @@ from expansion.core import folders, provenance
 from expansion.core.errors import InputError
 
 CONNECT_S = 20          # seconds to reach a scheduler before giving up
+MPI_RANKS = 2           # the ranks of a particle row too large for one (Table I's 512^2, the disorder study's)
 WORKER_WAIT_S = 60      # seconds to wait for a first worker
 
 
@@ -80,6 +84,25 @@ def run_rows(pending: list[dict], rows: Rows, root: str | Path, report, jobs: in
         futures = {pool.submit(run, r, threads=threads_of(r, jobs)): r for r in queue}
         for f in as_completed(futures):
             report(futures[f], f.result())
+
+
+def run_on_ranks(row: dict, out: Path, extra: tuple = ()) -> dict:
+    """``expansion run`` of ``row`` (method, n, params) on its ``mpi`` ranks into ``out``, one thread a
+    rank (``extra``: more CLI arguments); its summary, read back from ``out``."""
+    ranks = row["mpi"]
+    mpiexec = shutil.which("mpiexec", path=os.path.dirname(sys.executable)) or shutil.which("mpiexec")
+    if mpiexec is None:
+        raise InputError(f"{row.get('label', row['method'])} n = {row['n']} runs on {ranks} MPI ranks, and there is no mpiexec")
+    flags = [f"--{k.replace('_', '-')}={v}" for k, v in row["params"].items()]
+    cmd = [mpiexec, "-np", str(ranks), sys.executable, "-m", "expansion.cli", "run", row["method"],
+           "--n", str(row["n"]), "--threads", "1", "--out", str(out), "--quiet", *extra, *flags]
+    done = subprocess.run(cmd, capture_output=True, text=True)
+    try:
+        return json.loads((out / "summary.json").read_text())
+    except (OSError, ValueError):
+        last = (done.stderr.strip().splitlines() or ["no output"])[-1]
+        raise InputError(f"{row.get('label', row['method'])} n = {row['n']} on {ranks} ranks wrote no result "
+                         f"(exit {done.returncode}: {last})") from None
 
 
 # -- on a Dask cluster ---------------------------------------------------------------------------

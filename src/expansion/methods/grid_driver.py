@@ -1,7 +1,8 @@
 """The driver loop shared by the grid methods (PyClaw's Controller, in small).
 
-A grid solver supplies ``init() -> state``, ``max_dt(state)``, ``advance(state, dt) -> (state,
-evaluations)``, ``check(state) -> None | str`` (why the state is no longer physical),
+A solver supplies ``init() -> state``, ``max_dt(state)``, ``advance(state, dt) -> (state,
+evaluations)`` (or, a code that owns its loop, ``advance_to(state, t_from, t_to) -> (state, steps,
+evaluations)`` instead of the two), ``check(state) -> None | str`` (why the state is no longer physical),
 ``energy(state)`` (the total, for the drift guard), ``observers`` (quantity name -> ``f(state) ->
 dict of columns``: only those the scene lists are called) and optionally ``snapshot(state) ->
 array``. The loop steps with the solver's stable dt, shortened to land exactly on each sample and
@@ -75,8 +76,18 @@ class _Clock:
 
 
 def _step_to(solver, state, clock: _Clock, t_next: float, every_step: bool, max_steps: int):
-    """Advance with the stable dt, shortened to land on t_next (or one step, ``every_step``).
-    Returns (state, why): why is None, or the reason the run went unstable."""
+    """Advance with the stable dt, shortened to land on t_next (or one step, ``every_step``); a solver
+    that owns its loop (``advance_to``) is asked to go to t_next itself. Returns (state, why): why is
+    None, or the reason the run went unstable."""
+    if hasattr(solver, "advance_to"):
+        t0 = clock.t
+        state, steps, n_eval = solver.advance_to(state, t0, t_next)
+        clock.t, clock.steps, clock.evals = t_next, clock.steps + steps, clock.evals + n_eval
+        clock.dts += [(t_next - t0) / max(steps, 1)] * steps
+        why = solver.check(state)
+        if why is None and clock.steps >= max_steps:
+            why = f"{max_steps} steps"
+        return state, (f"(step {clock.steps}): {why}" if why is not None else None)
     while clock.t < t_next * (1 - 1e-12):
         dt = solver.max_dt(state)
         if not (math.isfinite(dt) and dt > 0):

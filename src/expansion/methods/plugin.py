@@ -14,6 +14,8 @@ The smallest method is a frozen ``Params`` dataclass and a solver class::
         def init(self): return state                      # any object the other methods understand
         def max_dt(self, state) -> float: ...             # the stable step
         def advance(self, state, dt): return state, 1     # the new state and the right-hand sides evaluated
+        # or, for a code that owns its loop, instead of max_dt and advance:
+        # def advance_to(self, state, t_from, t_to): return state, steps, evaluations
         def check(self, state): return None               # or why the state is no longer physical
         def energy(self, state) -> float: ...             # the total energy (the drift guard)
         observers = {"K": ..., "energy": ...}             # quantity -> f(state) -> {column: value}
@@ -54,7 +56,8 @@ def _method(name, label, layout, Params, Solver, summary, **declared) -> Method:
 
     def run(problem, scene, params, workdir=None, progress=None, checkpoint=None):
         solver = Solver(problem, params)
-        missing = [a for a in ("init", "max_dt", "advance", "check", "energy", "observers") if not hasattr(solver, a)]
+        stepping = ("advance_to",) if hasattr(solver, "advance_to") else ("max_dt", "advance")
+        missing = [a for a in ("init", *stepping, "check", "energy", "observers") if not hasattr(solver, a)]
         if missing or "K" not in solver.observers:
             raise TypeError(f"the solver of {name!r} lacks {', '.join(missing) or 'the K observer'}")
         return run_grid(_Guarded(solver), scene, problem.box(layout), progress=progress, checkpoint=checkpoint)
@@ -72,6 +75,8 @@ class _Guarded:
         self.observers = solver.observers
         if hasattr(solver, "snapshot"):
             self.snapshot = solver.snapshot
+        if hasattr(solver, "advance_to"):
+            self.advance_to = solver.advance_to
 
     def init(self):
         return self._s.init()

@@ -33,13 +33,13 @@ from expansion.core.provenance import git, machine
 from expansion.core.record import Record, atomic_write, write_csv
 from expansion.core.scene import Scene
 from expansion.core.text import number
-from expansion.studies import table1
 
 ONSET = 0.03          # f = (K_particles - K) / K_particles crossing this marks the onset
 GROWN = 0.10          # ... and this, the end of the growth window
 T_END_TAU = 0.45      # past every onset measured, before the first minimum
 SIZES = (32, 64, 128, 256, 512)
 QUICK_MAX = 128
+ON_RANKS = 512        # rows this large run on pool.MPI_RANKS MPI ranks
 
 
 def scene(L: float) -> Scene:
@@ -53,7 +53,7 @@ def rows(full: bool = False) -> list[dict]:
     def add(variant, method, n, params=None, problem=None):
         if full or n <= QUICK_MAX:
             out.append(dict(variant=variant, method=method, n=n, params=params or {}, problem=problem or {},
-                            layout="particles", mpi=table1.MPI_RANKS if n in table1.EXTENDED["particles"] else 0))
+                            layout="particles", mpi=pool.MPI_RANKS if n >= ON_RANKS else 0))
 
     for n in SIZES:
         add("SPAM, dt 0.2, table", "spam", n)
@@ -101,7 +101,7 @@ def _run(row: dict, root: str, threads: int | None = None) -> dict:
     out = _folder(Path(root), row)
     sc = scene(L)
     if row["mpi"]:
-        table1._run_mpi(row, out, extra=["--t-end", repr(sc.t_end), "--k-every", "1"])
+        pool.run_on_ranks(row, out, extra=["--t-end", repr(sc.t_end), "--k-every", "1"])
         rec = api.finished(out, row["method"], sc, stale=True, **row["params"])   # the run just written
     else:
         extra = api.threads(row["method"], threads)

@@ -17,10 +17,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import shutil
-import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -37,7 +33,7 @@ from expansion.core.scene import Scene
 PARTICLE_SIZES = (32, 64, 128, 256)
 GRID_SIZES = (12, 24, 48, 96, 192)
 EXTENDED = {"particles": (512,), "grid": (384,)}   # ``--extended``: beyond the paper's sizes
-MPI_RANKS = 2          # an extended particle row runs on this many MPI ranks (LAMMPS's own MPI), one thread each
+MPI_RANKS = pool.MPI_RANKS   # an extended particle row runs on this many MPI ranks (LAMMPS's own MPI), one thread each
 QUICK = {"particles": 64, "grid": 48}
 SERIES = [  # (label, method, params)
     ("SPAM", "spam", {}), ("SPAM_M", "spam_m", {}),
@@ -89,28 +85,9 @@ def _run_row(row: dict, root: str, threads: int | None = None) -> dict:
     and two give the same numbers: tests); its summary is read back from the folder."""
     out = folder(Path(root), row)
     if row.get("mpi"):
-        return _run_mpi(row, out)
+        return pool.run_on_ranks(row, out)
     extra = api.threads(row["method"], threads)
     return api.run(row["method"], row["n"], out=out, **row["params"], **extra).meta
-
-
-def _run_mpi(row: dict, out: Path, extra: tuple = ()) -> dict:
-    """``expansion run`` of ``row`` on its ``mpi`` ranks into ``out`` (``extra``: more CLI arguments);
-    its summary."""
-    ranks = row["mpi"]
-    mpiexec = shutil.which("mpiexec", path=os.path.dirname(sys.executable)) or shutil.which("mpiexec")
-    if mpiexec is None:
-        raise InputError(f"{row['label']} n = {row['n']} runs on {ranks} MPI ranks, and there is no mpiexec")
-    flags = [f"--{k.replace('_', '-')}={v}" for k, v in row["params"].items()]
-    cmd = [mpiexec, "-np", str(ranks), sys.executable, "-m", "expansion.cli", "run", row["method"],
-           "--n", str(row["n"]), "--threads", "1", "--out", str(out), "--quiet", *extra, *flags]
-    done = subprocess.run(cmd, capture_output=True, text=True)
-    try:
-        return json.loads((out / "summary.json").read_text())
-    except (OSError, ValueError):
-        last = (done.stderr.strip().splitlines() or ["no output"])[-1]
-        raise InputError(f"{row['label']} n = {row['n']} on {ranks} ranks wrote no result "
-                         f"(exit {done.returncode}: {last})") from None
 
 
 def _read_row(row: dict, out: Path) -> dict:
