@@ -93,12 +93,15 @@ def pareto_table(rows: list[dict], metric: str, ref_err: float) -> list[str]:
 
 
 COLOURS = {"spam": "tab:red", "spam_m": "tab:orange", "euler": "tab:blue", "lagrange": "tab:green", "fv": "tab:purple"}
+PLUGIN_COLOURS = ("tab:brown", "tab:pink", "tab:olive", "tab:cyan", "tab:gray", "k")   # a plugin's, in order of appearance
 
 
 def plot(rows: list[dict], bands: dict, path: Path, metrics=("err_early", "err_hist", "err_kmax", "err_tmax")) -> Path:
     """pareto.png: wall time against each error metric, every setting a line, the front dashed,
     ``bands`` (metric -> the reference's uncertainty) shaded."""
     series, front = {}, {}
+    plugins = [m for m in dict.fromkeys(r["method"] for r in rows) if m not in COLOURS]
+    colour = dict(COLOURS, **{m: PLUGIN_COLOURS[i % len(PLUGIN_COLOURS)] for i, m in enumerate(plugins)})
     for metric in metrics:
         series[metric] = []
         for m in dict.fromkeys(r["method"] for r in rows):
@@ -106,7 +109,7 @@ def plot(rows: list[dict], bands: dict, path: Path, metrics=("err_early", "err_h
                 pts = sorted((r for r in rows if r["method"] == m and r["setting"] == setting
                               and math.isfinite(r[metric]) and r[metric] > 0), key=lambda r: r["n"])
                 if pts:
-                    series[metric].append((f"{label_of(m)} {setting}", COLOURS.get(m, "k"),
+                    series[metric].append((f"{label_of(m)} {setting}", colour[m],
                                            [p[metric] for p in pts], [p["wall_s"] for p in pts]))
         f = pareto_front(rows, metric)
         front[metric] = ([p[metric] for p in f], [p["wall_s"] for p in f])
