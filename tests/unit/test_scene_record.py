@@ -38,4 +38,6 @@ def test_record_round_trip(tmp_path):
     assert back.meta["bad"] is None and back.meta["arr"] == [0, 1]
     assert list(back.snapshots) == [0.0, 0.1 + 0.2]          # time -> positions, the times exact
     np.testing.assert_array_equal(back.snapshots[0.0], np.ones((3, 2)))
+    np.savez(tmp_path / "snapshots.npz", X_t0=np.ones((3, 2)), **{"X_t12.5": np.zeros((3, 2))}, X_final=np.ones((3, 2)))
+    assert list(Record.load(tmp_path).snapshots) == [0.0, 12.5, float("inf")]   # a file of the earlier layout
     assert sorted(os.listdir(tmp_path)) == ["history.csv", "snapshots.npz", "summary.json"]

@@ -81,10 +81,15 @@ def snapshot_arrays(snaps: dict) -> dict:
 
 
 def snapshots_of(arrays: dict) -> dict:
-    """The inverse of :func:`snapshot_arrays` (time -> array)."""
-    if "times" not in arrays:
-        return {}
-    return {float(t): arrays[f"x{i}"] for i, t in enumerate(arrays["times"])}
+    """The inverse of :func:`snapshot_arrays` (time -> array). A file of the earlier layout (names
+    ``X_t<time>``, and ``X_final`` for a final mesh whose time it did not keep: read as time inf)
+    is read too."""
+    if "times" in arrays:
+        return {float(t): arrays[f"x{i}"] for i, t in enumerate(arrays["times"])}
+    old = {float(k[3:]): v for k, v in arrays.items() if k.startswith("X_t")}
+    if "X_final" in arrays:
+        old[math.inf] = arrays["X_final"]
+    return dict(sorted(old.items()))
 
 
 def nearest(snaps: dict, t: float) -> tuple[float, np.ndarray]:
