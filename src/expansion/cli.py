@@ -127,9 +127,9 @@ def _add_run(sub) -> None:
     r.add_argument("--dump-every", type=_number, default=None,
                    help="write a trajectory frame every DT time units (particle methods; see --dump-format)")
     r.add_argument("--dump-format", choices=DUMP_FORMATS, default=None,
-                   help=f"h5md: traj.h5md, written by the driver through MDAnalysis's H5MD writer (single "
-                   f"precision, read fast); lammps: LAMMPS's gzip text dump traj.lammpsdump.gz, as plain lmp "
-                   f"writes it (double precision columns) [{Scene(name='x').dump_format}]")
+                   help=f"h5md: traj.h5md, written by the driver through MDAnalysis's H5MD writer (the "
+                   f"double-precision columns too; read about ten times faster); lammps: LAMMPS's gzip text "
+                   f"dump traj.lammpsdump.gz, as plain lmp writes it [{Scene(name='x').dump_format}]")
     r.add_argument("--checkpoint-every", type=_number, default=None,
                    help="save a checkpoint every T time units beside the results folder (every method)")
     r.add_argument("--resume", action="store_true",
