@@ -162,9 +162,18 @@ def _density_csr(x, start, nbr, h, m, rho, acc, inside, count):
         rho[i] = r
 
 
+XSPH, SMOOTHED, NO_CORRECTION = 0, 1, 2   # the motion correction: the kernel's switch
+
+
 @nb.njit(cache=True, fastmath=True, parallel=True)
-def _rates_csr(x, v, rho, e, start, count, nbr, h, m, alpha, beta, eps, mode, own, a, edot, dv, acc, A):  # noqa: C901
+def _rates_csr(state, pairs, coefficients, switches, out, scratch):  # noqa: C901
     """SPAM_M accelerations, internal-energy rates and motion correction (docs/physics.md 3), one pass.
+
+    ``state`` = (x, v, rho, e): positions and velocities (N, >= 2), densities and internal energies
+    (N,) of all atoms, ghosts included; ``pairs`` = (start, count, nbr); ``coefficients`` = (h, m,
+    alpha, beta, eps); ``switches`` = (motion, own): the motion correction (XSPH, SMOOTHED or
+    NO_CORRECTION) and the energy split (``own`` True: each particle's own pressure);
+    ``out`` = (a, edot, dv), written for the first nl = a.shape[0] atoms; ``scratch`` = (acc, A).
 
     dv_i/dt = -m sum_j (P_i/rho_i^2 + P_j/rho_j^2 + Pi_ij) grad_i w_ij
     de_i/dt = (m/2) sum_j (P_i/rho_i^2 + P_j/rho_j^2 + Pi_ij) v_ij . grad_i w_ij   (symmetric, the default)
@@ -176,9 +185,9 @@ def _rates_csr(x, v, rho, e, start, count, nbr, h, m, alpha, beta, eps, mode, ow
     P/rho^2 = e/rho; Pi_ij = (-alpha cbar mu + beta mu^2)/rhobar when v_ij.r_ij < 0,
     mu = h v_ij.r_ij / (r^2 + 0.01 h^2), c = sqrt(2 e); grad_i w = (dw/dr) r_ij / r.
 
-    dr_i/dt - v_i into ``dv``: mode 0, XSPH: eps m sum_j (v_j - v_i) w_ij / rho_ij with
-    rho_ij = (rho_i + rho_j)/2 (antisymmetric: sum_i dv_i = 0); mode 1, smoothed:
-    sum_j v_j w_ij / sum_j w_ij - v_i, self term included; mode 2: none (zero).
+    dr_i/dt - v_i into ``dv``: XSPH: eps m sum_j (v_j - v_i) w_ij / rho_ij with
+    rho_ij = (rho_i + rho_j)/2 (antisymmetric: sum_i dv_i = 0); SMOOTHED:
+    sum_j v_j w_ij / sum_j w_ij - v_i, self term included; NO_CORRECTION: zero.
     Row i's pairs are nbr[start[i]:start[i] + count[i]] (the density pass's pairs inside h, or the
     whole list with count = its row lengths). Only the first nl = a.shape[0] atoms (LAMMPS's local
     ones; ghosts follow them) get rates, so
@@ -188,6 +197,12 @@ def _rates_csr(x, v, rho, e, start, count, nbr, h, m, alpha, beta, eps, mode, ow
     One long loop on purpose: the pair's geometry, pressure, viscosity and XSPH terms share their
     intermediates in registers; split into calls it ran 1.4 times slower (measured).
     """
+    x, v, rho, e = state
+    start, count, nbr = pairs
+    h, m, alpha, beta, eps = coefficients
+    mode, own = switches
+    a, edot, dv = out
+    acc, A = scratch
     nt, nl = acc.shape[0], acc.shape[1]
     N = x.shape[0]
     ih, h2 = 1.0 / h, h * h
@@ -251,10 +266,10 @@ def _rates_csr(x, v, rho, e, start, count, nbr, h, m, alpha, beta, eps, mode, ow
                     acc[t, j, 0] += m * gx
                     acc[t, j, 1] += m * gy
                     acc[t, j, 2] += de_j
-                if mode == 2:
+                if mode == NO_CORRECTION:
                     continue
                 w = lucy_w_q(q, cw)
-                if mode == 0:
+                if mode == XSPH:
                     g = eps * m * w / (0.5 * (rhoi + A[j, 6]))
                     si3 -= g * vx
                     si4 -= g * vy
@@ -283,10 +298,10 @@ def _rates_csr(x, v, rho, e, start, count, nbr, h, m, alpha, beta, eps, mode, ow
         a[i, 0] = s0
         a[i, 1] = s1
         edot[i] = s2
-        if mode == 0:
+        if mode == XSPH:
             dv[i, 0] = s3
             dv[i, 1] = s4
-        elif mode == 1:
+        elif mode == SMOOTHED:
             dv[i, 0] = (cw * v[i, 0] + s3) / (cw + s5) - v[i, 0]
             dv[i, 1] = (cw * v[i, 1] + s4) / (cw + s5) - v[i, 1]
         else:
@@ -294,7 +309,7 @@ def _rates_csr(x, v, rho, e, start, count, nbr, h, m, alpha, beta, eps, mode, ow
             dv[i, 1] = 0.0
 
 
-MOTIONS = {"xsph": 0, "smoothed": 1, "none": 2}   # motion equation -> kernel mode
+MOTIONS = {"xsph": XSPH, "smoothed": SMOOTHED, "none": NO_CORRECTION}   # motion equation -> the kernel's switch
 ENERGIES = ("symmetric", "own")                      # the energy equation's split of a pair's work
 
 
@@ -356,8 +371,7 @@ class VerletList:
             nbr, count = self._buf["inside"], self._buf["count"]
         else:
             nbr, count = self.nbr, np.diff(self.start)
-        _rates_csr(x, v, rho, e, self.start, count, nbr, self.h, self.m, float(alpha), float(beta), float(eps),
-                   MOTIONS[motion], ENERGIES.index(energy) == 1, a, edot, dv,
-                   self._out("acc6", (nb.get_num_threads(), nl, 6)),
-                   self._out("atoms8", (len(x), 8)))
+        _rates_csr((x, v, rho, e), (self.start, count, nbr), (self.h, self.m, float(alpha), float(beta), float(eps)),
+                   (MOTIONS[motion], ENERGIES.index(energy) == 1), (a, edot, dv),
+                   (self._out("acc6", (nb.get_num_threads(), nl, 6)), self._out("atoms8", (len(x), 8))))
         return a, edot, dv
