@@ -37,6 +37,7 @@ LOCAL_OK = {  # (module, imported) -> why the import waits for its function
     "loads this module for every command",
     ("expansion.studies.bench.trajectory", "MDAnalysis"): "the same",
     ("expansion.studies.bench.trajectory", "expansion.analysis.dumps"): "the same",
+    ("expansion.studies.bench.trajectory", "h5py"): "the same (the CLI's other commands need no HDF5)",
     ("expansion.methods.lammps.trajectory", "MDAnalysis"): "a second to import; only a run writing H5MD needs it",
     ("expansion.methods.lammps.trajectory", "MDAnalysis.coordinates.H5MD"): "the same",
     ("expansion.methods.lammps.trajectory", "h5py"): "the same",

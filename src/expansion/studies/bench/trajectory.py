@@ -20,8 +20,6 @@ import time
 import warnings
 from pathlib import Path
 
-import h5py
-
 from expansion.core.problem import Problem
 from expansion.core.provenance import REPO
 from expansion.studies.bench.speed import _timed, run_cmd
@@ -56,6 +54,7 @@ def _bytes_rate(path: Path, folder: Path) -> tuple[float, float]:
         size = (folder / "plain").stat().st_size
         (folder / "plain").unlink()
         return size, time.perf_counter() - t0
+    import h5py   # deferred: the CLI loads this module for every command
     size = 0
     with h5py.File(path, "r") as f:
         def visit(name, obj):
