@@ -35,8 +35,8 @@ LOCAL_OK = {  # (module, imported) -> why the import waits for its function
     ("expansion.core.runtime", "numba.np.arraymath"): "loaded with scipy held back, inside configure() on purpose",
     ("expansion.studies.bench.speed", "expansion.analysis.dumps"): "MDAnalysis takes a second to import; the CLI "
     "loads this module for every command",
-    ("expansion.studies.bench.trajectory", "MDAnalysis"): "the same",
-    ("expansion.studies.bench.trajectory", "expansion.analysis.dumps"): "the same",
+    ("expansion.studies.bench.trajectory", "expansion.analysis.dumps"): "MDAnalysis takes a second to import; the CLI "
+    "loads this module for every command",
     ("expansion.studies.bench.trajectory", "h5py"): "the same (the CLI's other commands need no HDF5)",
     ("expansion.methods.lammps.trajectory", "MDAnalysis"): "a second to import; only a run writing H5MD needs it",
     ("expansion.methods.lammps.trajectory", "MDAnalysis.coordinates.H5MD"): "the same",

@@ -37,7 +37,7 @@ from MDAnalysis.analysis.base import AnalysisBase
 from MDAnalysis.analysis.results import Results, ResultsGroup
 
 from expansion.core import diagnostics as dg
-from expansion.core import runtime
+from expansion.core import folders, runtime
 from expansion.core.errors import InputError
 
 EXTRA = ["v_xd", "v_yd", "v_vxd", "v_vyd"]
@@ -114,11 +114,21 @@ def open_dump(path, dt: float):
     """An MDAnalysis Universe of a LAMMPS dump (plain or .gz); frame times are step * dt."""
     if not os.path.exists(path):
         raise DumpError(f"no dump file {path}")
+    return _universe(path, format="LAMMPSDUMP", topology_format="LAMMPSDUMP", dt=dt, additional_columns=EXTRA)
+
+
+def open_trajectory(path, dt: float = 1.0):
+    """An MDAnalysis Universe of either trajectory: the driver's H5MD file (``*.h5md``) or a LAMMPS
+    dump (:func:`open_dump`, frame times step * dt)."""
+    return _universe(path, format="H5MD") if str(path).endswith(".h5md") else open_dump(path, dt)
+
+
+def _universe(path, **kw):
+    """MDAnalysis's Universe of ``path``; DumpError (one line) if MDAnalysis cannot read it."""
     try:
         with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # masses guessed, dt given here
-            return mda.Universe(str(path), format="LAMMPSDUMP", topology_format="LAMMPSDUMP", dt=dt,
-                                additional_columns=EXTRA)
+            warnings.simplefilter("ignore")  # masses guessed, no topology: nothing K uses
+            return mda.Universe(str(path), **kw)
     except Exception as exc:
         text = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise DumpError(f"cannot read dump {path}: {text}") from None
@@ -278,17 +288,7 @@ def ke_history(path, dt: float | None, h: float | None, L: float | None = None, 
         if sc.stream_broken and sc.complete == 0:
             raise DumpError(f"{path}: frame 0 is damaged ({sc.damage}); no whole frame to keep",
                             _empty_results())
-        a = KineticEnergyHistory(open_dump(source, dt), h=h, L=L)
-        try:
-            a.run(**_run_kwargs(backend, n_workers))
-        except Exception as exc:
-            k = getattr(a, "frames_done", 0)  # frames before the one MDAnalysis could not read
-            for key in ("t", "K", "K_particles"):
-                a.results[key] = a.results[key][:k]
-            text = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-            a.results.precision = None
-            raise DumpError(f"{path}: frame {k} cannot be read ({text}); kept the {k} frames before it",
-                            a.results) from None
+        a = _analysed(KineticEnergyHistory(open_dump(source, dt), h=h, L=L), path, backend, n_workers)
     kept = len(a.results.t)
     if sc.damage is not None or kept < sc.frames:
         keep = min(kept, sc.complete)
@@ -315,26 +315,28 @@ def _h5md_history(path, dt, h, L, backend, n_workers):
         (L if L is not None else got.get("L"))
     if dt is None or h is None:
         raise DumpError(f"{path}: no dt or h in the file (not written by expansion?); give them")
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            u = mda.Universe(str(path), format="H5MD")
-    except Exception as exc:
-        text = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise DumpError(f"cannot read {path}: {text}") from None
+    u = open_trajectory(path)
     if u.trajectory.n_frames == 0:
         raise DumpError(f"{path}: no frame found")
-    a = KineticEnergyHistory(u, h=h, L=L, dt=dt)
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="Reader has no dt")   # the times are step * dt
+        return _analysed(KineticEnergyHistory(u, h=h, L=L, dt=dt), path, backend, n_workers).results
+
+
+def _analysed(a, path, backend, n_workers):
+    """``a`` run (MDAnalysis's backend ``backend``); DumpError with the frames before the first one
+    that could not be read."""
     try:
-        with warnings.catch_warnings():
-            warnings.filterwarnings("ignore", message="Reader has no dt")   # the times are step * dt
-            a.run(**_run_kwargs(backend, n_workers))
+        a.run(**_run_kwargs(backend, n_workers))
     except Exception as exc:
-        k = getattr(a, "frames_done", 0)
+        k = getattr(a, "frames_done", 0)  # frames before the one MDAnalysis could not read
+        for key in ("t", "K", "K_particles"):
+            a.results[key] = a.results[key][:k]
         text = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        res = Results(t=a.results.t[:k], K=a.results.K[:k], K_particles=a.results.K_particles[:k], precision=None)
-        raise DumpError(f"{path}: frame {k} cannot be read ({text}); kept the {k} frames before it", res) from None
-    return a.results
+        a.results.precision = None
+        raise DumpError(f"{path}: frame {k} cannot be read ({text}); kept the {k} frames before it",
+                        a.results) from None
+    return a
 
 
 def _empty_results():
@@ -343,5 +345,5 @@ def _empty_results():
 
 def dump_of(run_dir) -> Path:
     """The trajectory of a results folder: its H5MD file if it has one, else its LAMMPS dump."""
-    h5 = Path(run_dir) / "traj.h5md"
-    return h5 if h5.exists() else Path(run_dir) / "traj.lammpsdump.gz"
+    h5 = Path(run_dir) / folders.H5MD
+    return h5 if h5.exists() else Path(run_dir) / folders.DUMP

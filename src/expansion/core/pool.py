@@ -201,8 +201,8 @@ def _on_cluster(pending, rows: Rows, root: str, report, jobs: int, scheduler: st
         workers = len(client.scheduler_info().get("workers", {}))
         out(f"cluster {scheduler}: {workers} worker(s), {len(pending)} run(s)")
         for r in sorted(pending, key=cost, reverse=True):
-            f = client.submit(on_worker, rows.run, rows.folder, r, 1 if r["layout"] == "particles" and not r.get("mpi")
-                              else None, source, pure=False, priority=int(cost(r) // 1000))
+            f = client.submit(on_worker, rows.run, rows.folder, r, threads_of(r, jobs=2), source,   # rows side by side
+                              pure=False, priority=int(cost(r) // 1000))
             futures[f] = r
         for f in distributed.as_completed(list(futures)):
             try:

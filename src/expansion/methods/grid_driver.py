@@ -84,10 +84,7 @@ def _step_to(solver, state, clock: _Clock, t_next: float, every_step: bool, max_
         state, steps, n_eval = solver.advance_to(state, t0, t_next)
         clock.t, clock.steps, clock.evals = t_next, clock.steps + steps, clock.evals + n_eval
         clock.dts += [(t_next - t0) / max(steps, 1)] * steps
-        why = solver.check(state)
-        if why is None and clock.steps >= max_steps:
-            why = f"{max_steps} steps"
-        return state, (f"(step {clock.steps}): {why}" if why is not None else None)
+        return state, _verdict(solver, state, clock, max_steps)
     while clock.t < t_next * (1 - 1e-12):
         dt = solver.max_dt(state)
         if not (math.isfinite(dt) and dt > 0):
@@ -98,14 +95,18 @@ def _step_to(solver, state, clock: _Clock, t_next: float, every_step: bool, max_
         clock.steps += 1
         clock.evals += n_eval
         clock.dts.append(dt)
-        why = solver.check(state)
-        if why is None and clock.steps >= max_steps:
-            why = f"{max_steps} steps"
-        if why is not None:
-            return state, f"(step {clock.steps}): {why}"
-        if every_step:
-            break
+        why = _verdict(solver, state, clock, max_steps)
+        if why is not None or every_step:
+            return state, why
     return state, None
+
+
+def _verdict(solver, state, clock: _Clock, max_steps: int) -> str | None:
+    """Why the run must stop after this step (the solver's check, or the step cap), or None."""
+    why = solver.check(state)
+    if why is None and clock.steps >= max_steps:
+        why = f"{max_steps} steps"
+    return None if why is None else f"(step {clock.steps}): {why}"
 
 
 def run_grid(solver, scene, L: float, progress=None, max_steps: int = 50_000_000, checkpoint=None) -> Record:

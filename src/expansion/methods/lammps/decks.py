@@ -12,10 +12,11 @@ from pathlib import Path
 
 import numpy as np
 
+from expansion.core import folders
 from expansion.core.errors import InputError
 from expansion.core.record import atomic_write
 
-DUMP_FILE = "traj.lammpsdump.gz"   # MDAnalysis recognises *.lammpsdump(.gz) without format=
+DUMP_FILE = folders.DUMP   # traj.lammpsdump.gz: MDAnalysis recognises *.lammpsdump(.gz) without format=
 
 
 def write_data(path: str | os.PathLike, x: np.ndarray, L: float, title: str, e: np.ndarray | None = None) -> Path:

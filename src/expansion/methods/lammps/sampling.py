@@ -128,7 +128,7 @@ class _History:
     not, passes the guard."""
 
     def __init__(self, obs: Observers, max_drift: float, k_every: int = 1):
-        self.obs, self.max_drift = obs, max_drift
+        self.obs = obs
         self.thin = Thinning(k_every if "K" in obs.wanted else 1, obs.k_of)
         self.snaps = {}
         self.guard = EnergyGuard(max_drift)
@@ -248,7 +248,7 @@ class _Loop:
         if self.ck.due(step * self.dt):
             self.checkpoint_due = True      # LAMMPS writes restarts between runs only
         report_progress(self.progress, self.scene, self.L, step * self.dt)
-        self.done = self.scene.stop == "first-min" and self.h.min_confirmed(self.scene)
+        self.done = self.h.min_confirmed(self.scene)
         return self.done or self.checkpoint_due or self.interrupt.pending is not None
 
 

@@ -16,7 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
-H5MD_FILE = "traj.h5md"
+from expansion.core import folders
+
+H5MD_FILE = folders.H5MD
 DOUBLE = ("v_xd", "v_yd", "v_vxd", "v_vyd")   # the double-precision columns, as in the text dump
 
 

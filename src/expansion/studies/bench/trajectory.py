@@ -17,7 +17,6 @@ import subprocess
 import sys
 import tempfile
 import time
-import warnings
 from pathlib import Path
 
 from expansion.core.problem import Problem
@@ -31,12 +30,8 @@ FILES = {"lammps": "traj.lammpsdump.gz", "h5md": "traj.h5md"}
 
 def _bare_read(path: Path) -> tuple[int, float]:
     """(frames, seconds) of MDAnalysis reading every frame's positions, velocities and extra columns."""
-    import MDAnalysis as mda   # deferred: a second to import
-    from expansion.analysis.dumps import EXTRA
-    kw = dict(format="H5MD") if path.suffix == ".h5md" else dict(format="LAMMPSDUMP", additional_columns=EXTRA)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")   # masses guessed, no dt: nothing this read uses
-        u = mda.Universe(str(path), **kw)
+    from expansion.analysis.dumps import EXTRA, open_trajectory   # deferred: MDAnalysis, a second to import
+    u = open_trajectory(path)
     t0 = time.perf_counter()
     frames = 0
     for ts in u.trajectory:
