@@ -67,14 +67,14 @@ def fig8_text(rec: Record, h: float) -> str:
     for name, t in (("maximum", e["t_max"]), ("minimum", e["t_min"])):
         if t is None:
             continue
-        _, x = nearest(rec.snapshots, t)
+        when, x = nearest(rec.snapshots, t)
         rho, _, _ = grid_fields(x, np.zeros_like(x), L, ng, h)
         centre = rho[ng // 2 - 1:ng // 2 + 1, ng // 2 - 1:ng // 2 + 1].mean()
         mean = rho.mean()
         i, j = np.unravel_index(np.argmax(rho), rho.shape)
         c = (np.array([i, j]) + 0.5) * L / ng - L / 2
         where = np.max(np.abs(c)) / (L / 2)
-        parts.append(f"at the first {name} of K (t = {float(key[3:]):.4g}) the centre holds {centre / mean:.2f} times "
+        parts.append(f"at the first {name} of K (t = {when:.4g}) the centre holds {centre / mean:.2f} times "
                      f"the mean density and the densest cell lies {where:.2f} of the way from the centre to the cell "
                      f"boundary ({'on the boundary side' if where > 0.5 else 'near the centre'})")
     return "The smoothed density rho(r) = sum_j w(|r - r_j|) on the unit grid: " + "; ".join(parts) + "."
