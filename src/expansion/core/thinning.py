@@ -46,6 +46,9 @@ class Thinning:
     def add(self, row: dict, state=None) -> None:
         coarse = self.next_is_coarse()
         self.count += 1
+        if self.every == 1:          # nothing is held: every sample is kept as it comes
+            self.rows.append(row)
+            return
         if not self.spans or self.spans[-1]["coarse"] is not None:
             self.spans.append(dict(fine=[], coarse=None, keep=False))
         span = self.spans[-1]

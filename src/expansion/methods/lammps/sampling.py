@@ -1,18 +1,20 @@
-"""The sampling loop shared by the LAMMPS particle methods.
+"""The driver of the LAMMPS particle methods, for the one loop
+(:class:`expansion.methods.controller.Controller`).
 
 LAMMPS owns the time loop; this hands it the scene's cadence. The samples are taken inside one
-LAMMPS run, by the session's hook (``LammpsSession(hook_every=...)``) at every sample step: evaluate
-only the quantities the scene lists (one observer each), test the stop rule and the stability guard,
-and end the run there if either says so. A run is broken only where LAMMPS must stand still: a
-snapshot, a checkpoint (a restart file), the end. The guard (total-energy drift above
-``params.max_drift``, non-finite positions or velocities, a LAMMPS ERROR during the run) stops the
-run, keeps its history and says when and why in ``meta['status'] / ['message']``.
+LAMMPS run, by the session's hook (``LammpsSession(hook_every=...)``), which calls the controller
+at every sample step: it evaluates only the quantities the scene lists (:class:`Observers`), tests
+the stop rule and the stability guard, and ends the run there if either says so or a checkpoint
+is due. A run is broken only where LAMMPS must stand still: a snapshot, a checkpoint (a restart
+file), the end. Besides the controller's guard (total-energy drift above ``params.max_drift``,
+non-finite positions or velocities), a LAMMPS ERROR during the run and a method's own ``guard``
+stop the run, keep its history and say when and why in ``meta['status'] / ['message']``.
 
 Interrupts: SIGINT and SIGTERM only note themselves while LAMMPS runs (:class:`DeferredInterrupt`);
-the hook ends the run at the next sample step and the loop raises KeyboardInterrupt there. A signal
+the hook ends the run at the next hook step and the driver raises KeyboardInterrupt there. A signal
 that arrived inside a ctypes callback would otherwise be printed and swallowed by ctypes, leaving a
 half-finished callback behind. A Python error inside a callback (a Python fix's, or the sampler's)
-is kept, ends the run at the next sample step and is raised here as the bug it is (never reported
+is kept, ends the run at the next hook step and is raised here as the bug it is (never reported
 as an instability).
 """
 from __future__ import annotations
@@ -21,7 +23,6 @@ import contextlib
 import math
 import signal
 import threading
-import time
 
 import numba
 import numpy as np
@@ -30,8 +31,7 @@ from expansion.core import diagnostics as dg
 from expansion.core.errors import LammpsError
 from expansion.core.record import Record
 from expansion.core.scene import COLUMNS
-from expansion.core.thinning import Thinning
-from expansion.methods.controller import CheckpointClock, EnergyGuard, first_min_confirmed, report_progress
+from expansion.methods.controller import Controller, NonFinite
 from expansion.methods.lammps.runner import mpi_rank
 from expansion.methods.lammps.trajectory import H5MD_FILE, H5mdTrajectory
 
@@ -78,25 +78,22 @@ class Observers:
         self.internal_energy = internal_energy
         self.single = session.ranks() == 1
 
-    def columns(self) -> list[str]:
-        return ["t"] + [c for q in self.wanted for c in self.ALL[q]]
-
-    def sample(self, t: float, hold: bool = False) -> tuple[dict, float, tuple | None]:
-        """(values of the wanted columns at time t, total energy for the guard, held state). With
+    def sample(self, hold: bool = False) -> tuple[dict, float, tuple | None]:
+        """(values of the wanted columns now, total energy for the guard, held state). With
         ``hold``, K is left out of the values and the state it needs (copies of the positions and
-        velocities) is returned for :meth:`k_of` to evaluate later, or never (:class:`Thinning`)."""
+        velocities) is returned for :meth:`k_of` to evaluate later, or never (Thinning)."""
         s = self.s
         v = s.local_velocities()[:, :2] if self.single else s.velocities()
         if not np.all(np.isfinite(v)):
-            raise _NonFinite("non-finite velocities")
+            raise NonFinite("non-finite velocities")
         kp = dg.particle_ke(v)
         U = s.internal_energy()
-        out, held = {"t": t}, None
+        out, held = {}, None
         for q in self.wanted:
             if q == "K":
                 x = s.local_positions() if self.single else s.positions()
                 if not np.all(np.isfinite(x[:, :2])):
-                    raise _NonFinite("non-finite positions")
+                    raise NonFinite("non-finite positions")
                 if hold:
                     held = (np.array(x[:, :2]), np.array(v))
                 else:
@@ -116,54 +113,6 @@ class Observers:
     def k_of(self, state) -> float:
         """K of positions and velocities (x, v)."""
         return float(dg.hydrodynamic_ke_particles(state[0], state[1], self.L, self.h))
-
-
-class _NonFinite(Exception):
-    pass
-
-
-class _History:
-    """The recorded columns, the snapshots and the energy guard of one particle run. K is evaluated at
-    the scene's ``k_every`` cadence and around its turns (:class:`Thinning`); every sample, kept or
-    not, passes the guard."""
-
-    def __init__(self, obs: Observers, max_drift: float, k_every: int = 1):
-        self.obs = obs
-        self.thin = Thinning(k_every if "K" in obs.wanted else 1, obs.k_of)
-        self.snaps = {}
-        self.guard = EnergyGuard(max_drift)
-        self.seconds = 0.0          # time spent in the observers
-        self.fresh_k = False        # the last sample evaluated K
-
-    def sample(self, t: float) -> str | None:
-        """Record the wanted quantities at time t; the reason to stop, or None."""
-        t0 = time.perf_counter()
-        try:
-            coarse = self.thin.next_is_coarse()
-            self.fresh_k = coarse and "K" in self.obs.wanted
-            values, E, held = self.obs.sample(t, hold=not coarse)
-            self.thin.add(values, held)
-        except _NonFinite as exc:
-            return str(exc)
-        finally:
-            self.seconds += time.perf_counter() - t0
-        return self.guard.update(E)
-
-    def min_confirmed(self, scene) -> bool:
-        """Whether the samples so far confirm K's first minimum (looked at only when K is new)."""
-        if not self.fresh_k:
-            return False
-        known = self.thin.known()
-        return first_min_confirmed(scene, [r["t"] for r in known], [r["K"] for r in known])
-
-    def finish(self) -> None:
-        t0 = time.perf_counter()
-        self.thin.flush()
-        self.seconds += time.perf_counter() - t0
-
-    def columns(self) -> dict:
-        """The kept samples' columns."""
-        return {k: np.asarray([r[k] for r in self.thin.rows], dtype=float) for k in self.obs.columns()}
 
 
 @contextlib.contextmanager
@@ -219,37 +168,68 @@ class _Frames:
             self.file.close()
 
 
-class _Loop:
-    """What happens at a sample step: the sample, the stability guard, the checkpoint's and the stop
-    rule's verdicts. It runs inside LAMMPS's run (the session's hook) and, for a run's last step that
-    is no hook step, after it; :meth:`at` returns whether the run must end at this step."""
+class LammpsDriver:
+    """A running LAMMPS session under the controller (module docstring): its runs go on to the
+    controller's next break, with the controller's sample call in the session's hook."""
 
-    def __init__(self, h: _History, scene, L, dt, every, nmax, progress, interrupt):
-        self.h, self.scene, self.L, self.dt, self.every, self.nmax = h, scene, L, dt, every, nmax
-        self.progress, self.interrupt = progress, interrupt
-        self.next_sample, self.ck, self.why = every, CheckpointClock(None), None
-        self.seen = None            # the last step sampled
-        self.checkpoint_due = self.done = False
+    samples_inside = True
 
-    def clock(self, step: int) -> float:
-        return float(f"{step * self.dt:.12g}")
+    def __init__(self, session, obs: Observers, dt: float, resumed, frames, interrupt, raise_if_failed, guard):
+        self.s, self.obs, self.dt, self.resumed, self.frames = session, obs, dt, resumed, frames
+        self.interrupt, self.raise_if_failed, self.guard = interrupt, raise_if_failed, guard
+        self.offers = Observers.ALL
+        self.k_of = obs.k_of
 
-    def due(self, step: int) -> bool:
-        return step != self.seen and (step == self.next_sample or step == self.nmax)
+    @property
+    def t(self) -> float:
+        return self.s.step * self.dt
 
-    def at(self, step: int) -> bool:
-        if not self.due(step):
-            return self.interrupt.pending is not None
-        self.seen = step
-        self.next_sample = (step // self.every + 1) * self.every
-        self.why = self.h.sample(self.clock(step))
-        if self.why is not None:
-            return True
-        if self.ck.due(step * self.dt):
-            self.checkpoint_due = True      # LAMMPS writes restarts between runs only
-        report_progress(self.progress, self.scene, self.L, step * self.dt)
-        self.done = self.h.min_confirmed(self.scene)
-        return self.done or self.checkpoint_due or self.interrupt.pending is not None
+    def start(self):
+        if self.resumed is None:
+            return None
+        loop = self.resumed[0]
+        if self.s.step != loop["step"]:
+            raise ValueError(f"the restart is of step {self.s.step}, its checkpoint of step {loop['step']}")
+        return self.resumed
+
+    def advance_to(self, t_next: float, at) -> str | None:
+        s = self.s
+
+        def hook(step: int) -> bool:
+            if self.raise_if_failed is not None:
+                self.raise_if_failed()       # a Python fix's error ends the run at the next hook step
+            if self.frames is not None:
+                self.frames.at(step)
+            return at(step * self.dt) or self.interrupt.pending is not None
+
+        s.on_step = hook
+        try:
+            s.run(int(round(t_next / self.dt)) - s.step)
+        except LammpsError as exc:
+            return f"LAMMPS: {exc}"
+        finally:
+            s.on_step = None
+        why = self.guard(s) if self.guard is not None else None
+        if why is not None:
+            return why
+        self.interrupt.check()
+        if self.raise_if_failed is not None:
+            self.raise_if_failed()
+        if self.frames is not None:
+            self.frames.at(s.step)
+        return None
+
+    def observe(self, wanted, hold=False):
+        return self.obs.sample(hold)
+
+    def snapshot(self):
+        return self.s.positions()
+
+    def checkpoint_state(self):
+        return {}, dict(step=self.s.step, steps=self.s.step), self.s.write_restart
+
+    def meta(self) -> dict:
+        return dict(steps=self.s.step, dt=self.dt, lammps_runs=self.s.runs)
 
 
 def run_lammps_method(session, problem, scene, params, L, progress=None, internal_energy=None,
@@ -257,91 +237,30 @@ def run_lammps_method(session, problem, scene, params, L, progress=None, interna
     """Sample the running ``session`` until ``scene`` is satisfied; return a Record.
 
     The session must have been made with ``hook_every = hook_steps(scene, L, dt)``: the samples
-    (and the frames of an H5MD trajectory, ``scene.dump_format``) are taken inside LAMMPS's run, which goes on in one piece to the next snapshot, checkpoint or
-    stop. ``internal_energy(session)``, if given, returns the per-particle internal energy by atom ID,
-    for the entropy (SPAM_M); SPAM's is rho/2. ``checkpoint`` saves a LAMMPS restart and the
-    history every ``scene.checkpoint_every``; ``resumed`` = (loop, cols, snaps) continues one (the
-    session was started from its restart file). ``raise_if_failed()`` re-raises an error a Python
-    fix met inside LAMMPS. ``guard(session)``, called on every rank whenever a run returns, says why
-    the state can go no further (a deck's ``fix halt`` stopped it), or None.
+    (and the frames of an H5MD trajectory, ``scene.dump_format``) are taken inside LAMMPS's run,
+    which goes on in one piece to the next snapshot, checkpoint or stop. ``internal_energy(session)``,
+    if given, returns the per-particle internal energy by atom ID, for the entropy (SPAM_M); SPAM's
+    is rho/2. ``checkpoint`` saves a LAMMPS restart and the history every ``scene.checkpoint_every``;
+    ``resumed`` = (loop, cols, snaps) continues one (the session was started from its restart file).
+    ``raise_if_failed()`` re-raises an error a Python fix met inside LAMMPS. ``guard(session)``,
+    called on every rank whenever a run returns, says why the state can go no further (a deck's
+    ``fix halt`` stopped it), or None.
     """
     dt = params.dt
     every = sample_steps(scene, L, dt)
     if session.hook_every != hook_steps(scene, L, dt):
         raise ValueError(f"the session's hook runs every {session.hook_every} steps, the scene's every "
                          f"{hook_steps(scene, L, dt)}")
-    t_stop = scene.end_time(L)
-    nmax = int(math.ceil(t_stop / dt - 1e-9))
-    h = _History(Observers(session, problem, scene, L, internal_energy), params.max_drift, scene.k_every)
-    snap_steps = sorted({int(round(x * L / dt)) for x in scene.snapshots_tau if x * L <= t_stop + 1e-9})
-    loop_start = time.perf_counter()
-    ck_every = scene.checkpoint_every if checkpoint is not None else None
+    nmax = int(math.ceil(scene.end_time(L) / dt - 1e-9))
+    snap_steps = sorted({int(round(x * L / dt)) for x in scene.snapshots_tau if x * L <= scene.end_time(L) + 1e-9})
+    ctl = Controller(scene, L, every=every * dt, t_end=nmax * dt, snapshot_times=[k * dt for k in snap_steps],
+                     max_drift=params.max_drift, k_every=scene.k_every, checkpoint=checkpoint, progress=progress)
+    obs = Observers(session, problem, scene, L, internal_energy)
     frames = _Frames(session, scene, L, dt, problem.h, mpi_rank() == 0) if frame_steps(scene, dt) else None
     with DeferredInterrupt() as interrupt, session, contextlib.ExitStack() as stack:
         if frames is not None:
             stack.callback(frames.close)
             frames.at(session.step)
-        loop = _Loop(h, scene, L, dt, every, nmax, progress, interrupt)
-        if resumed is None:
-            loop.seen, loop.why = session.step, h.sample(loop.clock(session.step))
-            if 0 in snap_steps:
-                h.snaps[0.0] = session.positions()
-        else:
-            loop.next_sample = _resume(session, h, resumed)
-        loop.ck = CheckpointClock(ck_every, session.step * dt)
-
-        def hook(step: int) -> bool:
-            if raise_if_failed is not None:
-                raise_if_failed()       # a Python fix's error ends the run at the next sample step
-            if frames is not None:
-                frames.at(step)
-            return loop.at(step)
-
-        session.on_step = hook
-        while loop.why is None and not loop.done and session.step < nmax:
-            target = min([nmax] + [k for k in snap_steps if k > session.step])
-            try:
-                session.run(target - session.step)
-            except LammpsError as exc:
-                loop.why = f"LAMMPS: {exc}"
-                break
-            if guard is not None:
-                loop.why = guard(session)
-                if loop.why is not None:
-                    break
-            interrupt.check()
-            if raise_if_failed is not None:
-                raise_if_failed()
-            if session.step in snap_steps:
-                h.snaps[loop.clock(session.step)] = session.positions()
-            if frames is not None:
-                frames.at(session.step)
-            loop.at(session.step)       # the run's last step, if it is a sample the hook did not see
-            if loop.checkpoint_due and loop.why is None:
-                checkpoint.save({}, dict(step=session.step, next_sample=loop.next_sample, E0=h.guard.E0, drift=h.guard.drift,
-                                         thinning=h.thin.state()),
-                                h.columns(), h.snaps, write_restart=session.write_restart)
-                loop.checkpoint_due = False
-                loop.ck.advance()
-        session.on_step = None
-    h.finish()
-    why = loop.why
-    status, message = ("ok", "") if why is None else ("unstable", f"stopped at t = {session.step * dt:.6g}: {why}")
-    meta = dict(status=status, message=message, steps=session.step, dt=dt, t_end=session.step * dt,
-                sample_every_steps=every, loop_s=time.perf_counter() - loop_start, sample_s=h.seconds,
-                E0=h.guard.E0, energy_drift=h.guard.drift, samples_taken=h.thin.count, samples_kept=len(h.thin.rows),
-                lammps_runs=session.runs)
-    return Record(h.columns(), meta, h.snaps)
-
-
-def _resume(session, h: _History, resumed) -> int:
-    """Load a checkpoint's history into ``h``; the step of the next sample."""
-    loop, loaded, snaps = resumed
-    if session.step != loop["step"]:
-        raise ValueError(f"the restart is of step {session.step}, its checkpoint of step {loop['step']}")
-    keys = [k for k in h.obs.columns() if k in loaded]
-    rows = [{k: float(loaded[k][i]) for k in keys} for i in range(min((len(loaded[k]) for k in keys), default=0))]
-    h.thin.restore(rows, loop["thinning"])
-    h.snaps.update(snaps)
-    h.guard.restore(loop["E0"], loop["drift"])
-    return loop["next_sample"]
+        record = ctl.run(LammpsDriver(session, obs, dt, resumed, frames, interrupt, raise_if_failed, guard))
+    record.meta["sample_every_steps"] = every
+    return record
