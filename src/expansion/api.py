@@ -1,12 +1,14 @@
-"""The Python entry point: ``expansion.run(method, n=..., scene=...) -> Record``.
+"""The Python entry point: ``expansion.run(method, n, scene=...) -> Record``.
 
-This is the one code path behind the CLI and every study: :func:`plan` validates everything before
-any work or any folder (the method and its parameters, n, the scene and what it asks of the method,
-the memory the run needs, the threads, the results folder); :func:`run` then takes the results
-folder's lock, runs the method in a hidden staging folder, adds extrema and provenance to the
-Record, and only then moves the finished folder into ``out`` by renames (the old one, if it is a
-results folder this program wrote, is set aside first and removed last). An interrupted or failed
-run leaves nothing but its checkpoint.
+This is the one code path behind the CLI and every study, and it runs one way: :func:`plan`
+validates everything before any work or any folder (the method and its parameters, n, the scene
+and what it asks of the method, the memory the run needs, the threads, the results folder);
+:func:`execute` takes the results folder's lock and has the method run in a hidden staging folder
+(the one loop, :mod:`expansion.methods.controller`, drives it); :mod:`expansion.writer` adds the
+extrema, the paper's row and the provenance and writes the folder's files, pictures and marker;
+the finished folder is then moved into ``out`` by renames (the old one, if it is a results folder
+this program wrote, is set aside first and removed last). An interrupted or failed run leaves
+nothing but its checkpoint.
 """
 from __future__ import annotations
 
@@ -15,7 +17,6 @@ import math
 import json
 import os
 import shutil
-import sys
 import tempfile
 import time
 import warnings
@@ -24,33 +25,16 @@ from pathlib import Path
 
 import numpy as np
 
-import expansion.plotting as plotting
-from expansion.core import diagnostics as dg
+from expansion import writer
 from expansion.core import folders, provenance, runtime
 from expansion.core import params as options
 from expansion.core.checkpoint import Checkpoint
 from expansion.core.errors import ExpansionWarning, InputError
 from expansion.core.problem import Problem
 from expansion.core.record import Record, to_json
-from expansion.core.reference import KEYS, paper_row
-from expansion.core.scene import COLUMNS, Scene
+from expansion.core.scene import Scene
 from expansion.methods import Method, all_methods, get, plugin_errors  # noqa: F401 (plugin_errors re-exported)
-from expansion.methods.lammps.decks import write_data
 from expansion.methods.lammps.runner import LammpsUnavailable, mpi_finalize, mpi_rank  # noqa: F401 (re-exported)
-
-SCHEMA = "expansion.summary/1"   # docs/outputs.md: every key of summary.json
-UNITS = dict(length="Lucy range h = 6 (particles); zone width 1 (grids)", mass="particle mass m = 1",
-             time="length / (maximum sound speed 1); tau = L", energy="m (length/time)^2, totals over the box")
-DEFINITIONS = dict(
-    K="hydrodynamic kinetic energy, fluctuations excluded (docs/physics.md 4): particles, sum over unit cells of "
-      "|p(r)|^2/(2 rho(r)) dA with Lucy-smoothed rho and p; grids, sum of (1/2) m |v|^2 over the points "
-      "that carry the velocity",
-    K_particles="sum_i m v_i^2 / 2 over the particles, thermal fluctuations included",
-    extrema="first maximum of K and the first minimum after it, refined by the parabola through the three "
-            "samples around each; null when the history does not confirm it",
-    M="total mass: N for particles, n^2/3.61 on the unit grid",
-    energy_drift="max_t |E(t) - E(0)| / |E(0)| of the total (kinetic + internal) energy")
-
 
 def dump_file(scene: Scene) -> str | None:
     """The trajectory file a run of ``scene`` writes into its folder, or None."""
@@ -202,7 +186,7 @@ def execute(pl: Plan, progress=None) -> Record:
             checkpoint = _checkpoint(pl, stage)
             try:
                 record = _interruptible(pl, stage, progress, checkpoint)
-                _save(record, pl, stage)
+                writer.store(record, pl, stage)
                 left = folders.replace_folder(stage / "record", pl.out)
                 if replaced is not None:   # said, never silent: the CLI prints it
                     record.meta["replaced"] = f"{pl.shown} (the results written {replaced.get('written', '?')})"
@@ -263,59 +247,8 @@ def _run_method(pl: Plan, workdir: Path, progress, checkpoint) -> Record:
     start = time.perf_counter()
     kw = dict(checkpoint=checkpoint) if checkpoint is not None else {}
     record = pl.method.run(pl.problem, pl.scene, pl.params, workdir, progress=progress, **kw)
-    _summarize(record, pl, time.perf_counter() - start, load)
+    writer.summarize(record, pl, time.perf_counter() - start, load)
     return record
-
-
-def _summarize(record: Record, pl: Plan, wall: float, load: float) -> None:
-    """Extrema, status, the paper's row, units and provenance into ``record.meta``."""
-    m, p, prob, scene = pl.method, pl.params, pl.problem, pl.scene
-    L = prob.box(m.layout)
-    meta = dict(schema=SCHEMA, method=m.name, label=m.display(p), tag=m.tag(p), n=prob.n, N=prob.N, L=L,
-                M=prob.mass(m.layout), layout=m.layout, problem=prob.name, scene=scene.name)
-    if "K" in record.columns:
-        ext = dg.first_extrema(record["t"], record["K"], scene.rise)
-        for kind in ("max", "min"):  # an extremum the history does not confirm is not reported
-            if not ext[f"{kind}_confirmed"]:
-                ext[f"t_{kind}"] = ext[f"K_{kind}"] = None
-        meta.update({k: ext[k] for k in KEYS}, max_confirmed=ext["max_confirmed"], min_confirmed=ext["min_confirmed"])
-    E0 = record.meta.get("E0")
-    meta.update(E0=E0, E0_per_N=E0 / prob.N if E0 is not None else None, wall_s=wall)
-    meta.update(record.meta)
-    if "S" in record.columns and len(record.t) > 1:
-        meta.update(dg.entropy_summary(record.t, record["S"], L))
-    if scene.stop == "first-min" and meta["status"] == "ok" and not meta.get("min_confirmed"):
-        meta["status"] = "no-minimum"
-        meta["message"] = f"first minimum not confirmed by t = {record['t'][-1]:.6g}"
-    ref = paper_row(m.reference_key(p), prob.n) if prob.name == "sinusoid" and scene.name == "table1" else None
-    if ref is not None:
-        meta["paper"] = dict(ref, **{f"diff_{k}": (meta[k] - ref[k]) / ref[k] if meta.get(k) is not None else None
-                                     for k in KEYS})
-    skipped = [q for q in scene.quantities if not any(c in record.columns for c in COLUMNS[q])]
-    meta.update(quantities=[q for q in scene.quantities if q not in skipped], quantities_not_offered=skipped,
-                params=dataclasses.asdict(p), problem_settings=dataclasses.asdict(prob),
-                scene_settings=dataclasses.asdict(scene), units=UNITS,
-                definitions={k: v for k, v in DEFINITIONS.items() if k != "K_particles" or "K_particles" in record.columns},
-                code=dict(provenance.git(), hash=provenance.code_hash()),
-                versions=dict(provenance.versions(), **m.libraries()), machine=provenance.machine(),
-                load1_at_start=load, command=" ".join(sys.argv), out=pl.shown if pl.out is not None else None,
-                origin=m.origin)
-    record.meta = meta
-
-
-
-
-def _save(record: Record, pl: Plan, stage: Path) -> None:
-    """The record's files, its pictures, LAMMPS's log and dump, then the marker, in stage/record."""
-    folder = stage / "record"
-    record.save(folder)
-    if pl.scene.images:
-        plotting.record_images(record, pl.scene, folder)
-    for name in ["log.lammps", *folders.DUMPS] + list(record.meta.get("artifacts", [])):
-        if (stage / name).exists():
-            os.replace(stage / name, folder / name)
-    folders.write_marker(folder, dict(method=pl.method.name, n=pl.problem.n, scene=pl.scene.name,
-                                      code=provenance.code_hash()))
 
 
 # -- reuse of finished runs --------------------------------------------------------------------
@@ -410,25 +343,3 @@ def label(method: str, **params) -> str:
 def reference_key(method: str, **params) -> str:
     """The key of the paper's Table I rows for a run (``euler-0.05``)."""
     return get(method).reference_key(make_params(method, **params))
-
-
-def write_lattice(n: int, out: str | os.PathLike) -> tuple[Path, int, float]:
-    """The mapped lattice of size n as a LAMMPS data file at ``out`` (path, N, L). An existing file is
-    replaced only if this program wrote it (its title line ends in "(expansion)")."""
-    prob = Problem(n)
-    path = Path(out)
-    if path.is_dir() or str(out).endswith(os.sep):
-        raise InputError(f"--out {out} is a folder; give the data file's name, e.g. {Path(out) / f'spam-n{n}.data'}")
-    if path.exists():
-        with open(path, errors="replace") as f:
-            first = f.readline()
-        if not (first.startswith("LAMMPS data file:") and first.rstrip().endswith("(expansion)")):
-            raise InputError(f"refusing to replace {out}: it is not a data file written by expansion")
-    if not path.parent.is_dir():
-        raise InputError(f"cannot write {out}: folder {path.parent} does not exist")
-    x, L = prob.lattice()
-    try:
-        write_data(path, x, L, f"sinusoid lattice, n = {n}, L = {L:g} (expansion)")
-    except OSError as exc:
-        raise InputError(f"cannot write {out}: {exc.strerror or exc}") from None
-    return path, prob.N, L

@@ -24,6 +24,7 @@ from expansion.core.record import to_json
 from expansion.core.reference import comparison_lines
 from expansion.core.scene import DUMP_FORMATS, SCENES, Scene
 from expansion.core.text import number
+from expansion.methods.lammps import decks
 from expansion.methods.lammps.runner import LammpsUnavailable, mpi_rank
 from expansion.studies.bench.main import run_bench
 from expansion.studies.table1 import run_table
@@ -387,7 +388,7 @@ def summary_line(meta: dict) -> str:
 
 
 def cmd_lattice(args) -> int:
-    path, N, L = api.write_lattice(args.n, args.out)
+    path, N, L = decks.write_lattice(args.n, args.out)
     print(f"wrote {N} particles, L = {L:g}, to {path}")
     return EXIT_OK
 

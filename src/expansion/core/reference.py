@@ -49,6 +49,17 @@ def paper_row(key: str, n: int) -> dict | None:
     return None if row is None else dict(zip(KEYS, row))
 
 
+def paper_comparison(key: str, n: int, scene, meta: dict) -> dict | None:
+    """The paper's Table I row for a run and our extrema's relative differences from it
+    (``diff_t_max``, ...), or None. The paper's rows are the first extrema of K on the sinusoidal
+    problem: a run compares with them when its scene is that problem followed to K's first minimum
+    (whatever the scene's name); ``meta`` holds the run's extrema (None where not confirmed)."""
+    ref = paper_row(key, n) if scene.problem == "sinusoid" and scene.stop == "first-min" else None
+    if ref is None:
+        return None
+    return dict(ref, **{f"diff_{k}": (meta[k] - ref[k]) / ref[k] if meta.get(k) is not None else None for k in KEYS})
+
+
 def comparison_lines(meta: dict, key: str) -> list[str]:
     """Our extrema beside the paper's, with relative differences, as text lines."""
     ref = paper_row(key, meta["n"])

@@ -14,6 +14,7 @@ import numpy as np
 
 from expansion.core import folders
 from expansion.core.errors import InputError
+from expansion.core.problem import Problem
 from expansion.core.record import atomic_write
 
 DUMP_FILE = folders.DUMP   # traj.lammpsdump.gz: MDAnalysis recognises *.lammpsdump(.gz) without format=
@@ -60,3 +61,25 @@ def resume_from(checkpoint, variables: dict):
     if not restart.exists():
         raise InputError(f"checkpoint {checkpoint.path} names a LAMMPS restart file {restart} that is missing")
     return (loop, cols, snaps), dict(variables, resume=1, restart=str(restart.resolve()))
+
+
+def write_lattice(n: int, out: str | os.PathLike) -> tuple[Path, int, float]:
+    """The mapped lattice of size n as a LAMMPS data file at ``out`` (path, N, L). An existing file is
+    replaced only if this program wrote it (its title line ends in "(expansion)")."""
+    prob = Problem(n)
+    path = Path(out)
+    if path.is_dir() or str(out).endswith(os.sep):
+        raise InputError(f"--out {out} is a folder; give the data file's name, e.g. {Path(out) / f'spam-n{n}.data'}")
+    if path.exists():
+        with open(path, errors="replace") as f:
+            first = f.readline()
+        if not (first.startswith("LAMMPS data file:") and first.rstrip().endswith("(expansion)")):
+            raise InputError(f"refusing to replace {out}: it is not a data file written by expansion")
+    if not path.parent.is_dir():
+        raise InputError(f"cannot write {out}: folder {path.parent} does not exist")
+    x, L = prob.lattice()
+    try:
+        write_data(path, x, L, f"sinusoid lattice, n = {n}, L = {L:g} (expansion)")
+    except OSError as exc:
+        raise InputError(f"cannot write {out}: {exc.strerror or exc}") from None
+    return path, prob.N, L
