@@ -138,10 +138,7 @@ class MonaghanFix:
         X = get("x", nelem=nall, dim=3)
         V = get("v", nelem=nall, dim=3)
         ids = get("id", nelem=nall)
-        # forwarded to ghosts (all nall rows valid)
-        e_fwd = get("esph", nelem=nall)                # predicted e^{n+1}
-        c_x = get("rho", nelem=nall)                   # position correction, x ...
-        a_fwd = get("vest", nelem=nall, dim=3)         # a^n in [:, :2]; ... and y in [:, 2]
+        fw = Forwarded.of(get, nall)
         # travelling with the local atoms
         e, edot_old = get("d_e", nelem=nlocal), get("d_edot", nelem=nlocal)
         dv_now, dv_old = get("d2_dv", nelem=nlocal, dim=2), get("d2_dvold", nelem=nlocal, dim=2)
@@ -149,25 +146,25 @@ class MonaghanFix:
         if first and self.resumed:
             # after read_restart: the state of this step is complete (e, de/dt, dv and a, the
             # force, are all in the restart); hand LAMMPS the force and advance nothing
-            f[:, :2] = m * a_fwd[:nlocal, :2]
+            f[:, :2] = m * fw.accel[:nlocal]
             f[:, 2] = 0.0
             self.step = step
             return
         v_pred = self._buffer("v_pred", (nall, 2))
-        _predict(X, V, a_fwd, c_x, dt, first, v_pred)   # x^{n+1} = x* + dt dv^{n+1/2}; v^{n+1} predicted
+        _predict(X, V, fw.accel, fw.shift_x, fw.shift_y, dt, first, v_pred)   # x^{n+1}; v^{n+1} predicted
         vl = self.verlet
         t1 = time.perf_counter()
         vl.update(X, ids)
         t2 = time.perf_counter()
         rho = vl.density(X)
         t3 = time.perf_counter()
-        a, edot, dv = vl.rates(X, v_pred, rho, e_fwd, p.alpha, p.beta, p.motion, p.xsph_eps, nlocal=nlocal,
+        a, edot, dv = vl.rates(X, v_pred, rho, fw.e_pred, p.alpha, p.beta, p.motion, p.xsph_eps, nlocal=nlocal,
                                inside=True, energy=p.energy)   # the pairs inside h the density pass just found
         t4 = time.perf_counter()
         self.split["list"] += t2 - t1
         self.split["density"] += t3 - t2
         self.split["rates"] += t4 - t3
-        _finish(a, edot, dv, e, edot_old, dv_now, dv_old, e_fwd, c_x, a_fwd, f, dt, m, first)
+        _finish(a, edot, dv, e, edot_old, dv_now, dv_old, fw.e_pred, fw.shift_x, fw.shift_y, fw.accel, f, dt, m, first)
         self.step = step
         self.seconds += time.perf_counter() - t0
 
@@ -178,37 +175,60 @@ class MonaghanFix:
         return b
 
 
+@dataclass(frozen=True)
+class Forwarded:
+    """What a step hands the next one through the per-atom slots that ``atom_style sph`` sends to
+    ghost atoms every step (only those travel to ghosts; ``pair_external.lmp``), under their
+    meanings. Views of LAMMPS's own arrays, local + ghost rows (nall):
+
+    e_pred   ``esph``        the predicted e^{n+1}
+    shift_x  ``rho``         the position correction dt^{-1} (x^{n+1} - x*): (3 dv^n - dv^{n-1})/2, x
+    shift_y  ``vest[:, 2]``  the same, y
+    accel    ``vest[:, :2]`` a^n
+    """
+
+    e_pred: np.ndarray
+    shift_x: np.ndarray
+    shift_y: np.ndarray
+    accel: np.ndarray
+
+    @classmethod
+    def of(cls, get, nall: int) -> "Forwarded":
+        vest = get("vest", nelem=nall, dim=3)
+        return cls(get("esph", nelem=nall), get("rho", nelem=nall), vest[:, 2], vest[:, :2])
+
+
 @numba.njit(cache=True)
-def _predict(X, V, a_fwd, c_x, dt, first, v_pred):
+def _predict(X, V, accel, shift_x, shift_y, dt, first, v_pred):
     """Steps 1-2 of the module docstring, in place on LAMMPS's arrays (local + ghost rows):
-    x += dt (3 dv^n - dv^(n-1))/2 (carried in c_x and a_fwd[:, 2]) and v_pred = v + dt a^n / 2."""
+    x += dt (3 dv^n - dv^(n-1))/2 (the shift) and v_pred = v + dt a^n / 2."""
     for i in range(X.shape[0]):
         if first:
             v_pred[i, 0], v_pred[i, 1] = V[i, 0], V[i, 1]
         else:
-            X[i, 0] += dt * c_x[i]
-            X[i, 1] += dt * a_fwd[i, 2]
-            v_pred[i, 0] = V[i, 0] + 0.5 * dt * a_fwd[i, 0]
-            v_pred[i, 1] = V[i, 1] + 0.5 * dt * a_fwd[i, 1]
+            X[i, 0] += dt * shift_x[i]
+            X[i, 1] += dt * shift_y[i]
+            v_pred[i, 0] = V[i, 0] + 0.5 * dt * accel[i, 0]
+            v_pred[i, 1] = V[i, 1] + 0.5 * dt * accel[i, 1]
 
 
 @numba.njit(cache=True)
-def _finish(a, edot, dv, e, edot_old, dv_now, dv_old, e_fwd, c_x, a_fwd, f, dt, m, first):
+def _finish(a, edot, dv, e, edot_old, dv_now, dv_old, e_pred, shift_x, shift_y, accel, f, dt, m, first):
     """Step 4 and the hand-over, for the local atoms: Heun's e^{n+1}, the stored rates, what the
-    ghosts need next step (predicted e, position correction, a^{n+1}) and the force m a^{n+1}."""
+    ghosts need next step (:class:`Forwarded`) and the force m a^{n+1}."""
     for i in range(e.shape[0]):
         if first:
-            e[i] = e_fwd[i]
+            e[i] = e_pred[i]
             dv_old[i, 0], dv_old[i, 1] = dv[i, 0], dv[i, 1]
         else:
             e[i] += 0.5 * dt * (edot_old[i] + edot[i])
             dv_old[i, 0], dv_old[i, 1] = dv_now[i, 0], dv_now[i, 1]
         edot_old[i] = edot[i]
         dv_now[i, 0], dv_now[i, 1] = dv[i, 0], dv[i, 1]
-        e_fwd[i] = e[i] + dt * edot_old[i]
-        c_x[i] = 1.5 * dv_now[i, 0] - 0.5 * dv_old[i, 0]
-        a_fwd[i, 2] = 1.5 * dv_now[i, 1] - 0.5 * dv_old[i, 1]
-        a_fwd[i, 0], a_fwd[i, 1] = a[i, 0], a[i, 1]
+        e_pred[i] = e[i] + dt * edot_old[i]
+        shift_x[i] = 1.5 * dv_now[i, 0] - 0.5 * dv_old[i, 0]
+        shift_y[i] = 1.5 * dv_now[i, 1] - 0.5 * dv_old[i, 1]
+        accel[i, 0], accel[i, 1] = a[i, 0], a[i, 1]
         f[i, 0], f[i, 1], f[i, 2] = m * a[i, 0], m * a[i, 1], 0.0
 
 
