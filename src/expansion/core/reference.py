@@ -87,3 +87,12 @@ def continuum(folder: str | None = None) -> dict:
     a = np.array(rows, dtype=float)
     meta = json.loads((folder / "continuum.json").read_text())
     return dict(s=a[:, 0], k=a[:, 1], k_err=a[:, 2], meta=meta)
+
+
+def continuum_extrema() -> dict | None:
+    """The shipped continuum reference's extrema (``t_max_L``, ``K_max_M``, ... each with its value
+    and uncertainty), or None if the shipped files cannot be read."""
+    try:
+        return continuum()["meta"]["extrema"]
+    except (OSError, KeyError, ValueError):
+        return None

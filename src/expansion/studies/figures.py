@@ -17,6 +17,7 @@ import expansion.plotting as plotting
 from expansion.core import diagnostics as dg
 from expansion.core.problem import Problem
 from expansion.core.record import Record
+from expansion.core.reference import continuum_extrema
 from expansion.core.scene import Scene
 from expansion.studies import table1
 
@@ -99,7 +100,7 @@ def convergence(root: Path, figs: Path, reference=None) -> dict:
         series.setdefault(r["label"], []).append((1.0 / meta["L"], meta["K_max"] / meta["M"], meta["t_max"] / meta["L"]))
     if not series:
         return {}
-    ref = reference if reference is not None else table1._reference()
+    ref = reference if reference is not None else continuum_extrema()
     return dict(convergence=plotting.convergence_png(series, ref, figs / "convergence.png"))
 
 

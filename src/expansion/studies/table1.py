@@ -181,16 +181,9 @@ def limits(done: list[dict]) -> list[dict]:
     return out
 
 
-def _reference() -> dict | None:
-    try:
-        return reference.continuum()["meta"]["extrema"]
-    except (OSError, KeyError, ValueError):
-        return None
-
-
 def limit_lines(done: list[dict]) -> list[str]:
     """The markdown of the continuum section: the reference row, each method's limit against it."""
-    ref = _reference()
+    ref = reference.continuum_extrema()
     md = ["## Continuum limit", ""]
     if ref:
         e = {k: ref[k] for k in ("t_max_L", "K_max_M", "t_min_L", "K_min_M")}
@@ -315,7 +308,7 @@ def summary_lines(done: list[dict]) -> list[str]:
     """The compact results table: per method, the paper's largest size (ours beside the paper's
     value) and our largest size, in the flow's units (t/L, K/M), and each method's continuum limit
     beside the reference's."""
-    ref = _reference() or {}
+    ref = reference.continuum_extrema() or {}
     lims = {lim["label"]: lim for lim in limits(done)}
     md = ["| method | size | t_max/L | K_max/M | t_min/L | K_min/M | vs the paper (t_max, K_max, t_min, K_min) |",
           "|---|---|---|---|---|---|---|"]

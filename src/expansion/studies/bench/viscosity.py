@@ -34,10 +34,8 @@ def _at(rec, t: float, col: str) -> float | None:
 
 def measure(root: Path, sizes=SIZES, settings=SETTINGS, out=print) -> list[dict]:
     """Run (or reuse) every setting at every size; one row each."""
-    try:
-        K_inf = reference.continuum()["meta"]["extrema"]["K_max_M"]["value"]
-    except (OSError, KeyError, ValueError):
-        K_inf = None
+    ext = reference.continuum_extrema()
+    K_inf = ext["K_max_M"]["value"] if ext is not None else None
     rows = []
     for label, params in settings:
         for n in sizes:
