@@ -75,8 +75,11 @@ def test_table1_on_two_workers_is_the_local_table_digit_for_digit_and_survives_a
 def test_ctrl_c_on_the_client_cancels_the_sweep_and_exits_130_leaving_only_whole_results(cluster, tmp_path):
     address, _ = cluster
     root = tmp_path / "cut"
+    # SIGINT at its default in the client: a test suite started in the background (`make test &`)
+    # passes SIGINT on ignored, and Python keeps an ignored SIGINT ignored
     sweep = subprocess.Popen([str(BIN / "expansion"), "table1", "--quick", "--scheduler", address, "--root", str(root)],
-                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path)
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path,
+                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     line = sweep.stdout.readline()                       # "cluster ...: 2 worker(s), 16 run(s)"
     assert "worker(s)" in line, sweep.stderr.read() if sweep.poll() is not None else line
     sweep.stdout.readline()                              # the first row is in

@@ -121,7 +121,8 @@ def test_spam_m_ctrl_c_inside_the_fix_callback_exits_130(tmp_path):
     # deterministic one). dt = 0.05: about 1000 steps, so the signal lands mid-run
     args = ["spam_m", "--n", "32", "--dt", "0.05", "--quiet"]
     p = subprocess.Popen([EXE, "run", *args, "--checkpoint-every", "10", "--out", "cut"], cwd=tmp_path,
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))   # not ignored (cf. test_cluster)
     _wait_for(tmp_path / ".cut.checkpoint.npz", p)
     time.sleep(0.3)
     assert p.poll() is None, "the run ended before the signal: make it longer"
