@@ -93,7 +93,7 @@ def test_particle_box_too_small_is_bad_input(method, n, tmp_path, capsys):
     assert not (tmp_path / "r").exists() and [p.name for p in tmp_path.iterdir()] == []
 
 
-# -- issue 12: the program deletes only what it created ------------------------------------------
+# -- the program deletes only what it created ---------------------------------------------------
 
 def _tree(root):
     return sorted(str(p.relative_to(root)) for p in root.rglob("*"))
@@ -180,7 +180,7 @@ def test_a_bug_is_an_internal_error_not_a_usage_error(tmp_path, capsys, monkeypa
 
 
 def test_resume_without_a_checkpoint_is_refused_in_one_line(tmp_path, capsys):
-    # issue 29: it printed a note, started from t = 0 and exited 0
+    # it once printed a note, started from t = 0 and exited 0
     code, out, err = _run(["run", "euler", "--n", "12", "--t-end", "2", "--resume", "--out", str(tmp_path / "r")],
                           capsys)
     assert code == 2 and "no checkpoint at" in err and "without --resume" in err and len(err.strip().splitlines()) == 1
@@ -197,7 +197,7 @@ def test_bare_command_prints_usage_and_help_lists_choices(capsys):
 
 
 def test_an_option_of_another_method_is_named_with_the_methods_own(capsys):
-    # issue 29: `run euler --dt -1` said only "unrecognized arguments"
+    # `run euler --dt -1` once said only "unrecognized arguments"
     code, out, err = _run(["run", "euler", "--n", "12", "--dt", "-1"], capsys)
     assert code == 2 and "euler has no option --dt; its options: --eta" in err and len(err.strip().splitlines()) == 1
 

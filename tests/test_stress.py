@@ -42,7 +42,7 @@ def test_stress_report(tmp_path):
     assert (tmp_path / "stress" / "stress.csv").exists()
 
 
-# -- the envelope (issue 27) ---------------------------------------------------------------------
+# -- the envelope --------------------------------------------------------------------------------
 
 def test_envelope_rows_cover_the_sizes_and_the_quick_subset_is_a_subset():
     from expansion.studies import envelope
@@ -99,7 +99,7 @@ def test_lagrange_failure_study_finds_the_hourglass_instability_in_a_seam_zone(t
     assert (path.parent / "failure.png").stat().st_size > 10_000
 
 
-# -- the disorder study (issue 27) ---------------------------------------------------------------
+# -- the disorder study --------------------------------------------------------------------------
 
 def test_disorder_onset_and_growth_are_recovered_from_a_manufactured_history():
     from expansion.studies import disorder

@@ -180,7 +180,7 @@ def test_the_cadence_measurement_reads_runs_with_k_at_every_sample(tmp_path):
 
 
 def test_advise_without_a_local_bench_scales_the_shipped_front_to_this_machine(tmp_path, monkeypatch):
-    # issue 29: `expansion advise --error 0.02` on a fresh clone failed ("bench.csv is missing");
+    # `expansion advise --error 0.02` on a fresh clone once failed ("bench.csv is missing");
     # the package ships the measured front and scales its wall times by a calibration run here
     data = tmp_path / "data"
     data.mkdir()
@@ -206,7 +206,7 @@ def test_advise_without_a_local_bench_scales_the_shipped_front_to_this_machine(t
 
 
 def test_a_target_is_ranked_only_where_the_reference_resolves_it():
-    # issue 29 item 8: the history's reference is uncertain to 0.59%: 5% and 3% are ranked, 2% and
+    # the history's reference is uncertain to 0.59%: 5% and 3% are ranked, 2% and
     # below are not; K_min/M's 5.2%: nothing is
     rows = [dict(method="fv", setting="cfl 0.8", n=n, wall_s=w, status="ok", err_hist=e)
             for n, w, e in ((48, 1.0, 0.04), (96, 5.0, 0.025), (192, 25.0, 0.012))]

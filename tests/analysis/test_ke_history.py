@@ -34,7 +34,7 @@ def test_dump_reproduces_the_in_situ_history(dumped_run):
     res = ke_history(out / "traj.lammpsdump.gz", rec.meta["dt"], H, L=rec.meta["L"])
     assert res.precision == "double"
     np.testing.assert_allclose(res.t, rec.t, rtol=1e-12)
-    # issue 6: to 1e-8 relative; the same positions in double precision give round-off
+    # to 1e-8 relative (the agreement asked of the analysis path); the same positions in double precision give round-off
     assert np.max(np.abs(res.K - rec["K"])) <= 1e-8 * np.max(rec["K"])
     np.testing.assert_allclose(res.K_particles, rec["K_particles"], rtol=1e-10)
 
@@ -110,7 +110,7 @@ def test_gzip_cut_short_keeps_the_frames_before_the_damage(dumped_run, tmp_path)
 
 
 def test_plain_lmp_dump_gets_its_times_from_the_decks_info_file(tmp_path):
-    # issue 29: the script assumed dt = 0.05 for a dump alone while in.spam steps at 0.2, so the
+    # the script once assumed dt = 0.05 for a dump alone while in.spam steps at 0.2, so the
     # README's own plain-lmp command got times four times too short; now the deck says its dt
     from expansion.methods.lammps.runner import DECKS
     from expansion.studies.bench.throughput import lmp_executable
@@ -132,7 +132,7 @@ def test_plain_lmp_dump_gets_its_times_from_the_decks_info_file(tmp_path):
 
 
 def test_frames_are_never_reached_by_seeking_in_the_gzip_stream(dumped_run, monkeypatch):
-    # issue 30: MDAnalysis seeks to each frame; in a gzip stream a seek restarts the decompression,
+    # MDAnalysis seeks to each frame; in a gzip stream a seek restarts the decompression,
     # so a frame's cost grew with the length of the dump (0.19 s a frame of seeking at 64^2, 101
     # frames). The analysis now reads a plain copy: no gzip seek at all, the same numbers.
     out, rec = dumped_run

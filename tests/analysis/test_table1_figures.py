@@ -151,7 +151,7 @@ def test_reuse_needs_the_same_problem(tmp_path):
     assert api.finished(jittered, "lagrange", Scene.table1()) is None
 
 
-# -- the asymptotic range and --extended (issue 27) ---------------------------------------------
+# -- the asymptotic range and --extended --------------------------------------------------------
 
 def _series(values, sizes=(12, 24, 48, 96, 192, 384)):
     """Points whose K_max/M are ``values`` (t_max/L = the same numbers, for simplicity)."""
@@ -220,7 +220,7 @@ def test_the_results_table_is_pasted_between_the_markers_only(tmp_path):
 
 
 def test_the_convergence_plot_shows_the_maximum_against_one_over_L(tmp_path):
-    # issue 29: convergence.png was a near-copy of the overview; it now draws K_max/M and t_max/L
+    # convergence.png was once a near-copy of the overview; it now draws K_max/M and t_max/L
     # against 1/L with the continuum band
     series = {"Euler(0.05)": [(1 / 48, 0.100, 0.3356), (1 / 96, 0.106, 0.3373), (1 / 24, 0.0915, 0.3345)]}
     ref = {"K_max_M": dict(value=0.1135, err=6e-5), "t_max_L": dict(value=0.3382, err=3e-4)}

@@ -51,7 +51,7 @@ def test_conserves_mass_momentum_energy_to_round_off(integrator):
 
 @pytest.mark.parametrize("eta", [0.05, 0.10])
 def test_n24_reproduces_table1_row(eta):
-    # issue 4: a faithful scheme reaches K_max and t_max within 5% at n >= 24
+    # the agreement asked of Euler: a faithful scheme reaches K_max and t_max within 5% at n >= 24
     m, ref = expansion.run("euler", 24, save=False, eta=eta).meta, paper_row(f"euler-{eta:.2f}", 24)
     assert m["status"] == "ok" and m["min_confirmed"]
     assert m["t_max"] == pytest.approx(ref["t_max"], rel=0.05)
@@ -64,7 +64,7 @@ def test_rkl2_gives_the_explicit_answer_with_fewer_evaluations():
     b = expansion.run("euler", 24, save=False, eta=0.10, integrator="rkl2")
     m = min(len(a.t), len(b.t))
     np.testing.assert_allclose(a.t[:m], b.t[:m])
-    assert np.max(np.abs(a["K"][:m] - b["K"][:m])) < 0.005 * np.max(a["K"])  # issue 4: within 0.5%
+    assert np.max(np.abs(a["K"][:m] - b["K"][:m])) < 0.005 * np.max(a["K"])  # within 0.5%
     assert b.meta["evaluations"] < a.meta["evaluations"]
 
 

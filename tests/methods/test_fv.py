@@ -1,5 +1,5 @@
 """fv (pyro-hydro's finite volumes): every offered setting conserves mass, momentum and energy to
-round-off on the periodic grid, and the run behaves like the other methods (issue 14)."""
+round-off on the periodic grid, and the run behaves like the other methods."""
 import numpy as np
 import pytest
 

@@ -101,7 +101,7 @@ def test_bad_params(kw):
         lagrange.Params(**kw)
 
 
-# -- Christensen's limiter and the dissipation accounts (issue 15) ---------------------------------
+# -- Christensen's limiter and the dissipation accounts ------------------------------------------
 
 def _jittered_nodes(n=12, seed=3):
     s = lagrange.LagrangeSolver(Problem(n, jitter=0.2, seed=seed), lagrange.Params())

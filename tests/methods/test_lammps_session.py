@@ -117,7 +117,7 @@ def _deck_defaults(deck: str) -> dict:
 
 
 def test_the_decks_defaults_are_the_pythons():
-    # issue 29: one definition of every deck default; a plain-lmp run and a driver run agree
+    # one definition of every deck default; a plain-lmp run and a driver run agree
     from expansion.core.problem import Problem
     from expansion.methods import spam
     from expansion.methods.spam_m import fix as spam_m_fix

@@ -45,7 +45,7 @@ def test_short_run_conserves_energy_and_momentum():
 
 
 def test_n32_reproduces_table1_row(tmp_path):
-    # issue 2's expected agreement with the paper: times and K_max within 2%, K_min within 20%
+    # the agreement with the paper asked of SPAM: times and K_max within 2%, K_min within 20%
     rec = expansion.run("spam", 32, out=tmp_path / "r")
     m, ref = rec.meta, paper_row("spam", 32)
     assert m["status"] == "ok" and m["min_confirmed"]

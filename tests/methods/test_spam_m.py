@@ -53,7 +53,7 @@ def test_second_order_in_dt():
 
 @pytest.mark.parametrize("motion", ["xsph", "smoothed"])
 def test_n32_reproduces_table1_row(motion):
-    # issue 3's expected agreement: times and K_max within 3%, K_min within 25%
+    # the agreement with the paper asked of SPAM_M: times and K_max within 3%, K_min within 25%
     m, ref = expansion.run("spam_m", 32, save=False, motion=motion).meta, paper_row("spam_m", 32)
     assert m["status"] == "ok" and m["min_confirmed"]
     for k in ("t_max", "K_max", "t_min"):
@@ -91,7 +91,7 @@ def test_too_small_box_is_refused():
 
 
 def test_a_particle_whose_energy_would_turn_negative_stops_the_run_as_unstable_and_names_it(monkeypatch):
-    # issue 27: at 512^2 a particle's e crossed zero and LAMMPS stopped with "Variable U:
+    # at 512^2 a particle's e once crossed zero and LAMMPS stopped with "Variable U:
     # Non-numeric variable value"; the deck's guard now halts at the step whose predicted e <= 0,
     # before anything is non-finite, and the run says which particle and why, its history kept
     from expansion.methods.spam_m import fix as smfix

@@ -113,7 +113,7 @@ def test_parents_made_for_a_refused_run_are_removed(tmp_path):
 
 
 def test_a_folder_holding_a_dump_or_an_analysis_output_is_not_replaced_by_a_run_that_drops_them(tmp_path):
-    # issue 29: `run spam --dump-every 5`, then ke_history.py, then a plain run into the same folder
+    # `run spam --dump-every 5`, then ke_history.py, then a plain run into the same folder
     # replaced the dump and the analysis without a word
     out = _results(tmp_path / "r", extra=(folders.DUMP,))
     with pytest.raises(InputError, match="traj.lammpsdump.gz, which this run would not write again"):
@@ -175,7 +175,7 @@ def test_table1_takes_an_unstable_row_of_the_same_code_as_finished(tmp_path, mon
 
 @pytest.mark.lammps
 def test_a_run_that_holds_more_than_asked_is_reused_not_replaced(tmp_path):
-    # issue 29: a folder holding a dump is never replaced by a run that would drop it; a study that
+    # a folder holding a dump is never replaced by a run that would drop it; a study that
     # asks for the same run without a dump takes it as finished instead
     import expansion
     from expansion import api

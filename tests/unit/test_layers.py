@@ -152,7 +152,7 @@ def _fresh_python(code: str, **env) -> list[str]:
 
 
 def test_import_changes_nothing_and_configure_sets_what_the_kernels_need():
-    # issue 29: `import expansion` set OMP_WAIT_POLICY, numba's threading layer and an LLVM option and
+    # `import expansion` once set OMP_WAIT_POLICY, numba's threading layer and an LLVM option and
     # touched sys.meta_path; now the import leaves the process alone and configure() (which every run
     # calls first) applies them; a user's own OMP_WAIT_POLICY / NUMBA_THREADING_LAYER are left alone
     code = ("import os, sys, numba\n"

@@ -136,7 +136,7 @@ def test_rates_over_the_density_pass_pairs_inside_h_are_the_same_bit_for_bit(clo
         vl.rates(x.copy(), v, rho, e, 1.0, 2.0, "xsph", 1.0, inside=True)   # other positions than density's
 
 
-# -- the energy equation's split and positivity (issue 27: SPAM_M at 512^2) ---------------------
+# -- the energy equation's split and positivity (SPAM_M at 512^2) ---------------------------------
 
 def test_own_energy_split_matches_its_direct_sum_and_conserves_the_same_total(cloud):
     x, v, e = cloud

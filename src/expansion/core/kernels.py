@@ -45,13 +45,6 @@ def lucy_w_q(q, norm):
     return norm * (1.0 + 3.0 * q) * u * u * u
 
 
-@nb.njit(cache=True, inline="always")
-def lucy_dw_over_r(q, norm, h):
-    """(dw/dr) / r at q = r/h < 1: -12 norm (1 - q)^2 / h^2 (finite at r = 0). Callers test q < 1."""
-    u = 1.0 - q
-    return -12.0 * norm * u * u / (h * h)
-
-
 def _check_box(L: float, h: float) -> None:
     if L < 2.0 * h:
         raise ValueError(f"box side L = {L:g} must be at least 2 h = {2 * h:g} for the minimum image")

@@ -14,7 +14,7 @@ step n+1, when LAMMPS holds x* = x^n + dt v^{n+1/2} and v^{n+1/2}. It
    XSPH's rho_ij = (rho_i + rho_j)/2 makes sum_i dv_i = 0: momentum is untouched;
 2. predicts e^{n+1} = e^n + dt edot^n and v^{n+1} = v^{n+1/2} + (dt/2) a^n;
 3. sums rho^{n+1} (self term included), then, in one pass, a^{n+1},
-   edot^{n+1} and dv^{n+1} (:meth:`expansion.equations.VerletList.rates`) with
+   edot^{n+1} and dv^{n+1} (:meth:`expansion.methods.spam_m.equations.VerletList.rates`) with
    P = rho e and Monaghan's Pi_ij;
 4. corrects e^{n+1} = e^n + (dt/2)(edot^n + edot^{n+1}) (Heun: second order)
    and hands a^{n+1} to LAMMPS as the force (m = 1).
