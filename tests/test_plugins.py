@@ -75,6 +75,33 @@ def test_a_plugin_method_runs_like_a_built_in_one_and_names_its_origin(plugins, 
     assert "rusanov   expansion-rusanov 0.1.0" in capsys.readouterr().out
 
 
+def test_a_plugin_run_resumes_from_its_checkpoint_and_its_reuse_depends_on_its_version(plugins, tmp_path):
+    import json
+
+    from expansion.api import Interrupted, checkpoint_file
+    plugins({"rusanov": lambda: _rusanov().METHOD})
+    scene = Scene.table1().with_(checkpoint_every=4.0)
+    whole = expansion.run("rusanov", 24, scene=scene, out=tmp_path / "whole")
+
+    def stop_halfway(t, total):
+        if t >= 10.0:
+            raise KeyboardInterrupt
+
+    with pytest.raises(Interrupted):
+        expansion.run("rusanov", 24, scene=scene, out=tmp_path / "cut", progress=stop_halfway)
+    assert checkpoint_file(tmp_path / "cut").exists() and not (tmp_path / "cut").exists()
+    resumed = expansion.run("rusanov", 24, scene=scene, out=tmp_path / "cut", resume=True)
+    assert resumed.meta["status"] == "ok" and not checkpoint_file(tmp_path / "cut").exists()
+    for col in whole.columns:                 # the grid loop is deterministic: the same history, bit for bit
+        np.testing.assert_array_equal(resumed[col], whole[col])
+    # another version of the plugin does not reuse this one's results
+    summary = tmp_path / "whole" / "summary.json"
+    meta = json.loads(summary.read_text())
+    assert expansion.api.finished(tmp_path / "whole", "rusanov", scene) is not None
+    summary.write_text(json.dumps(dict(meta, origin="expansion-rusanov 0.2.0")))
+    assert expansion.api.finished(tmp_path / "whole", "rusanov", scene) is None
+
+
 def test_a_broken_plugin_is_one_line_and_the_built_ins_keep_working(plugins, tmp_path, capsys):
     def fails():
         raise ImportError("No module named 'scipy_special_thing'")
