@@ -280,13 +280,18 @@ def speed_md(speed: dict) -> list[str]:
         md += ["## Per step, start-up excluded", "", measured(speed, "per_step"),
                "Each side a whole process at two run lengths; a step is the difference over the steps between them; "
                "a ratio per alternating round: median (range).", "",
-               "| n | steps | lmp ms/step | SPAM ms/step | SPAM_M ms/step | SPAM / lmp rate | SPAM_M / SPAM | "
-               "whole process lmp / SPAM | imports s | numba s | set-up s | K samples s |", "|---" * 12 + "|"]
+               "SPAM without K samples: the same run for a scene of the energy alone (the guard's energy, and the pair "
+               "style's energy tally at every sample step, stay).", "",
+               "| n | steps | lmp ms/step | SPAM ms/step | SPAM_M ms/step | SPAM / lmp rate | SPAM without K samples / lmp "
+               "rate | SPAM_M / SPAM | whole process lmp / SPAM | imports s | numba s | set-up s | K samples s |",
+               "|---" * 13 + "|"]
         for r in speed["per_step"]:
             s_ = r["startup"]
+            no_k = (f"{r['spam_no_k_rate_over_lmp']:.2f} ({r['spam_no_k_rate_range'][0]:.2f}-"
+                    f"{r['spam_no_k_rate_range'][1]:.2f})" if "spam_no_k_rate_over_lmp" in r else "-")
             md.append(f"| {r['n']} | {r['steps']} | {r['step_ms']['lmp']:.2f} | {r['step_ms']['spam']:.2f} | "
                       f"{r['step_ms']['spam_m']:.2f} | {r['spam_rate_over_lmp']:.2f} ({r['spam_rate_range'][0]:.2f}-"
-                      f"{r['spam_rate_range'][1]:.2f}) | {r['spam_m_over_spam']:.2f} ({r['spam_m_range'][0]:.2f}-"
+                      f"{r['spam_rate_range'][1]:.2f}) | {no_k} | {r['spam_m_over_spam']:.2f} ({r['spam_m_range'][0]:.2f}-"
                       f"{r['spam_m_range'][1]:.2f}) | {r['whole_process_lmp_over_spam']:.2f} | {s_['imports_s']:.2f} | "
                       f"{s_['numba_s']:.2f} | {s_['run_s'] - s_['loop_s']:.2f} | {s_['sample_s']:.2f} |")
         md.append("")

@@ -80,6 +80,17 @@ def run_cmd(method: str, n: int, t_end: float, folder: str, *flags) -> list[str]
             "--out", f"{folder}/{method}-{n}", *flags]
 
 
+NO_K = ("import expansion\nfrom expansion.core.scene import Scene\n"
+        "expansion.run('spam', {n}, scene=Scene.table1().with_(t_end={t_end!r}, quantities=('energy',)), out={out!r}, "
+        "dt={dt!r}, threads={threads})\n")
+
+
+def no_k_cmd(n: int, t_end: float, dt: float, threads: int, folder: str) -> list[str]:
+    """``expansion run spam`` as it is, but for a scene of the energy alone: no K samples (the guard's
+    energy, and with it the pair style's energy tally at every sample step, stay)."""
+    return [sys.executable, "-c", NO_K.format(n=n, t_end=t_end, out=f"{folder}/spam_no_k-{n}", dt=dt, threads=threads)]
+
+
 def _env(threads: int) -> dict:
     return dict(os.environ, OMP_NUM_THREADS=str(max(1, threads)))
 
@@ -258,7 +269,7 @@ def per_step(sizes=(128, 256), lengths=(95.0, 190.0), dt: float = 0.2, threads: 
         with tempfile.TemporaryDirectory(prefix="expansion-step-") as d:
             _timed(lmp_cmd(n, 0.0, dt, threads, d), d, _env(threads))     # Lucy's table, untimed
             _timed(run_cmd("spam_m", 16, 5.0, d), d)                       # the numba cache, warm
-            walls = {k: {short: [], long_: []} for k in ("lmp", "spam", "spam_m")}
+            walls = {k: {short: [], long_: []} for k in ("lmp", "spam", "spam_m", "spam_no_k")}
             for _ in range(repeat):
                 for t_end in (short, long_):
                     walls["lmp"][t_end].append(_timed(lmp_cmd(n, t_end, dt, threads, d), d, _env(threads)))
@@ -266,23 +277,28 @@ def per_step(sizes=(128, 256), lengths=(95.0, 190.0), dt: float = 0.2, threads: 
                         shutil.rmtree(f"{d}/{m}-{n}", ignore_errors=True)
                         walls[m][t_end].append(_timed(run_cmd(m, n, t_end, d, "--dt", repr(dt), "--threads",
                                                               str(threads)), d, _env(threads)))
+                    shutil.rmtree(f"{d}/spam_no_k-{n}", ignore_errors=True)
+                    walls["spam_no_k"][t_end].append(_timed(no_k_cmd(n, t_end, dt, threads, d), d, _env(threads)))
             summary = _summary(f"{d}/spam_m-{n}"), _summary(f"{d}/spam-{n}")
         step_s = {k: [(b - a) / steps for a, b in zip(v[short], v[long_])] for k, v in walls.items()}
         spam_rate = [l / s for l, s in zip(step_s["lmp"], step_s["spam"])]      # ours / lmp's rate
         m_over = [m / s for m, s in zip(step_s["spam_m"], step_s["spam"])]
+        no_k_rate = [l / s for l, s in zip(step_s["lmp"], step_s["spam_no_k"])]
         spam_sum = summary[1]
         whole = statistics.median(walls["spam"][long_])
         row = dict(n=n, N=N, dt=dt, threads=threads, lengths=list(lengths), steps=steps, walls=walls,
                    step_ms={k: 1e3 * statistics.median(v) for k, v in step_s.items()},
                    spam_rate_over_lmp=statistics.median(spam_rate), spam_rate_range=[min(spam_rate), max(spam_rate)],
                    spam_m_over_spam=statistics.median(m_over), spam_m_range=[min(m_over), max(m_over)],
+                   spam_no_k_rate_over_lmp=statistics.median(no_k_rate), spam_no_k_rate_range=[min(no_k_rate), max(no_k_rate)],
                    whole_process_lmp_over_spam=statistics.median(walls["lmp"][long_]) / whole,
                    startup=dict(process_s=whole, run_s=spam_sum.get("wall_s"), loop_s=spam_sum.get("loop_s"),
                                 sample_s=spam_sum.get("sample_s"), **startup_parts()))
         rows.append(row)
         s = row["startup"]
         out(f"speed: per step at n = {n} (t {short:g} -> {long_:g}, {steps} steps): SPAM {row['spam_rate_over_lmp']:.2f} "
-            f"of lmp's rate ({row['spam_rate_range'][0]:.2f}-{row['spam_rate_range'][1]:.2f}), SPAM_M / SPAM "
+            f"of lmp's rate ({row['spam_rate_range'][0]:.2f}-{row['spam_rate_range'][1]:.2f}; without K samples "
+            f"{row['spam_no_k_rate_over_lmp']:.2f}), SPAM_M / SPAM "
             f"{row['spam_m_over_spam']:.2f} ({row['spam_m_range'][0]:.2f}-{row['spam_m_range'][1]:.2f}); whole process "
             f"lmp / spam {row['whole_process_lmp_over_spam']:.2f}; start-up: imports {s['imports_s']:.2f} s, numba "
             f"{s['numba_s']:.2f} s, set-up {s['run_s'] - s['loop_s']:.2f} s, K samples {s['sample_s']:.2f} s in the loop")
