@@ -40,7 +40,7 @@ from expansion.core import diagnostics as dg
 from expansion.core import folders, runtime
 from expansion.core.errors import InputError
 
-EXTRA = ["v_xd", "v_yd", "v_vxd", "v_vyd"]
+EXTRA = list(folders.DOUBLE_COLUMNS)   # the deck's dump columns and the H5MD observables
 
 
 class DumpError(InputError):

@@ -78,6 +78,7 @@ def foreign_entries(folder: Path) -> list[str]:
 DUMP = "traj.lammpsdump.gz"          # LAMMPS's gzip text dump
 H5MD = "traj.h5md"                   # the driver's H5MD trajectory
 DUMPS = (DUMP, H5MD)
+DOUBLE_COLUMNS = ("v_xd", "v_yd", "v_vxd", "v_vyd")   # x, y, vx, vy in double precision, in either trajectory
 
 
 def check_out(out: Path, shown: str | None = None, dump: str | None = None) -> None:

@@ -30,6 +30,7 @@ from typing import Callable
 
 from expansion.core import folders, provenance
 from expansion.core.errors import InputError
+from expansion.core.record import Record
 
 CONNECT_S = 20          # seconds to reach a scheduler before giving up
 MPI_RANKS = 2           # the ranks of a particle row too large for one (Table I's 512^2, the disorder study's)
@@ -46,6 +47,11 @@ class Rows:
     run: Callable
     folder: Callable
     read: Callable
+
+
+def read_record(row: dict, folder: Path) -> Record:
+    """A finished row's Record, from its folder (the ``read`` of a study whose rows return Records)."""
+    return Record.load(folder)
 
 
 def cost(row: dict) -> float:

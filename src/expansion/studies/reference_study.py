@@ -59,7 +59,7 @@ from expansion.core import diagnostics as dg
 from expansion.core import provenance
 from expansion.core.errors import InputError
 from expansion.core import pool
-from expansion.core.record import Record, atomic_write
+from expansion.core.record import atomic_write
 from expansion.core import reference
 from expansion.core.reference import DATA, DS, EARLY, FIT_DEGREE, FIT_WINDOW, KEYS_L, S_END, WINDOW
 from expansion.core.scene import Scene
@@ -151,11 +151,8 @@ def _level(root: Path, row: dict) -> Path:
     return level_folder(root, row["n"])
 
 
-def _read(row: dict, folder: Path):
-    return Record.load(folder)
 
-
-LEVELS = pool.Rows(run=_run_level, folder=_level, read=_read)
+LEVELS = pool.Rows(run=_run_level, folder=_level, read=pool.read_record)
 
 
 def on_grid(rec, s: np.ndarray) -> np.ndarray:

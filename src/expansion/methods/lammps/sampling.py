@@ -28,12 +28,13 @@ import numba
 import numpy as np
 
 from expansion.core import diagnostics as dg
+from expansion.core import folders
 from expansion.core.errors import LammpsError
 from expansion.core.record import Record
 from expansion.core.scene import COLUMNS
 from expansion.methods.controller import Controller, NonFinite
 from expansion.methods.lammps.runner import mpi_rank
-from expansion.methods.lammps.trajectory import H5MD_FILE, H5mdTrajectory
+from expansion.methods.lammps.trajectory import H5mdTrajectory
 
 
 class DeferredInterrupt:
@@ -153,7 +154,7 @@ class _Frames:
 
     def __init__(self, session, scene, L: float, dt: float, h: float, writer: bool):
         self.s, self.every, self.dt, self.last = session, frame_steps(scene, dt), dt, None
-        self.file = H5mdTrajectory(session.workdir / H5MD_FILE, session.natoms(), L, dt, h) if writer else None
+        self.file = H5mdTrajectory(session.workdir / folders.H5MD, session.natoms(), L, dt, h) if writer else None
 
     def at(self, step: int) -> None:
         if step % self.every or step == self.last:

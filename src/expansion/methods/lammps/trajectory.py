@@ -18,9 +18,6 @@ import numpy as np
 
 from expansion.core import folders
 
-H5MD_FILE = folders.H5MD
-DOUBLE = ("v_xd", "v_yd", "v_vxd", "v_vyd")   # the double-precision columns, as in the text dump
-
 
 class H5mdTrajectory:
     """Frames into ``path``; :meth:`write` one frame, :meth:`close` at the end (a context manager)."""
@@ -46,7 +43,7 @@ class H5mdTrajectory:
         self.pos[:, :2] = x[:, :2]
         self.vel[:, :2] = v[:, :2]
         self.ts.positions, self.ts.velocities = self.pos, self.vel
-        for i, key in enumerate(DOUBLE):
+        for i, key in enumerate(folders.DOUBLE_COLUMNS):
             self.ts.data[key] = np.ascontiguousarray((x if i < 2 else v)[:, i % 2], dtype=np.float64)
         self.ts.frame = self.frames
         self.ts.data["step"], self.ts.data["time"] = int(step), float(t)

@@ -47,7 +47,7 @@ def _exe(name: str) -> str:
     return found
 
 
-def _timed(cmd: list[str], cwd: str, env: dict | None = None) -> float:
+def timed(cmd: list[str], cwd: str, env: dict | None = None) -> float:
     t0 = time.perf_counter()
     r = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True)
     wall = time.perf_counter() - t0
@@ -60,6 +60,10 @@ def pairwise(base: list[float], other: list[float]) -> dict:
     """The ratios other[k] / base[k] of the alternating repeats: their median, least and largest."""
     ratios = [b / a for a, b in zip(base, other)]
     return dict(pair_ratio_median=statistics.median(ratios), pair_ratio_min=min(ratios), pair_ratio_max=max(ratios))
+
+
+def _range(pairs: dict) -> list[float]:
+    return [pairs["pair_ratio_min"], pairs["pair_ratio_max"]]
 
 
 def pair_text(row: dict) -> str:
@@ -103,11 +107,11 @@ def spam_vs_lmp(sizes=(64, 128, 256), dt: float = 0.2, threads: int = 2, repeat:
         N = n * n
         with tempfile.TemporaryDirectory(prefix="expansion-speed-") as d:
             walls = {"lmp": [], "expansion": []}
-            _timed(lmp_cmd(n, 0.0, dt, threads, d), d, _env(threads))    # writes Lucy's table, untimed
+            timed(lmp_cmd(n, 0.0, dt, threads, d), d, _env(threads))    # writes Lucy's table, untimed
             for _ in range(repeat):   # alternate, so a change of the machine's load hits both
-                walls["lmp"].append(_timed(lmp_cmd(n, t_end, dt, threads, d), d, _env(threads)))
+                walls["lmp"].append(timed(lmp_cmd(n, t_end, dt, threads, d), d, _env(threads)))
                 shutil.rmtree(f"{d}/spam-{n}", ignore_errors=True)
-                walls["expansion"].append(_timed(run_cmd("spam", n, t_end, d, "--dt", repr(dt), "--threads",
+                walls["expansion"].append(timed(run_cmd("spam", n, t_end, d, "--dt", repr(dt), "--threads",
                                                          str(threads)), d, _env(threads)))
         lmp, ours = min(walls["lmp"]), min(walls["expansion"])
         row = dict(n=n, N=N, steps=steps, t_end=t_end, lmp_s=lmp, expansion_s=ours,
@@ -128,12 +132,12 @@ def spam_m_vs_spam(sizes=(64, 128, 256), dt: float = 0.2, repeat: int = 3, out=p
         t_end = 0.5 * L
         steps = round(t_end / dt)
         with tempfile.TemporaryDirectory(prefix="expansion-speed-") as d:
-            _timed(run_cmd("spam_m", 16, 5.0, d), d)      # warm: the numba cache filled before timing
+            timed(run_cmd("spam_m", 16, 5.0, d), d)      # warm: the numba cache filled before timing
             walls = {"spam": [], "spam_m": []}
             for _ in range(repeat):
                 for m in ("spam", "spam_m"):
                     shutil.rmtree(f"{d}/{m}-{n}", ignore_errors=True)
-                    walls[m].append(_timed(run_cmd(m, n, t_end, d, "--dt", repr(dt)), d))
+                    walls[m].append(timed(run_cmd(m, n, t_end, d, "--dt", repr(dt)), d))
         a, b = min(walls["spam"]), min(walls["spam_m"])
         rows.append(dict(n=n, dt=dt, steps=steps, t_end=t_end, spam_s=a, spam_m_s=b,
                          spam_ms_per_step=1e3 * a / steps, spam_m_ms_per_step=1e3 * b / steps, ratio=b / a,
@@ -155,7 +159,7 @@ def cold_start(n: int = 64, t_end_tau: float = 0.5, out=print) -> list[dict]:
             walls = []
             for _ in range(2):
                 shutil.rmtree(f"{d}/{method}-{n}", ignore_errors=True)
-                walls.append(_timed(run_cmd(method, n, t_end_tau * L, d), d, env))
+                walls.append(timed(run_cmd(method, n, t_end_tau * L, d), d, env))
         rows.append(dict(method=method, n=n, t_end=t_end_tau * L, cold_s=walls[0], warm_s=walls[1],
                          compile_s=walls[0] - walls[1]))
         out(f"speed: {method} n = {n} to t = {t_end_tau * L:.4g}: cold (empty numba cache) {walls[0]:.2f} s, "
@@ -170,14 +174,14 @@ def skin_scan(n: int = 128, skins=(0.5, 1.0, 2.0, 3.0), dt: float = 0.2, repeat:
     L = Problem(n).box("particles")
     t_end = 0.5 * L
     with tempfile.TemporaryDirectory(prefix="expansion-skin-") as d:
-        _timed(run_cmd("spam_m", 16, 5.0, d), d)
+        timed(run_cmd("spam_m", 16, 5.0, d), d)
         for skin in skins:
-            lmp = min(_timed(lmp_cmd(n, t_end, dt, 2, d) + ["-var", "skin", repr(skin)], d, _env(2))
+            lmp = min(timed(lmp_cmd(n, t_end, dt, 2, d) + ["-var", "skin", repr(skin)], d, _env(2))
                       for _ in range(repeat))
             walls = []
             for _ in range(repeat):
                 shutil.rmtree(f"{d}/spam_m-{n}", ignore_errors=True)
-                walls.append(_timed(run_cmd("spam_m", n, t_end, d, "--dt", repr(dt), "--skin", repr(skin)), d))
+                walls.append(timed(run_cmd("spam_m", n, t_end, d, "--dt", repr(dt), "--skin", repr(skin)), d))
             rows.append(dict(n=n, dt=dt, skin=skin, spam_lmp_s=lmp, spam_m_s=min(walls)))
             out(f"speed: skin {skin}: SPAM (lmp) {lmp:.2f} s, SPAM_M {min(walls):.2f} s (n = {n}, dt = {dt}, t = {t_end:.4g})")
     return rows
@@ -208,14 +212,14 @@ def busy(n: int = 64, repeat: int = 3, out=print) -> list[dict]:
     t_end = 0.5 * L
     with tempfile.TemporaryDirectory(prefix="expansion-busy-") as d:
         for method, threads, policy, layer in BUSY_CONFIGS:
-            _timed(run_cmd(method, 16, 5.0, d, "--threads", str(threads)), d, _env_for(threads, policy, layer))  # warm
+            timed(run_cmd(method, 16, 5.0, d, "--threads", str(threads)), d, _env_for(threads, policy, layer))  # warm
             for load in (False, True):
                 walls = []
                 for _ in range(repeat):
                     hog = subprocess.Popen([sys.executable, "-c", BUSY.format(seconds=600)]) if load else None
                     try:
                         shutil.rmtree(f"{d}/{method}-{n}", ignore_errors=True)
-                        walls.append(_timed(run_cmd(method, n, t_end, d, "--threads", str(threads)), d,
+                        walls.append(timed(run_cmd(method, n, t_end, d, "--threads", str(threads)), d,
                                             _env_for(threads, policy, layer)))
                     finally:
                         if hog is not None:
@@ -267,30 +271,30 @@ def per_step(sizes=(128, 256), lengths=(95.0, 190.0), dt: float = 0.2, threads: 
     for n in sizes:
         N = n * n
         with tempfile.TemporaryDirectory(prefix="expansion-step-") as d:
-            _timed(lmp_cmd(n, 0.0, dt, threads, d), d, _env(threads))     # Lucy's table, untimed
-            _timed(run_cmd("spam_m", 16, 5.0, d), d)                       # the numba cache, warm
+            timed(lmp_cmd(n, 0.0, dt, threads, d), d, _env(threads))     # Lucy's table, untimed
+            timed(run_cmd("spam_m", 16, 5.0, d), d)                       # the numba cache, warm
             walls = {k: {short: [], long_: []} for k in ("lmp", "spam", "spam_m", "spam_no_k")}
             for _ in range(repeat):
                 for t_end in (short, long_):
-                    walls["lmp"][t_end].append(_timed(lmp_cmd(n, t_end, dt, threads, d), d, _env(threads)))
+                    walls["lmp"][t_end].append(timed(lmp_cmd(n, t_end, dt, threads, d), d, _env(threads)))
                     for m in ("spam", "spam_m"):
                         shutil.rmtree(f"{d}/{m}-{n}", ignore_errors=True)
-                        walls[m][t_end].append(_timed(run_cmd(m, n, t_end, d, "--dt", repr(dt), "--threads",
+                        walls[m][t_end].append(timed(run_cmd(m, n, t_end, d, "--dt", repr(dt), "--threads",
                                                               str(threads)), d, _env(threads)))
                     shutil.rmtree(f"{d}/spam_no_k-{n}", ignore_errors=True)
-                    walls["spam_no_k"][t_end].append(_timed(no_k_cmd(n, t_end, dt, threads, d), d, _env(threads)))
+                    walls["spam_no_k"][t_end].append(timed(no_k_cmd(n, t_end, dt, threads, d), d, _env(threads)))
             summary = _summary(f"{d}/spam_m-{n}"), _summary(f"{d}/spam-{n}")
         step_s = {k: [(b - a) / steps for a, b in zip(v[short], v[long_])] for k, v in walls.items()}
-        spam_rate = [l / s for l, s in zip(step_s["lmp"], step_s["spam"])]      # ours / lmp's rate
-        m_over = [m / s for m, s in zip(step_s["spam_m"], step_s["spam"])]
-        no_k_rate = [l / s for l, s in zip(step_s["lmp"], step_s["spam_no_k"])]
+        spam_rate = pairwise(step_s["spam"], step_s["lmp"])         # ours / lmp's rate, round by round
+        m_over = pairwise(step_s["spam"], step_s["spam_m"])
+        no_k_rate = pairwise(step_s["spam_no_k"], step_s["lmp"])
         spam_sum = summary[1]
         whole = statistics.median(walls["spam"][long_])
         row = dict(n=n, N=N, dt=dt, threads=threads, lengths=list(lengths), steps=steps, walls=walls,
                    step_ms={k: 1e3 * statistics.median(v) for k, v in step_s.items()},
-                   spam_rate_over_lmp=statistics.median(spam_rate), spam_rate_range=[min(spam_rate), max(spam_rate)],
-                   spam_m_over_spam=statistics.median(m_over), spam_m_range=[min(m_over), max(m_over)],
-                   spam_no_k_rate_over_lmp=statistics.median(no_k_rate), spam_no_k_rate_range=[min(no_k_rate), max(no_k_rate)],
+                   spam_rate_over_lmp=spam_rate["pair_ratio_median"], spam_rate_range=_range(spam_rate),
+                   spam_m_over_spam=m_over["pair_ratio_median"], spam_m_range=_range(m_over),
+                   spam_no_k_rate_over_lmp=no_k_rate["pair_ratio_median"], spam_no_k_rate_range=_range(no_k_rate),
                    whole_process_lmp_over_spam=statistics.median(walls["lmp"][long_]) / whole,
                    startup=dict(process_s=whole, run_s=spam_sum.get("wall_s"), loop_s=spam_sum.get("loop_s"),
                                 sample_s=spam_sum.get("sample_s"), **startup_parts()))
@@ -315,8 +319,8 @@ def _summary(folder: str) -> dict:
 def startup_parts(repeat: int = 3) -> dict:
     """Fresh processes: the CLI's imports alone, and a first K sample after them (numba loading its
     compiled kernels from the cache); the best of ``repeat``."""
-    imports = min(_timed([sys.executable, "-c", "import expansion.cli"], ".") for _ in range(repeat))
-    first_k = min(_timed([sys.executable, "-c", "import numpy as np, expansion.cli, expansion; expansion.configure(); "
+    imports = min(timed([sys.executable, "-c", "import expansion.cli"], ".") for _ in range(repeat))
+    first_k = min(timed([sys.executable, "-c", "import numpy as np, expansion.cli, expansion; expansion.configure(); "
                           "from expansion.core.diagnostics import hydrodynamic_ke_particles as k; "
                           "k(np.zeros((4, 2)), np.zeros((4, 2)), 24.0, 6.0)"], ".") for _ in range(repeat))
     return dict(imports_s=imports, numba_s=first_k - imports)

@@ -42,7 +42,7 @@ from expansion.core import pool
 from expansion.core import reference
 from expansion.core.reference import EARLY, FIT_DEGREE, FIT_WINDOW, WINDOW
 from expansion.core.errors import InputError
-from expansion.core.record import Record, write_csv
+from expansion.core.record import write_csv
 from expansion.core.scene import Scene
 
 END = 0.95               # the bench runs to t = END L (the minimum's fit window needs it)
@@ -105,11 +105,8 @@ def _run(pt: dict, root, threads: int | None = None):
     return api.run(pt["method"], pt["n"], scene=bench_scene(), out=point_folder(Path(root), pt), **pt["params"], **extra)
 
 
-def _read(pt: dict, folder: Path):
-    return Record.load(folder)
 
-
-POINTS = pool.Rows(run=_run, folder=point_folder, read=_read)
+POINTS = pool.Rows(run=_run, folder=point_folder, read=pool.read_record)
 
 
 # -- the reference and the errors ----------------------------------------------------------

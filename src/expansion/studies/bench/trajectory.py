@@ -21,7 +21,7 @@ from pathlib import Path
 
 from expansion.core.problem import Problem
 from expansion.core.provenance import REPO
-from expansion.studies.bench.speed import _timed, run_cmd
+from expansion.studies.bench.speed import timed, run_cmd
 
 EVERY = 1.2
 CASES = ((128, 47.5), (128, 190.0), (256, 47.5))
@@ -69,10 +69,10 @@ def measure(cases=CASES, every: float = EVERY, out=print) -> list[dict]:
         L, N = p.box("particles"), p.N
         with tempfile.TemporaryDirectory(prefix="expansion-trajectory-") as d:
             d = Path(d)
-            insitu = _timed(run_cmd("spam", n, t_end, str(d)), str(d))
+            insitu = timed(run_cmd("spam", n, t_end, str(d)), str(d))
             shutil.rmtree(d / f"spam-{n}")
             for fmt, name in FILES.items():
-                run = _timed(run_cmd("spam", n, t_end, str(d), "--dump-every", repr(every), "--dump-format", fmt), str(d))
+                run = timed(run_cmd("spam", n, t_end, str(d), "--dump-every", repr(every), "--dump-format", fmt), str(d))
                 folder = d / f"spam-{n}"
                 traj = folder / name
                 t0 = time.perf_counter()
