@@ -207,12 +207,15 @@ def test_the_speed_tables_give_the_alternating_pairs_ratios_beside_the_best_ones
     assert "| 128 | 0.2 | 304 | 10.00 | 15.00 | 32.90 | 49.30 | 1.50 | - |" in md
 
 
-def test_the_per_step_table_shows_spam_without_its_k_samples_and_a_dash_for_older_rows():
+def test_the_per_step_table_shows_the_sides_that_split_spams_gap_and_a_dash_for_older_rows():
     row = dict(n=128, steps=475, step_ms=dict(lmp=4.0, spam=5.0, spam_m=7.5), spam_rate_over_lmp=0.8,
                spam_rate_range=[0.7, 0.9], spam_m_over_spam=1.5, spam_m_range=[1.4, 1.6], whole_process_lmp_over_spam=0.7,
                startup=dict(imports_s=0.45, numba_s=0.2, run_s=5.0, loop_s=4.8, sample_s=0.6),
-               spam_no_k_rate_over_lmp=0.9, spam_no_k_rate_range=[0.85, 0.95])
-    old = {k: v for k, v in row.items() if not k.startswith("spam_no_k")}   # a speed.json from before the side
+               spam_no_k_rate_over_lmp=0.9, spam_no_k_rate_range=[0.85, 0.95],
+               lmp_tally_rate_over_lmp=0.94, lmp_tally_rate_range=[0.9, 0.97],
+               spam_spin_rate_over_lmp=0.86, spam_spin_rate_range=[0.8, 0.93])
+    old = {k: v for k, v in row.items() if not k.startswith(("spam_no_k", "lmp_tally", "spam_spin"))}   # before the sides
     md = "\n".join(bench_report.speed_md({"per_step": [row, dict(old, n=256)]}))
-    assert "| 128 | 475 | 4.00 | 5.00 | 7.50 | 0.80 (0.70-0.90) | 0.90 (0.85-0.95) | 1.50 (1.40-1.60) | 0.70 |" in md
-    assert "| 256 | 475 | 4.00 | 5.00 | 7.50 | 0.80 (0.70-0.90) | - | 1.50 (1.40-1.60) | 0.70 |" in md
+    assert ("| 128 | 475 | 4.00 | 5.00 | 7.50 | 0.80 (0.70-0.90) | 0.90 (0.85-0.95) | 0.94 (0.90-0.97) | "
+            "0.86 (0.80-0.93) | 1.50 (1.40-1.60) | 0.70 | 0.45 | 0.20 | 0.20 | 0.60 |") in md
+    assert "| 256 | 475 | 4.00 | 5.00 | 7.50 | 0.80 (0.70-0.90) | - | - | - | 1.50 (1.40-1.60) | 0.70 |" in md

@@ -280,20 +280,31 @@ def speed_md(speed: dict) -> list[str]:
         md += ["## Per step, start-up excluded", "", measured(speed, "per_step"),
                "Each side a whole process at two run lengths; a step is the difference over the steps between them; "
                "a ratio per alternating round: median (range).", "",
-               "SPAM without K samples: the same run for a scene of the energy alone (the guard's energy, and the pair "
-               "style's energy tally at every sample step, stay).", "",
+               "Three sides say where SPAM's gap to lmp comes from. *Without K samples*: the same run for a scene of "
+               "the energy alone (the guard's energy, and the pair style's energy tally at every sample step, stay). "
+               "*lmp, energy tallied*: plain lmp with its thermo output at SPAM's sample steps, where the pair style "
+               "tallies the energy, as SPAM's run must at every sample: the best rate a run that records the energy "
+               "there can reach. *Threads spinning*: SPAM with LAMMPS's idle OpenMP threads spinning "
+               "(GOMP_SPINCOUNT) instead of sleeping, the package's default for a busy machine (docs/decisions.md, "
+               "Threads).", "",
                "| n | steps | lmp ms/step | SPAM ms/step | SPAM_M ms/step | SPAM / lmp rate | SPAM without K samples / lmp "
-               "rate | SPAM_M / SPAM | whole process lmp / SPAM | imports s | numba s | set-up s | K samples s |",
-               "|---" * 13 + "|"]
+               "rate | lmp, energy tallied / lmp rate | SPAM, threads spinning / lmp rate | SPAM_M / SPAM | "
+               "whole process lmp / SPAM | imports s | numba s | set-up s | K samples s |",
+               "|---" * 15 + "|"]
+
+        def ratio(r, key, range_key):
+            return f"{r[key]:.2f} ({r[range_key][0]:.2f}-{r[range_key][1]:.2f})" if key in r else "-"
+
         for r in speed["per_step"]:
             s_ = r["startup"]
-            no_k = (f"{r['spam_no_k_rate_over_lmp']:.2f} ({r['spam_no_k_rate_range'][0]:.2f}-"
-                    f"{r['spam_no_k_rate_range'][1]:.2f})" if "spam_no_k_rate_over_lmp" in r else "-")
             md.append(f"| {r['n']} | {r['steps']} | {r['step_ms']['lmp']:.2f} | {r['step_ms']['spam']:.2f} | "
-                      f"{r['step_ms']['spam_m']:.2f} | {r['spam_rate_over_lmp']:.2f} ({r['spam_rate_range'][0]:.2f}-"
-                      f"{r['spam_rate_range'][1]:.2f}) | {no_k} | {r['spam_m_over_spam']:.2f} ({r['spam_m_range'][0]:.2f}-"
-                      f"{r['spam_m_range'][1]:.2f}) | {r['whole_process_lmp_over_spam']:.2f} | {s_['imports_s']:.2f} | "
-                      f"{s_['numba_s']:.2f} | {s_['run_s'] - s_['loop_s']:.2f} | {s_['sample_s']:.2f} |")
+                      f"{r['step_ms']['spam_m']:.2f} | {ratio(r, 'spam_rate_over_lmp', 'spam_rate_range')} | "
+                      f"{ratio(r, 'spam_no_k_rate_over_lmp', 'spam_no_k_rate_range')} | "
+                      f"{ratio(r, 'lmp_tally_rate_over_lmp', 'lmp_tally_rate_range')} | "
+                      f"{ratio(r, 'spam_spin_rate_over_lmp', 'spam_spin_rate_range')} | "
+                      f"{ratio(r, 'spam_m_over_spam', 'spam_m_range')} | {r['whole_process_lmp_over_spam']:.2f} | "
+                      f"{s_['imports_s']:.2f} | {s_['numba_s']:.2f} | {s_['run_s'] - s_['loop_s']:.2f} | "
+                      f"{s_['sample_s']:.2f} |")
         md.append("")
     if "spam_vs_lmp" in speed:
         md += ["## SPAM against plain lmp, whole process", "",

@@ -36,6 +36,7 @@ import expansion.api as api
 from expansion.core.problem import Problem
 from expansion.core.scene import Scene
 from expansion.methods.lammps.runner import DECKS
+from expansion.methods.lammps.sampling import sample_steps
 
 BUSY = "import time\nend = time.time() + {seconds}\nx = 0\nwhile time.time() < end:\n    x += 1\n"
 
@@ -73,15 +74,18 @@ def pair_text(row: dict) -> str:
     return f"{row['pair_ratio_median']:.2f} ({row['pair_ratio_min']:.2f}-{row['pair_ratio_max']:.2f})"
 
 
-def lmp_cmd(n: int, t_end: float, dt: float, threads: int, folder: str) -> list[str]:
+def lmp_cmd(n: int, t_end: float, dt: float, threads: int, folder: str, *variables) -> list[str]:
+    """Plain ``lmp`` on the SPAM deck; ``variables``: more ``-var NAME VALUE`` pairs (NAME, VALUE, ...)."""
+    extra = [a for name, value in zip(variables[::2], variables[1::2]) for a in ("-var", name, str(value))]
     return [_exe("lmp"), "-in", str(DECKS / "in.spam"), "-var", "decks", str(DECKS), "-var", "n", str(n),
-            "-var", "t_end", repr(t_end), "-var", "dt", repr(dt), "-var", "threads", str(threads),
+            "-var", "t_end", repr(t_end), "-var", "dt", repr(dt), "-var", "threads", str(threads), *extra,
             "-var", "table_file", f"{folder}/lucy.table", "-log", f"{folder}/log.lammps", "-screen", "none"]
 
 
-def run_cmd(method: str, n: int, t_end: float, folder: str, *flags) -> list[str]:
+def run_cmd(method: str, n: int, t_end: float, folder: str, *flags, name: str | None = None) -> list[str]:
+    """``expansion run`` into ``folder/NAME-n`` (NAME: the method's, unless ``name``)."""
     return [_exe("expansion"), "run", method, "--n", str(n), "--t-end", repr(t_end), "--quiet",
-            "--out", f"{folder}/{method}-{n}", *flags]
+            "--out", f"{folder}/{name or method}-{n}", *flags]
 
 
 NO_K = ("import expansion\nfrom expansion.core.scene import Scene\n"
@@ -257,52 +261,75 @@ def mdanalysis_rates(sizes=(64, 256), frames: int = 6, workers=(1, 2), out=print
     return rows
 
 
+SPIN = "10000"   # GOMP_SPINCOUNT of the per-step bench's spinning side (docs/decisions.md, Threads)
+
+
 def per_step(sizes=(128, 256), lengths=(95.0, 190.0), dt: float = 0.2, threads: int = 2, repeat: int = 3,
              out=print) -> list[dict]:
     """Per step, start-up excluded: plain ``lmp``, ``expansion run spam`` and ``expansion run spam_m``,
-    each timed at two run lengths (whole processes); a step's cost is the difference over the steps
+    each timed at two run lengths (whole processes); a step is the difference over the steps
     between them. ``repeat`` alternating rounds (each round runs every side at both lengths), a ratio
     per round: their median and range. The start-up of ``expansion run spam`` is broken down from the
     longer run's summary (``wall_s`` against ``loop_s`` and ``sample_s``) and a bare import and a
-    first K sample timed in fresh processes."""
+    first K sample timed in fresh processes.
+
+    Three more sides say where SPAM's gap to ``lmp`` comes from: SPAM for a scene of the energy
+    alone (no K samples); plain ``lmp`` with its thermo output at SPAM's sample steps (the pair
+    style tallies the energy on those steps, which SPAM needs at every sample: the rate a run
+    that records the energy there can reach at best); and SPAM with LAMMPS's idle OpenMP threads
+    spinning (``GOMP_SPINCOUNT``) instead of sleeping (the package's default, chosen for a busy
+    machine)."""
     short, long_ = lengths
     steps = round((long_ - short) / dt)
     rows = []
     for n in sizes:
         N = n * n
+        every = sample_steps(Scene.table1(), Problem(n).box("particles"), dt)
+        spin = dict(_env(threads), GOMP_SPINCOUNT=SPIN)
+        spin.pop("OMP_WAIT_POLICY", None)
         with tempfile.TemporaryDirectory(prefix="expansion-step-") as d:
             timed(lmp_cmd(n, 0.0, dt, threads, d), d, _env(threads))     # Lucy's table, untimed
             timed(run_cmd("spam_m", 16, 5.0, d), d)                       # the numba cache, warm
-            walls = {k: {short: [], long_: []} for k in ("lmp", "spam", "spam_m", "spam_no_k")}
+            sides = {  # name -> (command at t_end, environment, folder to clear first)
+                "lmp": (lambda t: lmp_cmd(n, t, dt, threads, d), _env(threads), None),
+                "lmp_tally": (lambda t: lmp_cmd(n, t, dt, threads, d, "thermo_every", every), _env(threads), None),
+                **{m: ((lambda t, m=m: run_cmd(m, n, t, d, "--dt", repr(dt), "--threads", str(threads))),
+                       _env(threads), f"{d}/{m}-{n}") for m in ("spam", "spam_m")},
+                "spam_no_k": (lambda t: no_k_cmd(n, t, dt, threads, d), _env(threads), f"{d}/spam_no_k-{n}"),
+                "spam_spin": (lambda t: run_cmd("spam", n, t, d, "--dt", repr(dt), "--threads", str(threads),
+                                                name="spam_spin"), spin, f"{d}/spam_spin-{n}"),
+            }
+            walls = {k: {short: [], long_: []} for k in sides}
             for _ in range(repeat):
                 for t_end in (short, long_):
-                    walls["lmp"][t_end].append(timed(lmp_cmd(n, t_end, dt, threads, d), d, _env(threads)))
-                    for m in ("spam", "spam_m"):
-                        shutil.rmtree(f"{d}/{m}-{n}", ignore_errors=True)
-                        walls[m][t_end].append(timed(run_cmd(m, n, t_end, d, "--dt", repr(dt), "--threads",
-                                                              str(threads)), d, _env(threads)))
-                    shutil.rmtree(f"{d}/spam_no_k-{n}", ignore_errors=True)
-                    walls["spam_no_k"][t_end].append(timed(no_k_cmd(n, t_end, dt, threads, d), d, _env(threads)))
-            summary = _summary(f"{d}/spam_m-{n}"), _summary(f"{d}/spam-{n}")
+                    for name, (cmd, env, folder) in sides.items():
+                        if folder is not None:
+                            shutil.rmtree(folder, ignore_errors=True)   # inside this TemporaryDirectory
+                        walls[name][t_end].append(timed(cmd(t_end), d, env))
+            spam_sum = _summary(f"{d}/spam-{n}")
         step_s = {k: [(b - a) / steps for a, b in zip(v[short], v[long_])] for k, v in walls.items()}
-        spam_rate = pairwise(step_s["spam"], step_s["lmp"])         # ours / lmp's rate, round by round
-        m_over = pairwise(step_s["spam"], step_s["spam_m"])
-        no_k_rate = pairwise(step_s["spam_no_k"], step_s["lmp"])
-        spam_sum = summary[1]
+        ratios = [  # (key, its range's key, the side whose step is the base, the other side)
+            ("spam_rate_over_lmp", "spam_rate_range", "spam", "lmp"),
+            ("spam_m_over_spam", "spam_m_range", "spam", "spam_m"),
+            ("spam_no_k_rate_over_lmp", "spam_no_k_rate_range", "spam_no_k", "lmp"),
+            ("lmp_tally_rate_over_lmp", "lmp_tally_rate_range", "lmp_tally", "lmp"),
+            ("spam_spin_rate_over_lmp", "spam_spin_rate_range", "spam_spin", "lmp")]
         whole = statistics.median(walls["spam"][long_])
         row = dict(n=n, N=N, dt=dt, threads=threads, lengths=list(lengths), steps=steps, walls=walls,
+                   sample_every_steps=every, spin_count=int(SPIN),
                    step_ms={k: 1e3 * statistics.median(v) for k, v in step_s.items()},
-                   spam_rate_over_lmp=spam_rate["pair_ratio_median"], spam_rate_range=_range(spam_rate),
-                   spam_m_over_spam=m_over["pair_ratio_median"], spam_m_range=_range(m_over),
-                   spam_no_k_rate_over_lmp=no_k_rate["pair_ratio_median"], spam_no_k_rate_range=_range(no_k_rate),
                    whole_process_lmp_over_spam=statistics.median(walls["lmp"][long_]) / whole,
                    startup=dict(process_s=whole, run_s=spam_sum.get("wall_s"), loop_s=spam_sum.get("loop_s"),
                                 sample_s=spam_sum.get("sample_s"), **startup_parts()))
+        for key, range_key, base, other in ratios:
+            r = pairwise(step_s[base], step_s[other])     # other's step / base's: a rate ratio base / other
+            row[key], row[range_key] = r["pair_ratio_median"], _range(r)
         rows.append(row)
         s = row["startup"]
         out(f"speed: per step at n = {n} (t {short:g} -> {long_:g}, {steps} steps): SPAM {row['spam_rate_over_lmp']:.2f} "
             f"of lmp's rate ({row['spam_rate_range'][0]:.2f}-{row['spam_rate_range'][1]:.2f}; without K samples "
-            f"{row['spam_no_k_rate_over_lmp']:.2f}), SPAM_M / SPAM "
+            f"{row['spam_no_k_rate_over_lmp']:.2f}; threads spinning {row['spam_spin_rate_over_lmp']:.2f}; lmp itself "
+            f"with the energy tallied every {every} steps {row['lmp_tally_rate_over_lmp']:.2f}), SPAM_M / SPAM "
             f"{row['spam_m_over_spam']:.2f} ({row['spam_m_range'][0]:.2f}-{row['spam_m_range'][1]:.2f}); whole process "
             f"lmp / spam {row['whole_process_lmp_over_spam']:.2f}; start-up: imports {s['imports_s']:.2f} s, numba "
             f"{s['numba_s']:.2f} s, set-up {s['run_s'] - s['loop_s']:.2f} s, K samples {s['sample_s']:.2f} s in the loop")
