@@ -277,6 +277,7 @@ def speed_md(speed: dict) -> list[str]:
     """Whole-process speed (``--part speed``) and the busy-machine table (``--part busy``)."""
     md = []
     if "per_step" in speed:
+        spin = speed["per_step"][0].get("spin_count")
         md += ["## Per step, start-up excluded", "", measured(speed, "per_step"),
                "Each side a whole process at two run lengths; a step is the difference over the steps between them; "
                "a ratio per alternating round: median (range).", "",
@@ -285,8 +286,8 @@ def speed_md(speed: dict) -> list[str]:
                "*lmp, energy tallied*: plain lmp with its thermo output at SPAM's sample steps, where the pair style "
                "tallies the energy, as SPAM's run must at every sample: the best rate a run that records the energy "
                "there can reach. *Threads spinning*: SPAM with LAMMPS's idle OpenMP threads spinning "
-               "(GOMP_SPINCOUNT) instead of sleeping, the package's default for a busy machine (docs/decisions.md, "
-               "Threads).", "",
+               f"(GOMP_SPINCOUNT{'=' + str(spin) if spin else ''}) before they sleep, instead of sleeping at once "
+               "(the package's default, chosen for a busy machine: docs/decisions.md, Threads).", "",
                "| n | steps | lmp ms/step | SPAM ms/step | SPAM_M ms/step | SPAM / lmp rate | SPAM without K samples / lmp "
                "rate | lmp, energy tallied / lmp rate | SPAM, threads spinning / lmp rate | SPAM_M / SPAM | "
                "whole process lmp / SPAM | imports s | numba s | set-up s | K samples s |",
