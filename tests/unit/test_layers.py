@@ -166,6 +166,15 @@ def test_import_changes_nothing_and_configure_sets_what_the_kernels_need():
     assert _fresh_python(code, OMP_WAIT_POLICY="ACTIVE", NUMBA_THREADING_LAYER="omp")[-3:] == ["ACTIVE", "omp", "True"]
 
 
+def test_a_program_started_as_the_user_would_gets_the_users_environment_not_the_packages_settings():
+    # the benchmarks start plain lmp in runtime.user_environ(): on libgomp's own wait policy, as a
+    # user's lmp runs, unless the user chose one (then it is theirs, and kept)
+    code = ("import expansion\nfrom expansion.core import runtime\nexpansion.configure()\n"
+            "print(runtime.user_environ().get('OMP_WAIT_POLICY', '-'), runtime.user_environ().get('OMP_NUM_THREADS', '-'))\n")
+    assert _fresh_python(code, OMP_NUM_THREADS="2") == ["-", "2"]
+    assert _fresh_python(code, OMP_NUM_THREADS="1", OMP_WAIT_POLICY="ACTIVE") == ["ACTIVE", "1"]
+
+
 def test_a_run_configures_the_process_before_its_first_kernel():
     code = ("import os, numba, expansion\n"
             "from expansion.core import runtime\n"

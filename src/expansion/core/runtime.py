@@ -29,6 +29,7 @@ import os
 import sys
 
 _DONE = False
+_SET: set[str] = set()   # the environment variables configure() set (not the user)
 
 
 class _HoldBackScipy(importlib.abc.MetaPathFinder):
@@ -51,7 +52,9 @@ def configure() -> None:
 
     if "NUMBA_THREADING_LAYER" not in os.environ:
         numba.config.THREADING_LAYER = "workqueue"
-    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+    if "OMP_WAIT_POLICY" not in os.environ:
+        os.environ["OMP_WAIT_POLICY"] = "PASSIVE"
+        _SET.add("OMP_WAIT_POLICY")
     llvmlite.binding.set_option("expansion", "-vectorize-memory-check-threshold=1024")
     if "numba.np.arraymath" not in sys.modules and "scipy.linalg" not in sys.modules:
         finder = _HoldBackScipy()
@@ -64,3 +67,10 @@ def configure() -> None:
 
 def configured() -> bool:
     return _DONE
+
+
+def user_environ() -> dict:
+    """This process's environment without what :func:`configure` set: the one to start another
+    program in as the user would (plain ``lmp`` in a benchmark runs on libgomp's own defaults, not
+    on this package's; an ``expansion`` child configures itself)."""
+    return {k: v for k, v in os.environ.items() if k not in _SET}

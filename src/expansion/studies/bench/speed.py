@@ -33,6 +33,7 @@ import time
 from pathlib import Path
 
 import expansion.api as api
+from expansion.core import runtime
 from expansion.core.problem import Problem
 from expansion.core.scene import Scene
 from expansion.methods.lammps.runner import DECKS
@@ -100,7 +101,9 @@ def no_k_cmd(n: int, t_end: float, dt: float, threads: int, folder: str) -> list
 
 
 def _env(threads: int) -> dict:
-    return dict(os.environ, OMP_NUM_THREADS=str(max(1, threads)))
+    """A child's environment: the user's (plain ``lmp`` on libgomp's defaults, not on the settings
+    ``configure()`` gave this process) with ``threads`` OpenMP threads."""
+    return dict(runtime.user_environ(), OMP_NUM_THREADS=str(max(1, threads)))
 
 
 def spam_vs_lmp(sizes=(64, 128, 256), dt: float = 0.2, threads: int = 2, repeat: int = 3, out=print) -> list[dict]:

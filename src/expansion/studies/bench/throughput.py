@@ -40,6 +40,7 @@ from pathlib import Path
 import numba
 import numpy as np
 
+from expansion.core import runtime
 from expansion.core.problem import Problem
 from expansion.core.scene import Scene
 from expansion.methods.lammps.decks import deck_variables, write_data
@@ -103,7 +104,7 @@ def lmp_binary(n: int, steps: int, dt: float = 0.05, threads: int = 2) -> dict:
         cmd = [lmp_executable(), "-in", str(DECKS / "in.spam"), "-log", f"{d}/log.lammps", "-screen", "none", "-nocite"]
         for k, val in v.items():
             cmd += ["-var", k, str(val)]
-        env = dict(os.environ, OMP_NUM_THREADS=str(max(1, threads)))
+        env = dict(runtime.user_environ(), OMP_NUM_THREADS=str(max(1, threads)))   # lmp on libgomp's defaults
         subprocess.run(cmd, cwd=d, env=env, check=True, capture_output=True, text=True)
         return parse_lammps_log(Path(d, "log.lammps").read_text())
 
