@@ -57,6 +57,13 @@ def _integer(s: str) -> int:
         raise argparse.ArgumentTypeError(f"expected an integer, got {s!r}") from None
 
 
+def _at_least_one(s: str) -> int:
+    k = _integer(s)
+    if k < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {s!r}")
+    return k
+
+
 def _names(text: str) -> tuple:
     """Comma-separated method names, each checked (an unknown or broken one: one line, exit 2)."""
     names = tuple(n for n in text.split(",") if n)
@@ -257,6 +264,8 @@ def _add_bench(sub) -> None:
                     "dask worker processes on 127.0.0.1, back to back")
     bn.add_argument("--quick", action="store_true",
                     help="only the points that take seconds (N <= 32^2, V <= 48^2) and small throughput sizes")
+    bn.add_argument("--rounds", type=_at_least_one, default=3, metavar="K",
+                    help="per-step: alternating rounds, each a ratio; the page gives their median and range [3]")
     bn.add_argument("--force", action="store_true", help="rerun sweep points whose results exist")
     bn.add_argument("--rerun", default="", metavar="METHODS",
                     help="comma-separated methods whose sweep points run again (the others are reused), e.g. "
@@ -412,7 +421,8 @@ def cmd_bench(args) -> int:
         return EXIT_OK
     rerun = tuple(m for m in args.rerun.split(",") if m)
     report = run_bench(args.root, part=args.part, quick=args.quick, force=args.force, report_only=args.report_only,
-                       stale=args.reuse_stale, rerun=rerun, methods=_names(args.methods), scheduler=args.scheduler)
+                       stale=args.reuse_stale, rerun=rerun, methods=_names(args.methods), scheduler=args.scheduler,
+                       rounds=args.rounds)
     print(f"report: {report}")
     return EXIT_OK
 

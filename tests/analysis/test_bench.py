@@ -111,6 +111,10 @@ def test_cli_bench_report_without_results_is_one_line(tmp_path):
     out = subprocess.run([sys.executable, "-m", "expansion.cli", "bench", "--part", "nonsense"],
                          capture_output=True, text=True)
     assert out.returncode == 2 and out.stderr.count("\n") == 1
+    out = subprocess.run([sys.executable, "-m", "expansion.cli", "bench", "--part", "per-step", "--rounds", "0",
+                          "--root", str(tmp_path)], capture_output=True, text=True)
+    assert out.returncode == 2 and out.stderr.count("\n") == 1 and "--rounds" in out.stderr
+    assert not (tmp_path / "bench").exists()
 
 
 def test_an_interrupted_reference_level_continues_from_its_checkpoint(tmp_path):

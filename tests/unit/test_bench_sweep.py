@@ -213,9 +213,10 @@ def test_the_per_step_table_shows_the_sides_that_split_spams_gap_and_a_dash_for_
                startup=dict(imports_s=0.45, numba_s=0.2, run_s=5.0, loop_s=4.8, sample_s=0.6),
                spam_no_k_rate_over_lmp=0.9, spam_no_k_rate_range=[0.85, 0.95],
                lmp_tally_rate_over_lmp=0.94, lmp_tally_rate_range=[0.9, 0.97],
-               spam_spin_rate_over_lmp=0.86, spam_spin_rate_range=[0.8, 0.93])
+               spam_spin_rate_over_lmp=0.86, spam_spin_rate_range=[0.8, 0.93], rounds=5, spin_count=10000)
     old = {k: v for k, v in row.items() if not k.startswith(("spam_no_k", "lmp_tally", "spam_spin"))}   # before the sides
     md = "\n".join(bench_report.speed_md({"per_step": [row, dict(old, n=256)]}))
+    assert "a ratio per alternating round (5 rounds)" in md and "GOMP_SPINCOUNT=10000" in md
     assert ("| 128 | 475 | 4.00 | 5.00 | 7.50 | 0.80 (0.70-0.90) | 0.90 (0.85-0.95) | 0.94 (0.90-0.97) | "
             "0.86 (0.80-0.93) | 1.50 (1.40-1.60) | 0.70 | 0.45 | 0.20 | 0.20 | 0.60 |") in md
     assert "| 256 | 475 | 4.00 | 5.00 | 7.50 | 0.80 (0.70-0.90) | - | - | - | 1.50 (1.40-1.60) | 0.70 |" in md

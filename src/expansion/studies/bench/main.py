@@ -17,20 +17,20 @@ from expansion.studies.bench.viscosity import run_viscosity
 
 def run_bench(root: str = "results", part: str = "all", quick: bool = False, force: bool = False,
               report_only: bool = False, stale: bool = False, rerun: tuple = (), methods: tuple = (),
-              scheduler: str | None = None):
+              scheduler: str | None = None, rounds: int = 3):
     """Run the requested parts (``sweep``, ``throughput``, ``viscosity``, ``speed``, ``mdanalysis`` (the
     last of speed's measurements alone), ``busy``, ``defaults`` (the particle time step and cadence), ``cfl`` (Lagrange's CFL number), ``trajectory`` (the dump and H5MD
     paths against the in-situ history), ``cluster`` (Table I on
     the process pool against Dask; not part of ``all``) or ``all``)
-    and write BENCH.md; its path."""
+    and write BENCH.md; its path. ``rounds``: the per-step measurement's alternating rounds."""
     if not report_only:
         if part in ("all", "speed"):   # each measurement saved as it finishes: a later failure keeps it
-            for key, measure in (("per_step", speed.per_step), ("spam_vs_lmp", speed.spam_vs_lmp),
+            for key, measure in (("per_step", lambda: speed.per_step(repeat=rounds)), ("spam_vs_lmp", speed.spam_vs_lmp),
                                  ("spam_m_vs_spam", speed.spam_m_vs_spam),
                                  ("cold_start", speed.cold_start), ("skin", speed.skin_scan)):
                 save_speed(root, {key: measure()})
         if part == "per-step":
-            save_speed(root, dict(per_step=speed.per_step()))
+            save_speed(root, dict(per_step=speed.per_step(repeat=rounds)))
         if part in ("all", "speed", "mdanalysis"):
             save_speed(root, dict(mdanalysis=speed.mdanalysis_rates()))
         if part in ("all", "trajectory"):

@@ -277,10 +277,10 @@ def speed_md(speed: dict) -> list[str]:
     """Whole-process speed (``--part speed``) and the busy-machine table (``--part busy``)."""
     md = []
     if "per_step" in speed:
-        spin = speed["per_step"][0].get("spin_count")
+        spin, rounds = speed["per_step"][0].get("spin_count"), speed["per_step"][0].get("rounds")
         md += ["## Per step, start-up excluded", "", measured(speed, "per_step"),
                "Each side a whole process at two run lengths; a step is the difference over the steps between them; "
-               "a ratio per alternating round: median (range).", "",
+               f"a ratio per alternating round{f' ({rounds} rounds)' if rounds else ''}: median (range).", "",
                "Three sides say where SPAM's gap to lmp comes from. *Without K samples*: the same run for a scene of "
                "the energy alone (the guard's energy, and the pair style's energy tally at every sample step, stay). "
                "*lmp, energy tallied*: plain lmp with its thermo output at SPAM's sample steps, where the pair style "

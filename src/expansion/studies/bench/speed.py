@@ -319,7 +319,7 @@ def per_step(sizes=(128, 256), lengths=(95.0, 190.0), dt: float = 0.2, threads: 
             ("spam_spin_rate_over_lmp", "spam_spin_rate_range", "spam_spin", "lmp")]
         whole = statistics.median(walls["spam"][long_])
         row = dict(n=n, N=N, dt=dt, threads=threads, lengths=list(lengths), steps=steps, walls=walls,
-                   sample_every_steps=every, spin_count=int(SPIN),
+                   rounds=repeat, sample_every_steps=every, spin_count=int(SPIN),
                    step_ms={k: 1e3 * statistics.median(v) for k, v in step_s.items()},
                    whole_process_lmp_over_spam=statistics.median(walls["lmp"][long_]) / whole,
                    startup=dict(process_s=whole, run_s=spam_sum.get("wall_s"), loop_s=spam_sum.get("loop_s"),
