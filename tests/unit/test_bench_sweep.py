@@ -220,3 +220,14 @@ def test_the_per_step_table_shows_the_sides_that_split_spams_gap_and_a_dash_for_
     assert ("| 128 | 475 | 4.00 | 5.00 | 7.50 | 0.80 (0.70-0.90) | 0.90 (0.85-0.95) | 0.94 (0.90-0.97) | "
             "0.86 (0.80-0.93) | 1.50 (1.40-1.60) | 0.70 | 0.45 | 0.20 | 0.20 | 0.60 |") in md
     assert "| 256 | 475 | 4.00 | 5.00 | 7.50 | 0.80 (0.70-0.90) | - | - | - | 1.50 (1.40-1.60) | 0.70 |" in md
+
+
+def test_every_timed_run_of_the_speed_benches_writes_a_new_folder_so_none_is_deleted(tmp_path):
+    from expansion.studies.bench import speed
+
+    outs = [c[c.index("--out") + 1] for c in (speed.run_cmd("spam", 16, 1.0, str(tmp_path)),
+                                                  speed.run_cmd("spam", 16, 1.0, str(tmp_path)))]
+    code = speed.no_k_cmd(16, 1.0, 0.2, 1, str(tmp_path))[-1]
+    outs.append(code.split("out=")[1].split(",")[0].strip("'"))
+    assert len(set(outs)) == 3 and all(o.startswith(f"{tmp_path}/") for o in outs)
+    assert speed.run_cmd("spam", 16, 1.0, str(tmp_path), name="mine")[-1] == f"{tmp_path}/mine"

@@ -22,6 +22,7 @@ median and range say how far one run's ratio can be trusted on a machine whose s
 """
 from __future__ import annotations
 
+import itertools
 import json
 import os
 import shutil
@@ -83,10 +84,15 @@ def lmp_cmd(n: int, t_end: float, dt: float, threads: int, folder: str, *variabl
             "-var", "table_file", f"{folder}/lucy.table", "-log", f"{folder}/log.lammps", "-screen", "none"]
 
 
+_RUNS = itertools.count()   # numbers the results folders of the timed runs: each run writes a new one
+
+
 def run_cmd(method: str, n: int, t_end: float, folder: str, *flags, name: str | None = None) -> list[str]:
-    """``expansion run`` into ``folder/NAME-n`` (NAME: the method's, unless ``name``)."""
+    """``expansion run`` into the new folder ``folder/NAME`` (default ``METHOD-n-K``, K counting this
+    process's runs): no timed run replaces, and no bench deletes, an earlier run's folder; the
+    benches' TemporaryDirectory goes with all of them."""
     return [_exe("expansion"), "run", method, "--n", str(n), "--t-end", repr(t_end), "--quiet",
-            "--out", f"{folder}/{name or method}-{n}", *flags]
+            "--out", f"{folder}/{name or f'{method}-{n}-{next(_RUNS)}'}", *flags]
 
 
 NO_K = ("import expansion\nfrom expansion.core.scene import Scene\n"
@@ -97,7 +103,8 @@ NO_K = ("import expansion\nfrom expansion.core.scene import Scene\n"
 def no_k_cmd(n: int, t_end: float, dt: float, threads: int, folder: str) -> list[str]:
     """``expansion run spam`` as it is, but for a scene of the energy alone: no K samples (the guard's
     energy, and with it the pair style's energy tally at every sample step, stay)."""
-    return [sys.executable, "-c", NO_K.format(n=n, t_end=t_end, out=f"{folder}/spam_no_k-{n}", dt=dt, threads=threads)]
+    out = f"{folder}/spam_no_k-{n}-{next(_RUNS)}"   # a new folder each call, as run_cmd's
+    return [sys.executable, "-c", NO_K.format(n=n, t_end=t_end, out=out, dt=dt, threads=threads)]
 
 
 def _env(threads: int) -> dict:
@@ -117,7 +124,6 @@ def spam_vs_lmp(sizes=(64, 128, 256), dt: float = 0.2, threads: int = 2, repeat:
             timed(lmp_cmd(n, 0.0, dt, threads, d), d, _env(threads))    # writes Lucy's table, untimed
             for _ in range(repeat):   # alternate, so a change of the machine's load hits both
                 walls["lmp"].append(timed(lmp_cmd(n, t_end, dt, threads, d), d, _env(threads)))
-                shutil.rmtree(f"{d}/spam-{n}", ignore_errors=True)
                 walls["expansion"].append(timed(run_cmd("spam", n, t_end, d, "--dt", repr(dt), "--threads",
                                                          str(threads)), d, _env(threads)))
         lmp, ours = min(walls["lmp"]), min(walls["expansion"])
@@ -143,7 +149,6 @@ def spam_m_vs_spam(sizes=(64, 128, 256), dt: float = 0.2, repeat: int = 3, out=p
             walls = {"spam": [], "spam_m": []}
             for _ in range(repeat):
                 for m in ("spam", "spam_m"):
-                    shutil.rmtree(f"{d}/{m}-{n}", ignore_errors=True)
                     walls[m].append(timed(run_cmd(m, n, t_end, d, "--dt", repr(dt)), d))
         a, b = min(walls["spam"]), min(walls["spam_m"])
         rows.append(dict(n=n, dt=dt, steps=steps, t_end=t_end, spam_s=a, spam_m_s=b,
@@ -165,7 +170,6 @@ def cold_start(n: int = 64, t_end_tau: float = 0.5, out=print) -> list[dict]:
             env = dict(os.environ, NUMBA_CACHE_DIR=f"{d}/numba-cache")
             walls = []
             for _ in range(2):
-                shutil.rmtree(f"{d}/{method}-{n}", ignore_errors=True)
                 walls.append(timed(run_cmd(method, n, t_end_tau * L, d), d, env))
         rows.append(dict(method=method, n=n, t_end=t_end_tau * L, cold_s=walls[0], warm_s=walls[1],
                          compile_s=walls[0] - walls[1]))
@@ -187,7 +191,6 @@ def skin_scan(n: int = 128, skins=(0.5, 1.0, 2.0, 3.0), dt: float = 0.2, repeat:
                       for _ in range(repeat))
             walls = []
             for _ in range(repeat):
-                shutil.rmtree(f"{d}/spam_m-{n}", ignore_errors=True)
                 walls.append(timed(run_cmd("spam_m", n, t_end, d, "--dt", repr(dt), "--skin", repr(skin)), d))
             rows.append(dict(n=n, dt=dt, skin=skin, spam_lmp_s=lmp, spam_m_s=min(walls)))
             out(f"speed: skin {skin}: SPAM (lmp) {lmp:.2f} s, SPAM_M {min(walls):.2f} s (n = {n}, dt = {dt}, t = {t_end:.4g})")
@@ -225,7 +228,6 @@ def busy(n: int = 64, repeat: int = 3, out=print) -> list[dict]:
                 for _ in range(repeat):
                     hog = subprocess.Popen([sys.executable, "-c", BUSY.format(seconds=600)]) if load else None
                     try:
-                        shutil.rmtree(f"{d}/{method}-{n}", ignore_errors=True)
                         walls.append(timed(run_cmd(method, n, t_end, d, "--threads", str(threads)), d,
                                             _env_for(threads, policy, layer)))
                     finally:
@@ -293,23 +295,23 @@ def per_step(sizes=(128, 256), lengths=(95.0, 190.0), dt: float = 0.2, threads: 
         with tempfile.TemporaryDirectory(prefix="expansion-step-") as d:
             timed(lmp_cmd(n, 0.0, dt, threads, d), d, _env(threads))     # Lucy's table, untimed
             timed(run_cmd("spam_m", 16, 5.0, d), d)                       # the numba cache, warm
-            sides = {  # name -> (command at t_end, environment, folder to clear first)
-                "lmp": (lambda t: lmp_cmd(n, t, dt, threads, d), _env(threads), None),
-                "lmp_tally": (lambda t: lmp_cmd(n, t, dt, threads, d, "thermo_every", every), _env(threads), None),
+            sides = {  # name -> (command at t_end, environment)
+                "lmp": (lambda t: lmp_cmd(n, t, dt, threads, d), _env(threads)),
+                "lmp_tally": (lambda t: lmp_cmd(n, t, dt, threads, d, "thermo_every", every), _env(threads)),
                 **{m: ((lambda t, m=m: run_cmd(m, n, t, d, "--dt", repr(dt), "--threads", str(threads))),
-                       _env(threads), f"{d}/{m}-{n}") for m in ("spam", "spam_m")},
-                "spam_no_k": (lambda t: no_k_cmd(n, t, dt, threads, d), _env(threads), f"{d}/spam_no_k-{n}"),
-                "spam_spin": (lambda t: run_cmd("spam", n, t, d, "--dt", repr(dt), "--threads", str(threads),
-                                                name="spam_spin"), spin, f"{d}/spam_spin-{n}"),
+                       _env(threads)) for m in ("spam", "spam_m")},
+                "spam_no_k": (lambda t: no_k_cmd(n, t, dt, threads, d), _env(threads)),
+                "spam_spin": (lambda t: run_cmd("spam", n, t, d, "--dt", repr(dt), "--threads", str(threads)), spin),
             }
             walls = {k: {short: [], long_: []} for k in sides}
             for _ in range(repeat):
                 for t_end in (short, long_):
-                    for name, (cmd, env, folder) in sides.items():
-                        if folder is not None:
-                            shutil.rmtree(folder, ignore_errors=True)   # inside this TemporaryDirectory
-                        walls[name][t_end].append(timed(cmd(t_end), d, env))
-            spam_sum = _summary(f"{d}/spam-{n}")
+                    for name, (cmd, env) in sides.items():
+                        argv = cmd(t_end)
+                        walls[name][t_end].append(timed(argv, d, env))
+                        if name == "spam":
+                            spam_out = argv[argv.index("--out") + 1]   # the last is a long run's
+            spam_sum = _summary(spam_out)
         step_s = {k: [(b - a) / steps for a, b in zip(v[short], v[long_])] for k, v in walls.items()}
         ratios = [  # (key, its range's key, the side whose step is the base, the other side)
             ("spam_rate_over_lmp", "spam_rate_range", "spam", "lmp"),

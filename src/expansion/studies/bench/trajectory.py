@@ -70,10 +70,10 @@ def measure(cases=CASES, every: float = EVERY, out=print) -> list[dict]:
         with tempfile.TemporaryDirectory(prefix="expansion-trajectory-") as d:
             d = Path(d)
             insitu = timed(run_cmd("spam", n, t_end, str(d)), str(d))
-            shutil.rmtree(d / f"spam-{n}")
             for fmt, name in FILES.items():
-                run = timed(run_cmd("spam", n, t_end, str(d), "--dump-every", repr(every), "--dump-format", fmt), str(d))
-                folder = d / f"spam-{n}"
+                folder = d / f"spam-{n}-{fmt}"     # a new folder for each run: none is replaced or deleted
+                run = timed(run_cmd("spam", n, t_end, str(d), "--dump-every", repr(every), "--dump-format", fmt,
+                                    name=folder.name), str(d))
                 traj = folder / name
                 t0 = time.perf_counter()
                 res = ke_history(traj, 0.2, p.h, L=L)
@@ -96,5 +96,4 @@ def measure(cases=CASES, every: float = EVERY, out=print) -> list[dict]:
                     f"ke_history {row['ke_history_s_per_frame']:.3f} s/frame ({row['over_bare']:.2f} x MDAnalysis's bare "
                     f"read, {row['bare_s_per_frame']:.3f} s/frame), {row['bytes_per_frame'] / 1e3:.0f} kB/frame, "
                     f"pipeline {row['pipeline_s']:.1f} s = {row['pipeline_over_insitu']:.2f} x in-situ")
-                shutil.rmtree(folder)
     return rows
