@@ -107,7 +107,7 @@ def no_k_cmd(n: int, t_end: float, dt: float, threads: int, folder: str) -> list
     return [sys.executable, "-c", NO_K.format(n=n, t_end=t_end, out=out, dt=dt, threads=threads)]
 
 
-def _env(threads: int) -> dict:
+def child_env(threads: int) -> dict:
     """A child's environment: the user's (plain ``lmp`` on libgomp's defaults, not on the settings
     ``configure()`` gave this process) with ``threads`` OpenMP threads."""
     return dict(runtime.user_environ(), OMP_NUM_THREADS=str(max(1, threads)))
@@ -121,11 +121,11 @@ def spam_vs_lmp(sizes=(64, 128, 256), dt: float = 0.2, threads: int = 2, repeat:
         N = n * n
         with tempfile.TemporaryDirectory(prefix="expansion-speed-") as d:
             walls = {"lmp": [], "expansion": []}
-            timed(lmp_cmd(n, 0.0, dt, threads, d), d, _env(threads))    # writes Lucy's table, untimed
+            timed(lmp_cmd(n, 0.0, dt, threads, d), d, child_env(threads))    # writes Lucy's table, untimed
             for _ in range(repeat):   # alternate, so a change of the machine's load hits both
-                walls["lmp"].append(timed(lmp_cmd(n, t_end, dt, threads, d), d, _env(threads)))
+                walls["lmp"].append(timed(lmp_cmd(n, t_end, dt, threads, d), d, child_env(threads)))
                 walls["expansion"].append(timed(run_cmd("spam", n, t_end, d, "--dt", repr(dt), "--threads",
-                                                         str(threads)), d, _env(threads)))
+                                                         str(threads)), d, child_env(threads)))
         lmp, ours = min(walls["lmp"]), min(walls["expansion"])
         row = dict(n=n, N=N, steps=steps, t_end=t_end, lmp_s=lmp, expansion_s=ours,
                    lmp_atom_steps_per_s=N * steps / lmp, expansion_atom_steps_per_s=N * steps / ours,
@@ -187,7 +187,7 @@ def skin_scan(n: int = 128, skins=(0.5, 1.0, 2.0, 3.0), dt: float = 0.2, repeat:
     with tempfile.TemporaryDirectory(prefix="expansion-skin-") as d:
         timed(run_cmd("spam_m", 16, 5.0, d), d)
         for skin in skins:
-            lmp = min(timed(lmp_cmd(n, t_end, dt, 2, d) + ["-var", "skin", repr(skin)], d, _env(2))
+            lmp = min(timed(lmp_cmd(n, t_end, dt, 2, d) + ["-var", "skin", repr(skin)], d, child_env(2))
                       for _ in range(repeat))
             walls = []
             for _ in range(repeat):
@@ -198,7 +198,7 @@ def skin_scan(n: int = 128, skins=(0.5, 1.0, 2.0, 3.0), dt: float = 0.2, repeat:
 
 
 def _env_for(threads: int, policy: str | None, layer: str | None) -> dict:
-    env = _env(threads)
+    env = child_env(threads)
     for key, value in (("OMP_WAIT_POLICY", policy), ("NUMBA_THREADING_LAYER", layer)):
         if value is None:
             env.pop(key, None)        # the package's default (expansion/__init__.py), not this process's
@@ -290,17 +290,17 @@ def per_step(sizes=(128, 256), lengths=(95.0, 190.0), dt: float = 0.2, threads: 
     for n in sizes:
         N = n * n
         every = sample_steps(Scene.table1(), Problem(n).box("particles"), dt)
-        spin = dict(_env(threads), GOMP_SPINCOUNT=SPIN)
+        spin = dict(child_env(threads), GOMP_SPINCOUNT=SPIN)
         spin.pop("OMP_WAIT_POLICY", None)
         with tempfile.TemporaryDirectory(prefix="expansion-step-") as d:
-            timed(lmp_cmd(n, 0.0, dt, threads, d), d, _env(threads))     # Lucy's table, untimed
+            timed(lmp_cmd(n, 0.0, dt, threads, d), d, child_env(threads))     # Lucy's table, untimed
             timed(run_cmd("spam_m", 16, 5.0, d), d)                       # the numba cache, warm
             sides = {  # name -> (command at t_end, environment)
-                "lmp": (lambda t: lmp_cmd(n, t, dt, threads, d), _env(threads)),
-                "lmp_tally": (lambda t: lmp_cmd(n, t, dt, threads, d, "thermo_every", every), _env(threads)),
+                "lmp": (lambda t: lmp_cmd(n, t, dt, threads, d), child_env(threads)),
+                "lmp_tally": (lambda t: lmp_cmd(n, t, dt, threads, d, "thermo_every", every), child_env(threads)),
                 **{m: ((lambda t, m=m: run_cmd(m, n, t, d, "--dt", repr(dt), "--threads", str(threads))),
-                       _env(threads)) for m in ("spam", "spam_m")},
-                "spam_no_k": (lambda t: no_k_cmd(n, t, dt, threads, d), _env(threads)),
+                       child_env(threads)) for m in ("spam", "spam_m")},
+                "spam_no_k": (lambda t: no_k_cmd(n, t, dt, threads, d), child_env(threads)),
                 "spam_spin": (lambda t: run_cmd("spam", n, t, d, "--dt", repr(dt), "--threads", str(threads)), spin),
             }
             walls = {k: {short: [], long_: []} for k in sides}

@@ -40,13 +40,13 @@ from pathlib import Path
 import numba
 import numpy as np
 
-from expansion.core import runtime
 from expansion.core.problem import Problem
 from expansion.core.scene import Scene
 from expansion.methods.lammps.decks import deck_variables, write_data
 from expansion.methods.lammps.runner import DECKS
 from expansion.methods.lammps.runner import LammpsSession
 from expansion.studies.bench import baselines
+from expansion.studies.bench.speed import child_env
 from expansion.api import run
 from expansion.methods.euler import kernels as euler_kernels
 from expansion.methods.euler import EulerSolver
@@ -104,7 +104,7 @@ def lmp_binary(n: int, steps: int, dt: float = 0.05, threads: int = 2) -> dict:
         cmd = [lmp_executable(), "-in", str(DECKS / "in.spam"), "-log", f"{d}/log.lammps", "-screen", "none", "-nocite"]
         for k, val in v.items():
             cmd += ["-var", k, str(val)]
-        env = dict(runtime.user_environ(), OMP_NUM_THREADS=str(max(1, threads)))   # lmp on libgomp's defaults
+        env = child_env(threads)   # lmp on libgomp's defaults, as a user's
         subprocess.run(cmd, cwd=d, env=env, check=True, capture_output=True, text=True)
         return parse_lammps_log(Path(d, "log.lammps").read_text())
 
