@@ -255,11 +255,13 @@ def _add_bench(sub) -> None:
                         "Writes results/bench/bench.csv, throughput.json, pareto.png and BENCH.md. Finished points "
                         "of the same code are reused.")
     bn.add_argument("--root", default="results", help="results folder [results]")
-    bn.add_argument("--part", choices=("all", "sweep", "throughput", "viscosity", "speed", "mdanalysis", "busy", "defaults", "cfl", "trajectory", "per-step", "cluster"),
+    bn.add_argument("--part", choices=("all", "sweep", "throughput", "viscosity", "speed", "mdanalysis", "busy", "defaults", "cfl", "trajectory", "per-step", "step-parts", "cluster"),
                     default="all",
                     help="what to measure [all]; defaults: the particle time step and cadence; cfl: Lagrange's CFL number; "
                     "trajectory: the text dump and the H5MD file against the in-situ K(t), at 16 384 and 65 536 atoms; "
-                    "per-step (also in speed): SPAM against plain lmp and SPAM_M against SPAM per step, start-up excluded; "
+                    "per-step (also in speed): SPAM against plain lmp and SPAM_M against SPAM per step, start-up excluded, "
+                    "and step-parts; step-parts: where SPAM's step goes (LAMMPS, the hook, the energy tally, the samples, "
+                    "K), one process per wait policy, the sides taking turns; "
                     "cluster (not in all): Table I (--quick: its quick rows) on the process pool, a Dask LocalCluster and two "
                     "dask worker processes on 127.0.0.1, back to back")
     bn.add_argument("--quick", action="store_true",

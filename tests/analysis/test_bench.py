@@ -15,6 +15,7 @@ from expansion.core.scene import Scene
 from expansion.studies import reference_study
 from expansion.studies.bench import advise as advise_mod
 from expansion.studies.bench import report as bench_report
+from expansion.studies.bench import step_parts
 from expansion.studies.bench import sweep as bench_sweep
 from expansion.studies.bench import throughput
 
@@ -101,6 +102,29 @@ def test_lammps_log_parser_reads_loop_time_and_sections():
     assert out["sections"] == {"Pair": 1.2, "Neigh": 0.1}
     with pytest.raises(ValueError, match="Loop time"):
         throughput.parse_lammps_log("nothing here")
+
+
+@pytest.mark.lammps
+def test_the_step_parts_sides_do_what_they_are_named_for_the_same_steps():
+    """Each policy's child ran every side to the same step; the hook was called at every sample step
+    except on LAMMPS alone's side, only the sampling sides sampled, and only the scene's side evaluated
+    K, at every k_every-th sample; the page shows a row per policy."""
+    rounds, steps = 1, 8
+    rows = step_parts.measure(sizes=(16,), rounds=rounds, steps=steps, out=lambda *a: None)
+    assert len({r["policy"] for r in rows}) == 2
+    for r in rows:
+        every, total = r["sample_every_steps"], (rounds + 1) * steps
+        assert set(r["ended_at_step"].values()) == {total}
+        c = {k: v for k, v in r["sides"].items()}
+        calls = total // every
+        assert c["lammps"]["calls"] == 0 and c["lammps"]["rate_over_lammps"] == 1.0
+        assert c["hook"]["calls"] == calls and c["hook"]["samples"] == 0
+        assert c["energy"]["samples"] == calls and c["energy"]["k"] == 0
+        assert c["samples"]["samples"] == calls and c["samples"]["k"] == 0
+        assert c["scene"]["samples"] == calls and c["scene"]["k"] == calls // r["k_every"] > 0
+        assert all(v["ms_per_step"] > 0 for v in c.values())
+    page = "\n".join(bench_report.step_parts_md(dict(step_parts=rows)))
+    assert all(f"| 16 | {r['policy']} | {steps} |" in page for r in rows)
 
 
 def test_cli_bench_report_without_results_is_one_line(tmp_path):

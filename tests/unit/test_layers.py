@@ -20,6 +20,7 @@ DOWN_TO_METHODS = {  # studies that measure the methods' own kernels and LAMMPS 
     "expansion.studies.bench.speed": "times plain lmp on the package's own deck (its path)",
     "expansion.studies.bench.throughput": "times the compiled kernels alone and the LAMMPS session against lmp",
     "expansion.studies.bench.defaults": "drives LAMMPS sessions directly to time pair styles",
+    "expansion.studies.bench.step_parts": "runs SPAM's LAMMPS sessions and samplers side by side, one part added at a time",
     "expansion.studies.lagrange_failure": "steps the Lagrange solver by hand to read each step's per-zone heating",
 }
 LOCAL_OK = {  # (module, imported) -> why the import waits for its function

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from expansion.core.provenance import git, machine, versions
 from expansion.core.record import atomic_write, to_json
-from expansion.studies.bench import cluster, defaults, speed, trajectory
+from expansion.studies.bench import cluster, defaults, speed, step_parts, trajectory
 from expansion.studies.bench.report import write_report
 from expansion.studies.bench.sweep import run_sweep
 from expansion.studies.bench.throughput import run_throughput
@@ -19,7 +19,8 @@ def run_bench(root: str = "results", part: str = "all", quick: bool = False, for
               report_only: bool = False, stale: bool = False, rerun: tuple = (), methods: tuple = (),
               scheduler: str | None = None, rounds: int = 3):
     """Run the requested parts (``sweep``, ``throughput``, ``viscosity``, ``speed``, ``mdanalysis`` (the
-    last of speed's measurements alone), ``busy``, ``defaults`` (the particle time step and cadence), ``cfl`` (Lagrange's CFL number), ``trajectory`` (the dump and H5MD
+    last of speed's measurements alone), ``busy``, ``defaults`` (the particle time step and cadence), ``cfl`` (Lagrange's CFL number), ``step-parts`` (where SPAM's step goes, inside one process;
+    also in ``per-step``), ``trajectory`` (the dump and H5MD
     paths against the in-situ history), ``cluster`` (Table I on
     the process pool against Dask; not part of ``all``) or ``all``)
     and write BENCH.md; its path. ``rounds``: the per-step measurement's alternating rounds."""
@@ -31,6 +32,8 @@ def run_bench(root: str = "results", part: str = "all", quick: bool = False, for
                 save_speed(root, {key: measure()})
         if part == "per-step":
             save_speed(root, dict(per_step=speed.per_step(repeat=rounds)))
+        if part in ("all", "speed", "per-step", "step-parts"):
+            save_speed(root, dict(step_parts=step_parts.measure()))
         if part in ("all", "speed", "mdanalysis"):
             save_speed(root, dict(mdanalysis=speed.mdanalysis_rates()))
         if part in ("all", "trajectory"):

@@ -273,6 +273,30 @@ def measured(speed: dict, key: str) -> str:
     return f"Measured by `{m.get('command')}` at commit {m.get('commit')}{dirty}, {m.get('date')}."
 
 
+def step_parts_md(speed: dict) -> list[str]:
+    """The in-process decomposition of SPAM's step (``--part step-parts``)."""
+    rows = speed["step_parts"]
+    md = ["## Where SPAM's step goes, inside one process", "", measured(speed, "step_parts"),
+          "One process per wait policy holds a LAMMPS session per side on the same lattice and runs them in turn, "
+          f"{rows[0]['rounds']} rounds; each side adds one thing to the one before, and each cell is its rate against "
+          "LAMMPS alone in the same round: median (quartiles). *LAMMPS alone*: the deck as plain lmp runs it. "
+          "*Hook*: the in-run hook at every sample step, doing nothing. *Energy*: the pair style's energy tally on the "
+          "sample steps, read there. *Samples*: SPAM's samples without K. *K*: K at every k-th sample, the Table I "
+          "scene's samples (without the extra ones around K's turns).", "",
+          "| n | idle OpenMP threads | steps a run | LAMMPS alone ms/step | + hook | + energy | + samples | + K (the scene) "
+          "| K evaluated |", "|---" * 9 + "|"]
+
+    def cell(v):
+        return f"{v['rate_over_lammps']:.3f} ({v['rate_quartiles'][0]:.3f}-{v['rate_quartiles'][1]:.3f})"
+
+    for r in rows:
+        s_ = r["sides"]
+        md.append(f"| {r['n']} | {r['policy']} | {r['steps_per_run']} | {s_['lammps']['ms_per_step']:.2f} | "
+                  + " | ".join(cell(s_[k]) for k in ("hook", "energy", "samples", "scene"))
+                  + f" | every {r['k_every']} samples of {r['sample_every_steps']} steps |")
+    return md + [""]
+
+
 def speed_md(speed: dict) -> list[str]:
     """Whole-process speed (``--part speed``) and the busy-machine table (``--part busy``)."""
     md = []
@@ -307,6 +331,8 @@ def speed_md(speed: dict) -> list[str]:
                       f"{s_['imports_s']:.2f} | {s_['numba_s']:.2f} | {s_['run_s'] - s_['loop_s']:.2f} | "
                       f"{s_['sample_s']:.2f} |")
         md.append("")
+    if "step_parts" in speed:
+        md += step_parts_md(speed)
     if "spam_vs_lmp" in speed:
         md += ["## SPAM against plain lmp, whole process", "",
                "| n | steps | lmp s | expansion run spam s | lmp atom-steps/s | ours | ours / lmp | pairs: median (range) |",
