@@ -115,7 +115,7 @@ def test_the_step_parts_sides_do_what_they_are_named_for_the_same_steps():
     for r in rows:
         every, total = r["sample_every_steps"], (rounds + 1) * steps
         assert set(r["ended_at_step"].values()) == {total}
-        c = {k: v for k, v in r["sides"].items()}
+        c = r["sides"]
         calls = total // every
         assert c["lammps"]["calls"] == 0 and c["lammps"]["rate_over_lammps"] == 1.0
         assert c["hook"]["calls"] == calls and c["hook"]["samples"] == 0

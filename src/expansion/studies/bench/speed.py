@@ -113,6 +113,17 @@ def child_env(threads: int) -> dict:
     return dict(runtime.user_environ(), OMP_NUM_THREADS=str(max(1, threads)))
 
 
+SPIN = "10000"   # GOMP_SPINCOUNT of the per-step bench's spinning side (docs/decisions.md, Threads)
+
+
+def spin_env(threads: int) -> dict:
+    """:func:`child_env` with LAMMPS's idle OpenMP threads spinning ``SPIN`` turns before they sleep,
+    and no wait policy (libgomp honours the count over it)."""
+    env = dict(child_env(threads), GOMP_SPINCOUNT=SPIN)
+    env.pop("OMP_WAIT_POLICY", None)
+    return env
+
+
 def spam_vs_lmp(sizes=(64, 128, 256), dt: float = 0.2, threads: int = 2, repeat: int = 3, out=print) -> list[dict]:
     rows = []
     for n in sizes:
@@ -187,7 +198,7 @@ def skin_scan(n: int = 128, skins=(0.5, 1.0, 2.0, 3.0), dt: float = 0.2, repeat:
     with tempfile.TemporaryDirectory(prefix="expansion-skin-") as d:
         timed(run_cmd("spam_m", 16, 5.0, d), d)
         for skin in skins:
-            lmp = min(timed(lmp_cmd(n, t_end, dt, 2, d) + ["-var", "skin", repr(skin)], d, child_env(2))
+            lmp = min(timed(lmp_cmd(n, t_end, dt, 2, d, "skin", repr(skin)), d, child_env(2))
                       for _ in range(repeat))
             walls = []
             for _ in range(repeat):
@@ -201,7 +212,7 @@ def _env_for(threads: int, policy: str | None, layer: str | None) -> dict:
     env = child_env(threads)
     for key, value in (("OMP_WAIT_POLICY", policy), ("NUMBA_THREADING_LAYER", layer)):
         if value is None:
-            env.pop(key, None)        # the package's default (expansion/__init__.py), not this process's
+            env.pop(key, None)        # the package's default (core/runtime.py's configure()), not this process's
         else:
             env[key] = value
     return env
@@ -266,9 +277,6 @@ def mdanalysis_rates(sizes=(64, 256), frames: int = 6, workers=(1, 2), out=print
     return rows
 
 
-SPIN = "10000"   # GOMP_SPINCOUNT of the per-step bench's spinning side (docs/decisions.md, Threads)
-
-
 def per_step(sizes=(128, 256), lengths=(95.0, 190.0), dt: float = 0.2, threads: int = 2, repeat: int = 3,
              out=print) -> list[dict]:
     """Per step, start-up excluded: plain ``lmp``, ``expansion run spam`` and ``expansion run spam_m``,
@@ -290,8 +298,6 @@ def per_step(sizes=(128, 256), lengths=(95.0, 190.0), dt: float = 0.2, threads: 
     for n in sizes:
         N = n * n
         every = sample_steps(Scene.table1(), Problem(n).box("particles"), dt)
-        spin = dict(child_env(threads), GOMP_SPINCOUNT=SPIN)
-        spin.pop("OMP_WAIT_POLICY", None)
         with tempfile.TemporaryDirectory(prefix="expansion-step-") as d:
             timed(lmp_cmd(n, 0.0, dt, threads, d), d, child_env(threads))     # Lucy's table, untimed
             timed(run_cmd("spam_m", 16, 5.0, d), d)                       # the numba cache, warm
@@ -301,7 +307,8 @@ def per_step(sizes=(128, 256), lengths=(95.0, 190.0), dt: float = 0.2, threads: 
                 **{m: ((lambda t, m=m: run_cmd(m, n, t, d, "--dt", repr(dt), "--threads", str(threads))),
                        child_env(threads)) for m in ("spam", "spam_m")},
                 "spam_no_k": (lambda t: no_k_cmd(n, t, dt, threads, d), child_env(threads)),
-                "spam_spin": (lambda t: run_cmd("spam", n, t, d, "--dt", repr(dt), "--threads", str(threads)), spin),
+                "spam_spin": (lambda t: run_cmd("spam", n, t, d, "--dt", repr(dt), "--threads", str(threads)),
+                              spin_env(threads)),
             }
             walls = {k: {short: [], long_: []} for k in sides}
             for _ in range(repeat):

@@ -1,4 +1,5 @@
-"""Where SPAM's step goes, measured inside one process (``expansion bench --part per-step``).
+"""Where SPAM's step goes, measured inside one process (``expansion bench --part step-parts``, also in
+``per-step``).
 
 The per-step figure of :func:`expansion.studies.bench.speed.per_step` is the difference of two
 whole processes, and on a shared machine whose speed drifts by tens of percent within minutes
@@ -34,7 +35,7 @@ from expansion.core.problem import Problem
 from expansion.core.scene import Scene
 from expansion.methods import spam
 from expansion.methods.lammps.sampling import Observers, numba_threads, sample_steps
-from expansion.studies.bench.speed import SPIN, child_env
+from expansion.studies.bench.speed import SPIN, child_env, spin_env
 
 SIDES = ("lammps", "hook", "energy", "samples", "scene")
 CHILD = "from expansion.studies.bench.step_parts import child_main\nchild_main({args!r})\n"
@@ -58,7 +59,7 @@ def measure_here(n: int, rounds: int, threads: int = 2, steps: int | None = None
                 s, _ = spam.open_session(problem, scene, params, folder, hooked=side != "lammps")
                 sessions[side] = s
                 if side == "hook":
-                    s.command("thermo 100")          # the hook alone: no energy tally on its steps
+                    s.command("thermo 100")          # the hook alone: no thermo output, which asks for the energy, on its steps
                 if side != "lammps":
                     s.on_step = _sampler(side, s, Observers(s, problem, scene, L), scene.k_every, counts[side])
             for r in range(rounds + 1):
@@ -112,9 +113,7 @@ def child_main(args: dict) -> None:
 
 def measure(sizes=(128, 256), rounds: int = 20, threads: int = 2, steps: int | None = None, out=print) -> list[dict]:
     """:func:`measure_here` in a fresh process per size and policy; one summarised row each."""
-    spin = dict(child_env(threads), GOMP_SPINCOUNT=SPIN)
-    spin.pop("OMP_WAIT_POLICY", None)
-    policies = {"sleep (the default)": child_env(threads), f"spin (GOMP_SPINCOUNT={SPIN})": spin}
+    policies = {"sleep (the default)": child_env(threads), f"spin (GOMP_SPINCOUNT={SPIN})": spin_env(threads)}
     rows = []
     for n in sizes:
         for policy, env in policies.items():
