@@ -1,4 +1,4 @@
-from expansion.methods import METHODS
+from expansion.methods.registry import METHODS
 from expansion.studies import table1
 from expansion.studies.overview import CASES
 

@@ -9,8 +9,8 @@ import expansion.api as api
 from expansion.core import diagnostics as dg
 from expansion.core.params import check, option
 from expansion.core.scene import Scene
-from expansion import methods
-from expansion.methods import all_methods
+from expansion.methods import registry as methods
+from expansion.methods.registry import all_methods
 from expansion.methods.plugin import particle_method
 
 

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 import expansion
-from expansion import methods
+from expansion.methods import registry as methods
+from expansion.methods.plugin import grid_method
 from expansion.cli import main
 from expansion.core.problem import Problem
 from expansion.core.scene import Scene
@@ -136,7 +137,7 @@ def test_a_plugin_whose_state_turns_nan_stops_as_unstable_with_its_history(plugi
             return None                               # the user's own check misses it: the guard does not
 
     Poisoned.calls = 0
-    bad = methods.plugin.grid_method("poisoned", "Poisoned", mod.Params, Poisoned, "NaN after a few steps")
+    bad = grid_method("poisoned", "Poisoned", mod.Params, Poisoned, "NaN after a few steps")
     plugins({"poisoned": lambda: bad})
     code = main(["run", "poisoned", "--n", "12", "--out", str(tmp_path / "p")])
     err = capsys.readouterr().err

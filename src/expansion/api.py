@@ -33,7 +33,8 @@ from expansion.core.errors import ExpansionWarning, InputError
 from expansion.core.problem import Problem
 from expansion.core.record import Record, to_json
 from expansion.core.scene import Scene
-from expansion.methods import Method, all_methods, get, plugin_errors  # noqa: F401 (plugin_errors re-exported)
+from expansion.methods.method import Method
+from expansion.methods.registry import all_methods, get, plugin_errors  # noqa: F401 (plugin_errors re-exported)
 from expansion.methods.lammps.runner import LammpsUnavailable, mpi_finalize, mpi_rank  # noqa: F401 (re-exported)
 
 def dump_file(scene: Scene) -> str | None:
@@ -106,8 +107,9 @@ def plan(method: str, n: int, scene: Scene | None = None, out: str | os.PathLike
         m.validate(prob, scene, p)
     _check_resources(m, prob, p)
     writer = mpi_rank() == 0
-    if resume and scene.dump_every is not None:
-        raise InputError("a resumed run cannot continue a trajectory; run without --dump-every")
+    if scene.dump_every is not None and scene.dump_format == "lammps" and (resume or scene.checkpoint_every):
+        raise InputError("a LAMMPS text dump cannot be resumed (its gzip stream cannot be cut back to a checkpoint's "
+                         "frame): use --dump-format h5md, which resumes, or run without --checkpoint-every")
     if resume and not save:
         raise InputError("--resume continues a saved run; there is nothing to resume without a results folder")
     target = shown = None
@@ -158,7 +160,7 @@ def run(method: str, n: int, scene: Scene | None = None, out: str | os.PathLike 
 
     Parameters
     ----------
-    method : a name in :data:`expansion.methods.METHODS`.
+    method : a name in :func:`methods` (a built-in method or a plugin's).
     n : particles (or zones) per side, >= 4.
     scene : what to record and when to stop (default :meth:`Scene.table1`).
     out : results folder (default ``results/<scene>/<tag>-n<n>``, see :func:`default_out`).
@@ -232,12 +234,11 @@ def _checkpoint_note(pl: Plan, checkpoint) -> str:
     if checkpoint is None:
         return "no checkpoint (run with --checkpoint-every T to be able to resume)"
     try:
-        got = checkpoint.load()
-    except (OSError, ValueError):
-        got = None
-    if got is None:
+        loop = checkpoint.peek()
+    except (OSError, ValueError) as exc:
+        return f"the checkpoint {checkpoint.path} cannot be read ({type(exc).__name__}: {exc})"
+    if loop is None:
         return f"no checkpoint yet (the first was due at t = {pl.scene.checkpoint_every:g})"
-    loop = got[1]
     t = loop.get("t", loop.get("step", 0) * getattr(pl.params, "dt", math.nan))
     return f"checkpoint {checkpoint.path} at t = {float(t):.6g}: the same command with --resume continues it"
 
@@ -283,8 +284,9 @@ def finished(folder: str | os.PathLike, method: str, scene: Scene, stale: bool =
     same_code = (meta.get("code") or {}).get("hash") == provenance.code_hash()
     want_problem = dataclasses.asdict(Problem(meta.get("n", 4), name=scene.problem, **(problem or {})))
     want = make_params(method, **params)
-    if meta.get("origin", "built-in") != get(method).origin:   # another plugin, or another version of it
-        return None
+    m = get(method)
+    if meta.get("origin", "built-in") != m.origin or meta.get("origin_hash") != m.source_hash:
+        return None   # another plugin, another version of it, or its code edited since (an editable install)
     run_only = {f.name for f in dataclasses.fields(want) if f.metadata.get("run_only")}
     physics = lambda d: {k: v for k, v in (d or {}).items() if k not in run_only}   # noqa: E731
     unstable_again = meta.get("status") == "unstable" and not same_code   # other code may not fail: run it
@@ -321,6 +323,12 @@ def checkpointed(folder: str | os.PathLike, method: str, n: int, scene: Scene, p
 def methods() -> dict[str, Method]:
     """Every method by name: the built-in ones and the plugins that loaded."""
     return all_methods()
+
+
+def weight(method: str) -> float:
+    """The relative price of one of ``method``'s particle-steps or zone-steps (:attr:`Method.cost`),
+    for ordering a study's rows costliest first."""
+    return get(method).cost
 
 
 def layout(method: str) -> str:

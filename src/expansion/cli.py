@@ -1,10 +1,11 @@
-"""`expansion run|overview|lattice|table1|figures|stress|bench|reference|advise`: parse, call the API.
+"""`expansion run|overview|lattice|decks|ke-history|table1|figures|stress|bench|reference|advise`: parse, call the API.
 
 The CLI checks nothing itself: every check lives in :mod:`expansion.api` (one path for the CLI and
 Python). Exit codes: 0 done; 2 bad input (one line on stderr, nothing written); 3 the run went
 unstable (its history is kept; the message says when and why); 130 interrupted (Ctrl-C or SIGTERM;
-no result written, checkpoints kept for ``--resume``); 1 an internal error (a bug: one line, please
-report it).
+no result written, checkpoints kept for ``--resume``); 1 an internal error (one line: a plugin's,
+naming the plugin, or a bug of ours, please report it). ``--traceback`` (any command) shows the
+whole traceback of an internal error instead of its one line.
 """
 from __future__ import annotations
 
@@ -12,6 +13,7 @@ import argparse
 import dataclasses
 import signal
 import sys
+import traceback
 import warnings
 
 from tqdm import tqdm
@@ -19,7 +21,8 @@ from tqdm import tqdm
 import expansion.api as api
 from expansion.core import params as options
 from expansion.core import runtime
-from expansion.core.errors import ExpansionWarning, InputError
+from expansion.core import resources
+from expansion.core.errors import ExpansionWarning, InputError, PluginError
 from expansion.core.record import to_json
 from expansion.core.reference import comparison_lines
 from expansion.core.scene import DUMP_FORMATS, SCENES, Scene
@@ -114,6 +117,10 @@ def build_parser() -> _Parser:
     _add_bench(sub)
     _add_docs(sub)
     _add_reference(sub)
+    _add_files(sub)
+    for command in sub.choices.values():
+        command.add_argument("--traceback", action="store_true",
+                             help="on an internal error (a bug, or a plugin's), print the whole traceback")
     return p
 
 
@@ -138,6 +145,9 @@ def _add_run(sub) -> None:
                    help=f"h5md: traj.h5md, written by the driver through MDAnalysis's H5MD writer (the "
                    f"double-precision columns too; read about ten times faster); lammps: LAMMPS's gzip text "
                    f"dump traj.lammpsdump.gz, as plain lmp writes it [{Scene(name='x').dump_format}]")
+    r.add_argument("--max-drift", type=_number, default=None,
+                   help=f"stop the run as unstable once its total energy drifts by more than this fraction of its "
+                   f"first value [{Scene(name='x').max_drift:g}]")
     r.add_argument("--checkpoint-every", type=_number, default=None,
                    help="save a checkpoint every T time units beside the results folder (every method)")
     r.add_argument("--resume", action="store_true",
@@ -286,6 +296,34 @@ def _add_bench(sub) -> None:
                     "with this machine and its calibration timings (for the package's maintainers)")
 
 
+def _add_files(sub) -> None:
+    """`decks`, `ke-history`."""
+    dk = sub.add_parser("decks", help="write the LAMMPS decks and the analysis scripts into a folder (for plain lmp)",
+                        description="Copy the package's LAMMPS decks into OUT/lammps_inputs/ and its analysis scripts "
+                        "into OUT/analysis/, wherever expansion is installed (a wheel carries them): then `cd OUT; "
+                        "lmp -in lammps_inputs/in.spam -var n 32 -var t_end 60 -var dump_every 2` and `expansion "
+                        "ke-history spam-n32.lammpsdump.gz`. Nothing is deleted; a file there is replaced only if it "
+                        "is unchanged since this command wrote it.")
+    dk.add_argument("--out", required=True, help="folder to write lammps_inputs/ and analysis/ into")
+    kh = sub.add_parser("ke-history", help="K(t) from a trajectory (H5MD or LAMMPS dump) through MDAnalysis",
+                        description="The source is a results folder of `expansion run --dump-every` (its traj.h5md "
+                        "or traj.lammpsdump.gz), an H5MD file the driver wrote, or a dump that plain `lmp -in "
+                        "lammps_inputs/in.spam -var dump_every DT` wrote. A results folder gives dt, h and L (its "
+                        "summary.json), gets RUN_DIR/ke_history.csv and the comparison with its in-situ history; an "
+                        "H5MD file holds dt, h and L; a dump takes dt and h from DUMP.info beside it (the decks "
+                        "write one) or from --dt and --h, and gets DUMP.ke_history.csv. A truncated or corrupt "
+                        "trajectory (its writer killed): one line naming the first bad frame, the frames before it "
+                        "kept and written, exit 2.")
+    kh.add_argument("source", help="a results folder (summary.json and traj.h5md or traj.lammpsdump.gz), an H5MD "
+                    "file or a dump file")
+    kh.add_argument("--dt", type=_number, default=None,
+                    help="time step of the run [the run's summary.json, the H5MD file, or DUMP.info beside a dump]")
+    kh.add_argument("--h", type=_number, default=None, help="Lucy range [the run's, the file's or DUMP.info's; else 6]")
+    kh.add_argument("--out", default=None, help="CSV to write [RUN_DIR/ke_history.csv or DUMP.ke_history.csv]")
+    kh.add_argument("--workers", type=_at_least_one, default=1,
+                    help="MDAnalysis parallel workers (spawned processes) [1]")
+
+
 def _add_reference(sub) -> None:
     """`reference`, `warmup`, `advise`."""
     rf = sub.add_parser("reference", help="the continuum yardstick: fv on a ladder of doubling grids, Richardson-extrapolated",
@@ -358,6 +396,8 @@ def cmd_run(args, rest) -> int:
         scene = scene.with_(dump_every=args.dump_every, dump_format=args.dump_format or scene.dump_format)
     if args.checkpoint_every is not None:
         scene = scene.with_(checkpoint_every=args.checkpoint_every)
+    if args.max_drift is not None:
+        scene = scene.with_(max_drift=args.max_drift)
     if args.k_every is not None:
         scene = scene.with_(k_every=args.k_every)
     if args.mesh_png:
@@ -398,6 +438,19 @@ def summary_line(meta: dict) -> str:
             f"{meta['wall_s']:.1f} s -> {meta['out'] or '(not saved)'}")
 
 
+def cmd_decks(args) -> int:
+    written = resources.export(args.out)
+    print(f"wrote {len(written)} files into {args.out} (lammps_inputs/, analysis/)" if written
+          else f"{args.out} holds these decks and scripts already")
+    return EXIT_OK
+
+
+def cmd_ke_history(args) -> int:
+    from expansion.analysis import ke_history   # deferred: MDAnalysis takes a second to import
+    return ke_history.run(args.source, args.dt, args.h, args.out, args.workers,
+                          warn=lambda line: print(f"expansion: {line}", file=sys.stderr))
+
+
 def cmd_lattice(args) -> int:
     path, N, L = decks.write_lattice(args.n, args.out)
     print(f"wrote {N} particles, L = {L:g}, to {path}")
@@ -436,6 +489,10 @@ def _dispatch(args, rest) -> int:
         raise InputError(f"unrecognized arguments: {' '.join(rest)}")
     if args.command == "lattice":
         return cmd_lattice(args)
+    if args.command == "decks":
+        return cmd_decks(args)
+    if args.command == "ke-history":
+        return cmd_ke_history(args)
     if args.command == "table1":
         run_table(root=args.root, quick=args.quick, force=args.force, jobs=args.jobs, stale=args.reuse_stale,
                   extended=args.extended, paste_into=args.paste, methods=_names(args.methods),
@@ -470,6 +527,18 @@ def _dispatch(args, rest) -> int:
     elif args.command == "overview":
         run_overview(progress_factory=lambda: _progress_bar(sys.stderr.isatty())[0])
     return EXIT_OK
+
+
+def _interrupted(exc: BaseException) -> bool:
+    """Whether ``exc`` wraps a KeyboardInterrupt (numba's dispatcher turns one raised during its call
+    into "SystemError: ... returned a result with an exception set", the interrupt its cause)."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return False
 
 
 def _sigterm(signum, frame):
@@ -507,10 +576,22 @@ def main(argv=None) -> int:
     except LammpsUnavailable as exc:
         print(f"expansion: error: {exc}", file=sys.stderr)
         return EXIT_INTERNAL
-    except Exception as exc:  # a bug: one line, not a traceback
-        text = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
-        print(f"expansion: internal error: {type(exc).__name__}: {text}; please report it with the command",
+    except PluginError as exc:   # the plugin's own code: named, one line (the traceback on request)
+        if "--traceback" in argv:
+            print(exc.trace or traceback.format_exc(), file=sys.stderr, end="")
+        print(f"expansion: error: {exc}" + ("" if "--traceback" in argv else "; --traceback shows where"),
               file=sys.stderr)
+        return EXIT_INTERNAL
+    except Exception as exc:  # a bug: one line, not a traceback
+        if _interrupted(exc):   # a signal raised inside a compiled kernel's call comes back wrapped
+            print("expansion: interrupted; no result written (a checkpoint, if any, is kept for --resume)",
+                  file=sys.stderr)
+            return EXIT_INTERRUPT
+        if "--traceback" in argv:
+            traceback.print_exc()
+        text = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+        print(f"expansion: internal error: {type(exc).__name__}: {text}; please report it with the command"
+              + ("" if "--traceback" in argv else " (--traceback shows where)"), file=sys.stderr)
         return EXIT_INTERNAL
     finally:
         signal.signal(signal.SIGTERM, previous)

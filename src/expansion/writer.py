@@ -64,7 +64,7 @@ def summarize(record: Record, pl, wall: float, load: float) -> None:
                 code=dict(provenance.git(), hash=provenance.code_hash()),
                 versions=dict(provenance.versions(), **m.libraries()), machine=provenance.machine(),
                 load1_at_start=load, command=" ".join(sys.argv), out=pl.shown if pl.out is not None else None,
-                origin=m.origin)
+                origin=m.origin, origin_hash=m.source_hash)
     record.meta = meta
 
 

@@ -99,11 +99,11 @@ def _sleepy(row, root=None, threads=None):
 
 
 def _rows():
-    return [dict(label="P", method="spam", n=64, layout="particles", params={}, sleep=0.3),
-            dict(label="P", method="spam", n=128, layout="particles", params={}, sleep=0.3),
-            dict(label="G", method="euler", n=192, layout="grid", params={}, sleep=0.3),
-            dict(label="G", method="euler", n=96, layout="grid", params={}, sleep=0.3),
-            dict(label="G", method="euler", n=48, layout="grid", params={}, sleep=0.3)]
+    return [dict(label="P", method="spam", n=64, layout="particles", params={}, sleep=0.3, weight=8.0),
+            dict(label="P", method="spam", n=128, layout="particles", params={}, sleep=0.3, weight=8.0),
+            dict(label="G", method="euler", n=192, layout="grid", params={}, sleep=0.3, weight=1.0),
+            dict(label="G", method="euler", n=96, layout="grid", params={}, sleep=0.3, weight=1.0),
+            dict(label="G", method="euler", n=48, layout="grid", params={}, sleep=0.3, weight=1.0)]
 
 
 _SLEEPY = pool.Rows(run=_sleepy, folder=None, read=None)

@@ -43,6 +43,7 @@ LOCAL_OK = {  # (module, imported) -> why the import waits for its function
     ("expansion.methods.lammps.trajectory", "MDAnalysis.coordinates.H5MD"): "the same",
     ("expansion.methods.lammps.trajectory", "h5py"): "the same",
     ("expansion.core.pool", "distributed"): "dask's import takes a second; only --scheduler needs it",
+    ("expansion.cli", "expansion.analysis.ke_history"): "MDAnalysis takes a second to import; only ke-history needs it",
 }
 
 

@@ -26,6 +26,7 @@ import numpy as np
 
 from expansion.core import diagnostics as dg
 from expansion.core import kernels
+from expansion.core.errors import InputError
 from expansion.core.params import check, option
 from expansion.methods.plugin import particle_method
 
@@ -40,8 +41,6 @@ class Params:
     alpha: float = option(1.0, "Monaghan's linear viscosity coefficient", low=0.0)
     beta: float = option(2.0, "Monaghan's quadratic viscosity coefficient", low=0.0)
     xsph_eps: float = option(1.0, "XSPH coefficient epsilon of the motion correction", low=0.0)
-    max_drift: float = option(0.02, "stop as unstable when the total energy drifts by more than this",
-                              low=0.0, low_open=True)
 
     def __post_init__(self):
         check(self)
@@ -141,7 +140,6 @@ class PySPHSolver:
         integrator.set_nnps(nnps)
         integrator.initial_acceleration(0.0, self.p.dt)
         self.fluid, self.integrator = fluid, integrator
-        self.E0 = self.energy(None)
         return dict(t=0.0)
 
     def max_dt(self, state) -> float:
@@ -162,10 +160,7 @@ class PySPHSolver:
             return "non-finite positions, velocities or energies"
         if np.any(e <= 0.0):
             return f"internal energy of particle {int(np.argmin(e))} turned negative"
-        drift = abs(self.energy(state) - self.E0) / abs(self.E0)
-        if drift > self.p.max_drift:
-            return f"energy drift {drift:.3g} exceeds {self.p.max_drift:g}"
-        return None
+        return None   # the energy drift: the loop's guard (--max-drift), at sample times
 
     def energy(self, state) -> float:
         _, v, e = self._arrays()
@@ -187,6 +182,14 @@ class PySPHSolver:
         return dict(px=float(v[:, 0].sum()), py=float(v[:, 1].sum()))
 
 
+def _validate(problem, scene, params) -> None:
+    """PySPH keeps the particles in its own arrays, not in the loop's state: a checkpoint could not
+    hold them, so a checkpointed run is refused before any work."""
+    if scene.checkpoint_every is not None:
+        raise InputError("pysph keeps its particles in PySPH's own arrays, which a checkpoint cannot hold; "
+                         "run without --checkpoint-every")
+
+
 def _libraries() -> dict:
     import pysph
     return dict(pysph=pysph.__version__)
@@ -194,4 +197,4 @@ def _libraries() -> dict:
 
 METHOD = particle_method("pysph", "PySPH", Params, PySPHSolver,
                          "SPAM_M's scheme (Lucy h = 6, Monaghan alpha 1 beta 2, XSPH) run by PySPH",
-                         libraries=_libraries)
+                         libraries=_libraries, validate=_validate)

@@ -4,7 +4,11 @@ A checkpoint is one ``.npz`` beside the results folder
 (``.<name>.checkpoint.npz``), written atomically at the scene's
 ``checkpoint_every`` (time units, at sample times): the solver state, the
 loop's counters and the history so far, plus a key (method, n, parameters,
-scene) that a resume must match. The grid loop is deterministic, so a resumed
+scene) that a resume must match. The state is stored as it is where it is an
+array or a dict of numeric arrays and numbers (every built-in grid method's);
+any other state (a plugin's dataclass, a tuple, nested dicts) is pickled whole,
+and read back only from a checkpoint whose key matches. A state that cannot be
+pickled is refused at the first checkpoint, in one line (ContractError). The grid loop is deterministic, so a resumed
 grid run continues bit for bit. The particle methods add a LAMMPS restart
 file (``.<name>.checkpoint.restart``, per-atom state included); LAMMPS
 rebuilds its neighbour lists after reading it, so their resumed trajectory
@@ -15,12 +19,13 @@ from __future__ import annotations
 
 import json
 import os
+import pickle
 import signal
 from pathlib import Path
 
 import numpy as np
 
-from expansion.core.errors import InputError
+from expansion.core.errors import ContractError, InputError
 from expansion.core.record import atomic_write, snapshot_arrays, snapshots_of
 
 
@@ -36,6 +41,12 @@ class Checkpoint:
 
     def _restarts(self):
         return sorted(self.path.parent.glob(self.path.stem + ".*.restart"))
+
+    @property
+    def trajectory(self) -> Path:
+        """The H5MD trajectory of a checkpointed run while it runs (``.<name>.checkpoint.h5md``): kept
+        with the checkpoint, so that ``--resume`` continues it."""
+        return self.path.with_suffix(".h5md")
 
     def restart_path(self, loop: dict) -> Path:
         """The LAMMPS restart file of the checkpoint whose loop state is ``loop``."""
@@ -55,10 +66,7 @@ class Checkpoint:
         if not self.writer:
             return
         arrays = {"key": np.array(self.key), "loop": np.array(json.dumps(loop))}
-        if isinstance(state, dict):
-            arrays.update({f"state:{k}": v for k, v in state.items()})
-        else:
-            arrays["state"] = np.asarray(state)
+        arrays.update(_state_arrays(state))
         arrays.update({f"col:{k}": np.asarray(v, dtype=float) for k, v in cols.items()})
         arrays.update({f"snap:{k}": v for k, v in snapshot_arrays(snaps).items()} if snaps else {})
         atomic_write(self.path, lambda f: np.savez(f, **arrays), binary=True)
@@ -68,17 +76,31 @@ class Checkpoint:
         _fault_after_save()
 
 
+    def peek(self) -> dict | None:
+        """The loop counters (time, steps) of a matching checkpoint, without reading its state; None
+        if there is none."""
+        if not self.path.exists():
+            return None
+        with np.load(self.path) as z:
+            self._check_key(z)
+            return json.loads(str(z["loop"]))
+
+    def _check_key(self, z) -> None:
+        if str(z["key"]) != self.key:
+            raise InputError(f"checkpoint {self.path} is of another run (method, size, parameters or scene); "
+                             "remove it or run without --resume")
+
     def load(self):
         """(state, loop, cols, snaps) from a matching checkpoint, or None."""
         if not self.path.exists():
             return None
         with np.load(self.path) as z:
-            if str(z["key"]) != self.key:
-                raise InputError(f"checkpoint {self.path} is of another run (method, size, parameters or scene); "
-                                 "remove it or run without --resume")
+            self._check_key(z)
             loop = json.loads(str(z["loop"]))
             if "state" in z.files:
                 state = z["state"]
+            elif "state_pickle" in z.files:   # the key matched: this program wrote it for this run
+                state = pickle.loads(z["state_pickle"].tobytes())
             else:
                 state = {k.split(":", 1)[1]: z[k] for k in z.files if k.startswith("state:")}
             cols = {k.split(":", 1)[1]: list(z[k]) for k in z.files if k.startswith("col:")}
@@ -88,9 +110,30 @@ class Checkpoint:
     def clear(self) -> None:
         if not self.writer:
             return
-        for p in [self.path] + self._restarts():
+        for p in [self.path, self.trajectory] + self._restarts():
             if p.exists():
                 p.unlink()
+
+
+def _numeric(v) -> bool:
+    a = np.asarray(v)
+    return a.dtype.kind in "biufc"
+
+
+def _state_arrays(state) -> dict:
+    """The .npz entries of a solver state: an array as ``state``, a dict of numeric arrays and
+    numbers as ``state:<key>``, anything else pickled whole as ``state_pickle`` (bytes)."""
+    if isinstance(state, np.ndarray) and _numeric(state):
+        return {"state": state}
+    if isinstance(state, dict) and all(isinstance(k, str) and _numeric(v) for k, v in state.items()):
+        return {f"state:{k}": np.asarray(v) for k, v in state.items()}
+    try:
+        blob = pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL)
+    except Exception as exc:
+        raise ContractError(f"the solver's state (a {type(state).__name__}) cannot be checkpointed: it cannot be "
+                            f"pickled ({type(exc).__name__}: {exc}); keep arrays, numbers or picklable objects in "
+                            "it, or run without --checkpoint-every") from None
+    return {"state_pickle": np.frombuffer(blob, dtype=np.uint8)}
 
 
 FAULT_ENV = "EXPANSION_FAULT_AFTER_CHECKPOINT"

@@ -107,12 +107,20 @@ def first_extrema(t: np.ndarray, K: np.ndarray, rise: float = 0.05) -> dict:
     return out
 
 
+def drift(E: float | np.ndarray, E0: float) -> float | np.ndarray:
+    """|E - E0| / |E0|: a conserved quantity's change relative to its first value; where E0 = 0 (a
+    quantity that starts at nothing) the absolute change |E - E0|, which a conserving method keeps
+    at round-off as well. The one definition of drift (the loop's energy guard, the studies)."""
+    scale = abs(E0) if E0 != 0 else 1.0
+    return np.abs(np.asarray(E, dtype=float) - E0) / scale if np.ndim(E) else abs(float(E) - E0) / scale
+
+
 def relative_drift(E: np.ndarray) -> float:
-    """max_t |E(t) - E(0)| / |E(0)| of a conserved quantity's history."""
+    """max_t :func:`drift` (E(t), E(0)) of a conserved quantity's history; NaN for an empty one."""
     E = np.asarray(E, dtype=float)
-    if len(E) == 0 or E[0] == 0:
+    if len(E) == 0:
         return float("nan")
-    return float(np.max(np.abs(E - E[0])) / abs(E[0]))
+    return float(np.max(drift(E, float(E[0]))))
 
 
 def coarse_grained_entropy(x: np.ndarray, v: np.ndarray, L: float, h: float, m: float = 1.0,

@@ -29,7 +29,7 @@ from pathlib import Path
 from typing import Callable
 
 from expansion.core import folders, provenance
-from expansion.core.errors import InputError
+from expansion.core.errors import InputError, PluginError
 from expansion.core.record import Record
 
 CONNECT_S = 20          # seconds to reach a scheduler before giving up
@@ -55,12 +55,10 @@ def read_record(row: dict, folder: Path) -> Record:
 
 
 def cost(row: dict) -> float:
-    """A row's expected cost (arbitrary units, for ordering only): particles N x steps, grids cells x
-    steps; the pair work per atom-step is about 8 grid-cell updates' (measured, docs/decisions.md)."""
-    n = row["n"]
-    if row["layout"] == "particles":
-        return 8.0 * n ** 3 * (2.0 if row["method"] == "spam_m" else 1.0)
-    return float(n) ** 3 * (6.0 if row["method"] == "fv" else 1.0)
+    """A row's expected cost (arbitrary units, for ordering only): N x steps ~ n^3 times the row's
+    ``weight``, its Method's ``cost`` (the price of a particle-step or zone-step: the pair work per
+    atom-step is about 8 grid-cell updates', measured, docs/decisions.md; :func:`expansion.api.weight`)."""
+    return float(row["n"]) ** 3 * float(row.get("weight", 1.0))
 
 
 def threads_of(row: dict, jobs: int) -> int | None:
@@ -69,27 +67,68 @@ def threads_of(row: dict, jobs: int) -> int | None:
 
 
 def run_rows(pending: list[dict], rows: Rows, root: str | Path, report, jobs: int = 2,
-             scheduler: str | None = None, out=print) -> None:
+             scheduler: str | None = None, out=print, failed=None, ordered: bool = False) -> list[tuple[dict, PluginError]]:
     """Run ``pending`` and call ``report(row, result)`` here as each finishes.
 
     Here: rows that run on several MPI ranks (``row["mpi"]``) first, one at a time (they use every
     core), then the rest costliest first, ``jobs`` at once, a particle row on one thread (two
     one-thread rows side by side finish sooner than the same two one after the other on two
-    threads each: docs/decisions.md). With ``scheduler``, every row goes to the cluster."""
+    threads each: docs/decisions.md); ``ordered``: in the order given instead. With ``scheduler``,
+    every row goes to the cluster.
+
+    A row whose plugin method raised (:class:`PluginError`) fails alone: with ``failed``, it is
+    handed to ``failed(row, error)`` and the others go on; the failures are returned (for the study
+    to write its tables with those rows marked, then :func:`raise_failures`). Without ``failed`` the
+    error ends the study."""
+    failures = []
+
+    def take(r, result_of):
+        try:
+            result = result_of()
+        except PluginError as exc:
+            if failed is None:
+                raise
+            failures.append((r, exc))
+            out(f"failed: {r.get('label', r['method'])} n = {r['n']}: {exc}")
+            failed(r, exc)
+            return
+        report(r, result)
+
     if scheduler:
-        return _on_cluster(pending, rows, str(root), report, jobs, scheduler, out)
+        _on_cluster(pending, rows, str(root), take, jobs, scheduler, out)
+        return failures
     run = functools.partial(rows.run, root=str(root))
     for r in [r for r in pending if r.get("mpi")]:
-        report(r, run(r))
-    queue = sorted((r for r in pending if not r.get("mpi")), key=cost, reverse=True)
+        take(r, functools.partial(run, r))
+    queue = [r for r in pending if not r.get("mpi")]
+    if not ordered:
+        queue.sort(key=cost, reverse=True)
     if jobs <= 1 or len(queue) <= 1:
         for r in queue:
-            report(r, run(r))
-        return
+            take(r, functools.partial(run, r))
+        return failures
     with ProcessPoolExecutor(max_workers=jobs) as pool:   # its queue hands the rows out in this order
         futures = {pool.submit(run, r, threads=threads_of(r, jobs)): r for r in queue}
         for f in as_completed(futures):
-            report(futures[f], f.result())
+            take(futures[f], f.result)
+    return failures
+
+
+def raise_failures(failures: list[tuple[dict, PluginError]], total: int) -> None:
+    """After a study has written its tables: one PluginError for the rows that failed (the first's
+    traceback kept for ``--traceback``), or nothing."""
+    if not failures:
+        return
+    rows = "; ".join(f"{r.get('label', r['method'])} n = {r['n']}" for r, _ in failures)
+    err = PluginError(f"{len(failures)} of {total} rows failed ({rows}), marked failed in the tables: "
+                      f"{failures[0][1]}")
+    err.trace = failures[0][1].trace
+    raise err
+
+
+def failed_meta(row: dict, exc: BaseException) -> dict:
+    """What a study's tables show of a row whose method raised: status ``failed`` and the message."""
+    return dict(status="failed", message=str(exc), method=row["method"], n=row["n"], wall_s=None, steps=None)
 
 
 def run_on_ranks(row: dict, out: Path, extra: tuple = ()) -> dict:
@@ -196,7 +235,8 @@ def connect(scheduler: str, jobs: int):
     return client
 
 
-def _on_cluster(pending, rows: Rows, root: str, report, jobs: int, scheduler: str, out) -> None:
+def _on_cluster(pending, rows: Rows, root: str, take, jobs: int, scheduler: str, out) -> None:
+    """Every row on the cluster; ``take(row, result_of)`` here as each finishes."""
     import distributed   # deferred, as in connect()
     if not pending:
         return
@@ -211,12 +251,14 @@ def _on_cluster(pending, rows: Rows, root: str, report, jobs: int, scheduler: st
                               pure=False, priority=int(cost(r) // 1000))
             futures[f] = r
         for f in distributed.as_completed(list(futures)):
-            try:
-                sent = f.result()
-            except distributed.KilledWorker as exc:
-                raise InputError(f"{futures[f]['method']} n = {futures[f]['n']} killed every worker it was "
-                                 f"sent to ({exc}); the cluster gave up on it") from None
-            report(futures[f], _install(rows, Path(root), futures[f], sent))
+            def result(f=f):
+                try:
+                    sent = f.result()
+                except distributed.KilledWorker as exc:
+                    raise InputError(f"{futures[f]['method']} n = {futures[f]['n']} killed every worker it was "
+                                     f"sent to ({exc}); the cluster gave up on it") from None
+                return _install(rows, Path(root), futures[f], sent)
+            take(futures[f], result)
     except BaseException:
         client.cancel(list(futures), force=True)
         raise

@@ -22,7 +22,11 @@ Quantities (history columns in brackets)
     Lagrange: the work done by the artificial viscosity and the hourglass control so far.
 
 A method skips a listed quantity it does not offer (the Record says which); the stability guard
-(energy drift, positivity) runs whatever the scene lists.
+(energy drift beyond ``max_drift``, non-finite values, the method's own positivity checks) runs
+whatever the scene lists. The columns of ``K``, ``K_particles``, ``energy``, ``momentum``, ``mass``
+and ``entropy`` are fixed (``FIXED_COLUMNS``: an observer that returns others is refused);
+``health`` and ``dissipation`` are a method's own, and the columns listed are those that say a
+method recorded them.
 
 Stop rules
 ----------
@@ -46,7 +50,9 @@ QUANTITIES = ("K", "K_particles", "energy", "momentum", "mass", "entropy", "heal
 # these are the columns that say a method recorded them, each method adds its others)
 COLUMNS = dict(K=("K",), K_particles=("K_particles",), energy=("U", "E"), momentum=("px", "py"), mass=("mass",),
                entropy=("S",), health=("K_cb", "E_hg"), dissipation=("W_q",))
+FIXED_COLUMNS = ("K", "K_particles", "energy", "momentum", "mass", "entropy")
 STOPS = ("first-min", "t-end")
+MAX_DRIFT = 0.02   # the energy guard's default: a conservative method drifts by 1e-5 (SPAM) to 1e-14 (grids)
 IMAGES = ("mesh", "snapshots")
 EXPECTED_STOP_TAU = 0.9   # the first minimum is confirmed near t = 0.83-0.86 L in every Table I run
 
@@ -77,6 +83,9 @@ class Scene:
     images : PNGs to write beside the record: ``mesh`` (the initial and final Lagrangian mesh),
         ``snapshots`` (the snapshots in one panel row).
     checkpoint_every : time units between checkpoints, None: none.
+    max_drift : the energy guard: the run stops as unstable once the total energy's drift
+        max_t |E(t) - E(0)| / |E(0)| (the absolute change where E(0) = 0) exceeds it, for every method
+        (default 0.02; None: recorded, never a stop).
     k_every : a method whose K is dear (the particle methods' grid deposit) evaluates it at every
         ``k_every``-th sample and at every sample in the two spans around each turn of those, and
         keeps only those samples (:mod:`expansion.core.thinning`: the first extrema are those of the
@@ -97,6 +106,7 @@ class Scene:
     images: tuple[str, ...] = ()
     checkpoint_every: float | None = None
     k_every: int = 1
+    max_drift: float | None = MAX_DRIFT
 
     def __post_init__(self):
         if self.stop not in STOPS:
@@ -106,7 +116,7 @@ class Scene:
             raise InputError(f"unknown quantities {sorted(bad)}; choose from {', '.join(QUANTITIES)}")
         if self.stop == "first-min" and "K" not in self.quantities:
             raise InputError("the first-min stop rule needs the quantity K")
-        for key in ("sample_every_tau", "t_end_tau", "t_end", "dump_every", "checkpoint_every", "rise"):
+        for key in ("sample_every_tau", "t_end_tau", "t_end", "dump_every", "checkpoint_every", "rise", "max_drift"):
             v = getattr(self, key)
             if v is not None and not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise InputError(f"{key.replace('_', '-')} must be a positive finite number, got {v!r}")

@@ -28,6 +28,8 @@ itself), and::
 from __future__ import annotations
 
 import math
+import signal
+import threading
 import time
 
 import numpy as np
@@ -45,9 +47,45 @@ class NonFinite(Exception):
     """A driver's state holds NaN or inf (the message says which)."""
 
 
+class DeferredInterrupt:
+    """While active, SIGINT and SIGTERM set ``pending`` instead of raising; :meth:`check` raises
+    KeyboardInterrupt at a point where the state is whole (between two steps, at a hook step).
+    Only in the main thread (signals are delivered there); elsewhere it does nothing.
+
+    A KeyboardInterrupt raised by the signal itself would land wherever Python happens to be: inside
+    a ctypes callback of LAMMPS (printed and swallowed by ctypes), or inside numba's dispatch of a
+    compiled kernel, which returns it as "SystemError: ... returned a result with an exception set".
+    ``insist``: a second signal while one is pending raises at once (a step that takes long)."""
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self, insist: bool = False):
+        self.insist = insist
+
+    def __enter__(self):
+        self.pending, self.saved = None, {}
+        if threading.current_thread() is threading.main_thread():
+            self.saved = {s: signal.signal(s, self._note) for s in self.SIGNALS}
+        return self
+
+    def _note(self, signum, frame):
+        if self.insist and self.pending is not None:
+            raise KeyboardInterrupt(f"signal {signal.Signals(signum).name}, twice")
+        self.pending = signum
+
+    def check(self) -> None:
+        if self.pending is not None:
+            raise KeyboardInterrupt(f"signal {signal.Signals(self.pending).name}")
+
+    def __exit__(self, *exc):
+        for s, handler in self.saved.items():
+            signal.signal(s, handler)
+
+
 class EnergyGuard:
-    """The total energy's drift from its first value, max_t |E(t) - E0| / |E0| (a non-finite E makes
-    it infinite); with ``max_drift``, :meth:`update` says why the run must stop once it is exceeded."""
+    """The total energy's drift from its first value, max_t :func:`expansion.core.diagnostics.drift`
+    (|E(t) - E0| / |E0|, the absolute change where E0 = 0; a non-finite E makes it infinite); with
+    ``max_drift``, :meth:`update` says why the run must stop once it is exceeded."""
 
     def __init__(self, max_drift: float | None = None):
         self.max_drift = max_drift
@@ -58,7 +96,7 @@ class EnergyGuard:
 
     def update(self, E: float) -> str | None:
         self.E0 = E if self.E0 is None else self.E0
-        drift = abs(E - self.E0) / abs(self.E0)
+        drift = dg.drift(E, self.E0) if math.isfinite(E) else math.inf
         self.drift = max(self.drift, drift) if math.isfinite(drift) else math.inf
         if self.max_drift is not None and (not math.isfinite(drift) or drift > self.max_drift):
             return f"energy drift {drift:.3g} exceeds {self.max_drift:g}"

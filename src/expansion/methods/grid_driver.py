@@ -1,23 +1,57 @@
 """The driver of the grid methods: a solver stepped with its own stable dt, for the one loop
 (:class:`expansion.methods.controller.Controller`).
 
-A solver supplies ``init() -> state``, ``max_dt(state)``, ``advance(state, dt) -> (state,
-evaluations)`` (or, a code that owns its loop, ``advance_to(state, t_from, t_to) -> (state, steps,
-evaluations)`` instead of the two), ``check(state) -> None | str`` (why the state is no longer physical),
-``energy(state)`` (the total, for the drift guard), ``observers`` (quantity name -> ``f(state) ->
-dict of columns``: only those the scene lists are called) and optionally ``snapshot(state) ->
-array``. The driver steps with the solver's stable dt, shortened to land exactly on each time the
-controller names (a sample, a snapshot, the end), or one step at a time for a scene that samples
-after every step; the controller does the rest.
+A solver is a :class:`expansion.methods.protocols.SteppingSolver` (``init``, ``max_dt``,
+``advance``, ``check``, ``energy``, ``observers``) or a ``LoopOwningSolver`` (``advance_to``
+instead of ``max_dt`` and ``advance``), optionally with ``snapshot(state) -> array``. The driver
+steps with the solver's stable dt, shortened to land exactly on each time the controller names (a
+sample, a snapshot, the end), or one step at a time for a scene that samples after every step, and
+asks the solver's ``check`` after every step. The observers and ``energy`` are called only at
+sample times and only for the quantities the scene lists: a non-finite value there stops the run
+as unstable (the finiteness guard), a column of the wrong name is a :class:`ContractError`.
 """
 from __future__ import annotations
 
+import copy
 import math
 
 import numpy as np
 
 from expansion.core.record import Record
-from expansion.methods.controller import Controller, TOL
+from expansion.core.scene import COLUMNS, FIXED_COLUMNS, QUANTITIES
+from expansion.methods.controller import Controller, DeferredInterrupt, NonFinite, TOL
+from expansion.core.errors import ContractError
+
+
+def check_observers(solver) -> None:
+    """The solver's ``observers``: a dict of known quantities, ``K`` among them; ContractError otherwise."""
+    obs = getattr(solver, "observers", None)
+    if not isinstance(obs, dict):
+        raise ContractError(f"{type(solver).__name__} has no observers dict (quantity -> f(state) -> columns)")
+    unknown = sorted(set(obs) - set(QUANTITIES))
+    if unknown:
+        raise ContractError(f"{type(solver).__name__}.observers has no quantity {', '.join(map(repr, unknown))}; "
+                            f"the quantities are {', '.join(QUANTITIES)}")
+    if "K" not in obs:
+        raise ContractError(f"{type(solver).__name__}.observers lacks K, the quantity every scene records")
+
+
+def checked_columns(q: str, values: dict) -> dict:
+    """An observer's columns for quantity ``q``, as floats. For a quantity of fixed columns
+    (:data:`expansion.core.scene.FIXED_COLUMNS`): ContractError if they are not its own, NonFinite
+    for a NaN or inf (the finiteness guard). A method's own checks (``health``, ``dissipation``) may
+    be infinite (a re-entrant corner's condition number)."""
+    if not isinstance(values, dict):
+        raise ContractError(f"the {q} observer returned a {type(values).__name__}, not a dict of columns")
+    fixed = q in FIXED_COLUMNS
+    if fixed and set(values) != set(COLUMNS[q]):
+        raise ContractError(f"the {q} observer returned the columns {', '.join(map(repr, values)) or 'none'}; "
+                            f"{q} has the columns {', '.join(map(repr, COLUMNS[q]))}")
+    out = {k: float(v) for k, v in values.items()}
+    bad = [k for k, v in out.items() if fixed and not math.isfinite(v)]
+    if bad:
+        raise NonFinite(f"non-finite {bad[0]}")
+    return out
 
 
 class ConservedTotals:
@@ -43,8 +77,9 @@ class GridDriver:
 
     samples_inside = False
 
-    def __init__(self, solver, checkpoint, every_step: bool, max_steps: int):
+    def __init__(self, solver, checkpoint, every_step: bool, max_steps: int, interrupt=None):
         self.solver, self.checkpoint, self.every_step, self.max_steps = solver, checkpoint, every_step, max_steps
+        self.interrupt = interrupt    # a DeferredInterrupt: Ctrl-C and SIGTERM act between two steps
         self.offers = solver.observers
         self.t, self.steps, self.evals, self.dts = 0.0, 0, 0, []
         self.state = None
@@ -68,6 +103,8 @@ class GridDriver:
             self.state, steps, n_eval = solver.advance_to(self.state, t0, t_next)
             self.t, self.steps, self.evals = t_next, self.steps + steps, self.evals + n_eval
             self.dts += [(t_next - t0) / max(steps, 1)] * steps
+            if self.interrupt is not None:
+                self.interrupt.check()
             return self._verdict()
         while self.t < t_next * (1 - TOL):
             dt = solver.max_dt(self.state)
@@ -79,6 +116,8 @@ class GridDriver:
             self.steps += 1
             self.evals += n_eval
             self.dts.append(dt)
+            if self.interrupt is not None:
+                self.interrupt.check()
             why = self._verdict()
             if why is not None or self.every_step:
                 return why
@@ -92,13 +131,19 @@ class GridDriver:
         return None if why is None else f"(step {self.steps}): {why}"
 
     def observe(self, wanted, hold=False):
+        """The wanted quantities' columns and the total energy now; with ``hold``, K is left out and
+        a copy of the state is held for :meth:`k_of` (a scene with ``k_every`` > 1)."""
         values = {}
         for q in wanted:
-            values.update(self.solver.observers[q](self.state))
-        return values, self.solver.energy(self.state), None
+            if q != "K" or not hold:
+                values.update(checked_columns(q, self.solver.observers[q](self.state)))
+        E = float(self.solver.energy(self.state))
+        if not math.isfinite(E):
+            raise NonFinite("non-finite total energy")
+        return values, E, copy.deepcopy(self.state) if hold and "K" in wanted else None
 
     def k_of(self, held):
-        raise AssertionError("a grid run evaluates K at every sample")
+        return checked_columns("K", self.solver.observers["K"](held))["K"]
 
     def snapshot(self):
         return np.array(self.solver.snapshot(self.state))
@@ -113,10 +158,11 @@ class GridDriver:
 
 
 def run_grid(solver, scene, L: float, progress=None, max_steps: int = 50_000_000, checkpoint=None) -> Record:
-    """Advance ``solver`` through ``scene``. With a ``checkpoint``
-    (:class:`expansion.core.checkpoint.Checkpoint`), the run resumes from it if one is there and
-    saves one every ``scene.checkpoint_every``."""
+    """Advance ``solver`` through ``scene``, the energy guarded by ``scene.max_drift``, K taken at
+    every sample. With a ``checkpoint`` (:class:`expansion.core.checkpoint.Checkpoint`), the run
+    resumes from it if one is there and saves one every ``scene.checkpoint_every``."""
     snapshots = hasattr(solver, "snapshot")
     ctl = Controller(scene, L, snapshot_times=None if snapshots else (), keep_ends=snapshots and "mesh" in scene.images,
-                     checkpoint=checkpoint, progress=progress)
-    return ctl.run(GridDriver(solver, checkpoint, scene.sample_interval(L) is None, max_steps))
+                     max_drift=scene.max_drift, checkpoint=checkpoint, progress=progress)
+    with DeferredInterrupt(insist=True) as interrupt:
+        return ctl.run(GridDriver(solver, checkpoint, scene.sample_interval(L) is None, max_steps, interrupt))

@@ -40,8 +40,6 @@ class Params:
     table_n: int = option(2000, "points of the tabulated w (pair style table)", low=100)
     threads: int = option(2, "OpenMP threads of the pair style and numba threads of the K samples (0: the "
                           "plain style, one thread)", low=0, run_only=True)
-    max_drift: float = option(0.02, "stop as unstable when the total energy drifts by more than this",
-                              low=0.0, low_open=True)
 
     def __post_init__(self):
         check(self)

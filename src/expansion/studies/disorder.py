@@ -53,7 +53,7 @@ def rows(full: bool = False) -> list[dict]:
     def add(variant, method, n, params=None, problem=None):
         if full or n <= QUICK_MAX:
             out.append(dict(variant=variant, method=method, n=n, params=params or {}, problem=problem or {},
-                            layout="particles", mpi=pool.MPI_RANKS if n >= ON_RANKS else 0))
+                            layout="particles", weight=api.weight(method), mpi=pool.MPI_RANKS if n >= ON_RANKS else 0))
 
     for n in SIZES:
         add("SPAM, dt 0.2, table", "spam", n)

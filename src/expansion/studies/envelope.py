@@ -62,7 +62,8 @@ def rows(full: bool = False, methods: tuple = ()) -> list[dict]:
             kinds.append(("5tau", 96))
         for kind, n in kinds:
             if full or n <= QUICK[kind][layout]:
-                out.append(dict(method=method, params=params, n=n, kind=kind, layout=layout))
+                out.append(dict(method=method, params=params, n=n, kind=kind, layout=layout,
+                                weight=api.weight(method)))
     return out
 
 
@@ -138,11 +139,20 @@ def run_envelope(root: str = "results", full: bool = False, jobs: int = 2, force
             report(r, summarize(rec), True)
         else:
             pending.append(r)
-    pool.run_rows(pending, ROWS, root, report, jobs=max(1, jobs), scheduler=scheduler, out=out)
+    failures = pool.run_rows(pending, ROWS, root, report, jobs=max(1, jobs), scheduler=scheduler, out=out,
+                             failed=lambda row, exc: report(row, _failed(row, exc)))
     order = {(r["method"], r["n"], r["kind"]): i for i, r in enumerate(todo)}
     done.sort(key=lambda r: order[(r["method"], r["n"], r["kind"])])
     wall = time.perf_counter() - start
-    return _write(done, root_p / "stress", wall, full, f"--scheduler {scheduler}" if scheduler else f"--jobs {jobs}", out)
+    path = _write(done, root_p / "stress", wall, full, f"--scheduler {scheduler}" if scheduler else f"--jobs {jobs}", out)
+    pool.raise_failures(failures, len(todo))
+    return path
+
+
+def _failed(row: dict, exc) -> dict:
+    """The envelope's columns of a row whose plugin method raised."""
+    return dict({k: None for k in FIELDS if k not in ("method", "n", "params", "run")},
+                status="failed", stopped=f"failed: {exc}")
 
 
 def _write(done: list[dict], folder: Path, wall: float, full: bool, where: str, out) -> Path:

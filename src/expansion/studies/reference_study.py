@@ -121,7 +121,7 @@ def run_ladder(root: Path, levels=LADDER, stale: bool = False, partial: bool = F
             recs[n] = rec
             continue
         if rec is None and scheduler:
-            remote.append(dict(method="fv", n=n, layout="grid"))
+            remote.append(dict(method="fv", n=n, layout="grid", weight=api.weight("fv")))
             continue
         if rec is None:
             resume = api.checkpoint_file(folder).exists()

@@ -60,7 +60,7 @@ def rows(quick: bool = False, extended: bool = False, methods: tuple = (), mpi_r
         for n in sizes:
             if quick and n > QUICK[layout]:
                 continue
-            out.append(dict(label=label, method=method, n=n, params=params, layout=layout,
+            out.append(dict(label=label, method=method, n=n, params=params, layout=layout, weight=api.weight(method),
                             key=api.reference_key(method, **params),
                             mpi=_ranks(layout, n, mpi_ranks)))
     return out
@@ -114,7 +114,7 @@ def run_table(root: str = "results", quick: bool = False, force: bool = False, j
     def report(row, meta, reused=False):
         row["meta"] = meta
         done.append(row)
-        tag = "reused" if reused else f"{meta['wall_s']:.1f} s"
+        tag = "reused" if reused else f"{number(meta['wall_s'], '{:.1f}')} s"
         ext = ", ".join(f"{k} {meta[k]:.4g}" if meta.get(k) is not None else f"{k} -" for k in KEYS)
         out(f"[{len(done)}/{len(todo)}] {row['label']} n = {row['n']}: {ext}  ({tag}, {meta['status']})")
 
@@ -126,7 +126,8 @@ def run_table(root: str = "results", quick: bool = False, force: bool = False, j
             report(r, rec.meta, True)
         else:
             pending.append(r)
-    pool.run_rows(pending, ROWS, root, report, jobs=max(1, jobs), scheduler=scheduler, out=out)
+    failures = pool.run_rows(pending, ROWS, root, report, jobs=max(1, jobs), scheduler=scheduler, out=out,
+                             failed=lambda row, exc: report(row, pool.failed_meta(row, exc)))
     order = {(r["label"], r["n"]): i for i, r in enumerate(todo)}
     done.sort(key=lambda r: order[(r["label"], r["n"])])
     wall = time.perf_counter() - start
@@ -135,6 +136,7 @@ def run_table(root: str = "results", quick: bool = False, force: bool = False, j
     out(f"wrote {root_p / 'table1.md'} and {root_p / 'table1.csv'} ({wall:.0f} s, {where})")
     if paste_into is not None:
         paste(done, Path(paste_into), out)
+    pool.raise_failures(failures, len(todo))
     return done
 
 
@@ -281,7 +283,7 @@ def write_outputs(done: list[dict], root: Path, wall: float, quick: bool, where:
         for k in KEYS:
             d = t[f"diff_{k}"]
             cells += [number(t[k]) + (f" ({d:+.1%})" if d is not None else ""), number(t[f"paper_{k}"])]
-        md.append(f"| {t['method']} | {t['size']} | " + " | ".join(cells) + f" | {t['wall_s']:.1f} | {t['status']} |")
+        md.append(f"| {t['method']} | {t['size']} | " + " | ".join(cells) + f" | {number(t['wall_s'], '{:.1f}')} | {t['status']} |")
     clock = lagrange_clock(done)
     if clock:
         md += ["", "The paper's Lagrange times sit about a quarter earlier than its Euler and SPAM_M times (docs/physics.md 5). "

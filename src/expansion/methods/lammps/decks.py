@@ -54,8 +54,6 @@ def resume_from(checkpoint, variables: dict):
     saved = checkpoint.load() if checkpoint is not None else None
     if saved is None:
         return None, variables
-    if float(variables.get("dump_every", 0)):
-        raise InputError("a resumed run cannot continue a dump; run without --dump-every")
     _, loop, cols, snaps = saved
     restart = checkpoint.restart_path(loop)
     if not restart.exists():

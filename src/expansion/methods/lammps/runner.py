@@ -33,10 +33,9 @@ from pathlib import Path
 
 import numpy as np
 
-from expansion.core import runtime
+from expansion.core import resources, runtime
 from expansion.core.errors import LammpsError
 
-DECKS = Path(__file__).resolve().parents[4] / "lammps_inputs"
 _LAMMPS = None
 
 
@@ -124,7 +123,7 @@ class LammpsSession:
 
     Parameters
     ----------
-    deck : file name in ``lammps_inputs/`` (``in.spam``).
+    deck : file name among the decks (``in.spam``; :func:`expansion.core.resources.decks`).
     variables : name -> value, passed as ``-var``; ``decks`` is added.
     workdir : where LAMMPS writes its log and any table or dump file.
     before_setup : optional ``f(lmp)`` called after the deck, before ``run 0``
@@ -145,7 +144,8 @@ class LammpsSession:
         self.hook_every, self.on_step, self.hook_error = hook_every, None, None
         self._in_hook, self._run_from, self._u_offset = False, None, None
         self.runs = 0
-        variables = dict(variables, decks=str(DECKS))
+        decks = resources.decks()
+        variables = dict(variables, decks=str(decks))
         if hook_every:
             variables["thermo_every"] = int(hook_every)   # the pair energy is tallied on thermo steps
         args = ["-log", str(self.workdir / "log.lammps"), "-screen", "none", "-nocite"]
@@ -155,7 +155,7 @@ class LammpsSession:
         os.chdir(self.workdir)  # relative file names in the deck land in workdir
         try:
             self.lmp = lammps.lammps(cmdargs=args)
-            self.lmp.file(str(DECKS / deck))
+            self.lmp.file(str(decks / deck))
             if before_setup is not None:
                 before_setup(self.lmp)
             if hook_every:

@@ -6,7 +6,7 @@ LAMMPS run, by the session's hook (``LammpsSession(hook_every=...)``), which cal
 at every sample step: it evaluates only the quantities the scene lists (:class:`Observers`), tests
 the stop rule and the stability guard, and ends the run there if either says so or a checkpoint
 is due. A run is broken only where LAMMPS must stand still: a snapshot, a checkpoint (a restart
-file), the end. Besides the controller's guard (total-energy drift above ``params.max_drift``,
+file), the end. Besides the controller's guard (total-energy drift above ``scene.max_drift``,
 non-finite positions or velocities), a LAMMPS ERROR during the run and a method's own ``guard``
 stop the run, keep its history and say when and why in ``meta['status'] / ['message']``.
 
@@ -21,8 +21,7 @@ from __future__ import annotations
 
 import contextlib
 import math
-import signal
-import threading
+import os
 
 import numba
 import numpy as np
@@ -32,34 +31,9 @@ from expansion.core import folders
 from expansion.core.errors import LammpsError
 from expansion.core.record import Record
 from expansion.core.scene import COLUMNS
-from expansion.methods.controller import Controller, NonFinite
+from expansion.methods.controller import Controller, DeferredInterrupt, NonFinite
 from expansion.methods.lammps.runner import mpi_rank
 from expansion.methods.lammps.trajectory import H5mdTrajectory
-
-
-class DeferredInterrupt:
-    """While active, SIGINT and SIGTERM set ``pending`` instead of raising; :meth:`check` raises
-    KeyboardInterrupt at a point where the state is whole. Only in the main thread (signals are
-    delivered there); elsewhere it does nothing."""
-
-    SIGNALS = (signal.SIGINT, signal.SIGTERM)
-
-    def __enter__(self):
-        self.pending, self.saved = None, {}
-        if threading.current_thread() is threading.main_thread():
-            self.saved = {s: signal.signal(s, self._note) for s in self.SIGNALS}
-        return self
-
-    def _note(self, signum, frame):
-        self.pending = signum
-
-    def check(self) -> None:
-        if self.pending is not None:
-            raise KeyboardInterrupt(f"signal {signal.Signals(self.pending).name}")
-
-    def __exit__(self, *exc):
-        for s, handler in self.saved.items():
-            signal.signal(s, handler)
 
 
 class Observers:
@@ -150,23 +124,43 @@ def hook_steps(scene, L: float, dt: float) -> int:
 
 
 class _Frames:
-    """The H5MD trajectory of a run (rank 0 writes; every rank gathers): a frame at each of its steps."""
+    """The H5MD trajectory of a run (rank 0 writes; every rank gathers): a frame at each of its steps.
 
-    def __init__(self, session, scene, L: float, dt: float, h: float, writer: bool):
+    Without a checkpoint the file is written in the run's working folder (``traj.h5md``); with one,
+    beside the checkpoint (:attr:`Checkpoint.trajectory`), so that an interrupted run keeps it and
+    ``--resume`` continues it after the frames its checkpoint counts (``loop["frames"]``). Every frame
+    is flushed to disk (a killed run's file holds every frame before the kill). :meth:`finish` moves a
+    finished run's file into the working folder, where the record's writer takes it."""
+
+    def __init__(self, session, scene, L: float, dt: float, h: float, writer: bool, checkpoint=None,
+                 resumed=None):
         self.s, self.every, self.dt, self.last = session, frame_steps(scene, dt), dt, None
-        self.file = H5mdTrajectory(session.workdir / folders.H5MD, session.natoms(), L, dt, h) if writer else None
+        self.path = checkpoint.trajectory if checkpoint is not None else session.workdir / folders.H5MD
+        keep = None
+        if resumed is not None:
+            keep, self.last = int(resumed[0]["frames"]), int(resumed[0]["step"])   # the checkpoint's frames, its step
+        self.file = H5mdTrajectory(self.path, session.natoms(), L, dt, h, keep=keep) if writer else None
+        self.count = keep or 0
 
     def at(self, step: int) -> None:
         if step % self.every or step == self.last:
             return
         self.last = step
         x, v = self.s.positions(), self.s.velocities()   # collective: on every rank
+        self.count += 1
         if self.file is not None:
             self.file.write(step, step * self.dt, x, v)
 
     def close(self) -> None:
         if self.file is not None:
             self.file.close()
+
+    def finish(self) -> None:
+        """The finished run's file into the working folder (from beside the checkpoint)."""
+        self.close()
+        target = self.s.workdir / folders.H5MD
+        if self.file is not None and self.path != target:
+            os.replace(self.path, target)
 
 
 class LammpsDriver:
@@ -227,7 +221,11 @@ class LammpsDriver:
         return self.s.positions()
 
     def checkpoint_state(self):
-        return {}, dict(step=self.s.step, steps=self.s.step), self.s.write_restart
+        loop = dict(step=self.s.step, steps=self.s.step)
+        if self.frames is not None:   # the trajectory's frames so far, on disk before the checkpoint names them
+            self.frames.file is not None and self.frames.file.flush()
+            loop["frames"] = self.frames.count
+        return {}, loop, self.s.write_restart
 
     def meta(self) -> dict:
         return dict(steps=self.s.step, dt=self.dt, lammps_runs=self.s.runs)
@@ -255,13 +253,16 @@ def run_lammps_method(session, problem, scene, params, L, progress=None, interna
     nmax = int(math.ceil(scene.end_time(L) / dt - 1e-9))
     snap_steps = sorted({int(round(x * L / dt)) for x in scene.snapshots_tau if x * L <= scene.end_time(L) + 1e-9})
     ctl = Controller(scene, L, every=every * dt, t_end=nmax * dt, snapshot_times=[k * dt for k in snap_steps],
-                     max_drift=params.max_drift, k_every=scene.k_every, checkpoint=checkpoint, progress=progress)
+                     max_drift=scene.max_drift, k_every=scene.k_every, checkpoint=checkpoint, progress=progress)
     obs = Observers(session, problem, scene, L, internal_energy)
-    frames = _Frames(session, scene, L, dt, problem.h, mpi_rank() == 0) if frame_steps(scene, dt) else None
+    frames = _Frames(session, scene, L, dt, problem.h, mpi_rank() == 0, checkpoint, resumed) \
+        if frame_steps(scene, dt) else None
     with DeferredInterrupt() as interrupt, session, contextlib.ExitStack() as stack:
         if frames is not None:
             stack.callback(frames.close)
             frames.at(session.step)
         record = ctl.run(LammpsDriver(session, obs, dt, resumed, frames, interrupt, raise_if_failed, guard))
+        if frames is not None:
+            frames.finish()
     record.meta["sample_every_steps"] = every
     return record

@@ -22,7 +22,8 @@ import tempfile
 from importlib import metadata
 from pathlib import Path
 
-from expansion.methods.lammps.runner import DECKS, lammps_module, lammps_version
+from expansion.core import resources
+from expansion.methods.lammps.runner import lammps_module, lammps_version
 
 CACHE_ENV = "EXPANSION_CACHE_DIR"
 
@@ -78,7 +79,7 @@ def _write(target: Path, h: float, points: int) -> None:
                         f"variable w0 equal 5/(PI*{float(h)!r}^2)", f"variable table_n index {int(points)}",
                         f"variable table_file index {target}"):
             lmp.command(command)
-        lmp.file(str(DECKS / "lucy_table.lmp"))
+        lmp.file(str(resources.decks() / "lucy_table.lmp"))
     finally:
         lmp.close()
     if not target.is_file():

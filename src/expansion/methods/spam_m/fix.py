@@ -70,8 +70,6 @@ class Params:
     skin: float = option(2.0, "Verlet-list skin (the list reaches h + skin; docs/decisions.md)",
                          low=0.0, low_open=True)
     threads: int = option(2, "numba threads of the fix's pair loops and the K samples", low=1, run_only=True)
-    max_drift: float = option(0.02, "stop as unstable when the total energy drifts by more than this",
-                              low=0.0, low_open=True)
 
     def __post_init__(self):
         check(self)

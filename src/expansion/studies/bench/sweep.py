@@ -222,7 +222,7 @@ def run_sweep(root: str | os.PathLike = "results", quick: bool = False, force: b
         f"t_max/L {uncertainty(ref, 'err_tmax'):.3%}")
     for name in methods:
         api.get(name)                  # an unknown or broken method: one line, before any run
-    pts = [dict(pt, layout=api.layout(pt["method"])) for pt in
+    pts = [dict(pt, layout=api.layout(pt["method"]), weight=api.weight(pt["method"])) for pt in
            (points if points is not None else sweep_points(quick, methods))]
     done = {}
     start = time.perf_counter()
@@ -241,16 +241,20 @@ def run_sweep(root: str | os.PathLike = "results", quick: bool = False, force: b
             report(pt, rec, True)
         else:
             pending.append(pt)
-    if scheduler:
-        pool.run_rows(pending, POINTS, root, report, scheduler=scheduler, out=out)
-    else:   # one at a time, in order, each timed alone
-        for pt in pending:
-            report(pt, _run(pt, root))
+    def fail(pt, exc):
+        done[id(pt)] = dict({k: None for k in CSV_FIELDS}, **{k: math.nan for k in METRICS}, method=pt["method"],
+                            setting=pt["setting"], n=pt["n"], wall_s=math.nan, status="failed",
+                            folder=str(point_folder(root, pt)))
+
+    # here: one at a time, in order, each timed alone
+    failures = pool.run_rows(pending, POINTS, root, report, jobs=1, scheduler=scheduler, out=out, failed=fail,
+                             ordered=True)
     rows = [done[id(pt)] for pt in pts]
     bench = root / "bench"
     bench.mkdir(parents=True, exist_ok=True)
     write_csv(bench / "bench.csv", rows, CSV_FIELDS)
     out(f"sweep: {len(rows)} points in {time.perf_counter() - start:.0f} s -> {bench / 'bench.csv'}")
+    pool.raise_failures(failures, len(pts))
     return rows, ref
 
 
