@@ -112,7 +112,7 @@ def test_gzip_cut_short_keeps_the_frames_before_the_damage(dumped_run, tmp_path)
 def test_plain_lmp_dump_gets_its_times_from_the_decks_info_file(tmp_path):
     # the script once assumed dt = 0.05 for a dump alone while in.spam steps at 0.2, so the
     # README's own plain-lmp command got times four times too short; now the deck says its dt
-    from expansion.methods.lammps.runner import DECKS
+    DECKS = Path(__file__).resolve().parents[2] / "lammps_inputs"
     from expansion.studies.bench.throughput import lmp_executable
     r = subprocess.run([lmp_executable(), "-in", str(DECKS / "in.spam"), "-var", "decks", str(DECKS), "-var", "n", "16",
                         "-var", "t_end", "6", "-var", "dump_every", "2", "-var", "threads", "0", "-log", "none",
@@ -202,11 +202,13 @@ def test_a_damaged_h5md_file_is_one_line(h5md_run, tmp_path):
     assert "cannot read" in r.stderr and not (tmp_path / "traj.ke_history.csv").exists()
 
 
-def test_a_trajectory_cannot_be_resumed_and_a_format_needs_a_spacing(tmp_path):
+def test_a_text_dump_cannot_be_resumed_and_says_why_and_a_format_needs_a_spacing(tmp_path):
     from expansion.core.errors import InputError
-    with pytest.raises(InputError, match="cannot continue a trajectory"):
-        expansion.api.plan("spam", 16, Scene.table1().with_(dump_every=1.0, dump_format="h5md"),
-                           out=tmp_path / "r", resume=True)
+    for asked in (dict(resume=True), dict()):
+        with pytest.raises(InputError, match="a LAMMPS text dump cannot be resumed .* use --dump-format h5md"):
+            expansion.api.plan("spam", 16, Scene.table1().with_(dump_every=1.0, dump_format="lammps",
+                                                                checkpoint_every=10.0), out=tmp_path / "r", **asked)
+    expansion.api.plan("spam", 16, Scene.table1().with_(dump_every=1.0, checkpoint_every=10.0), out=tmp_path / "r")
     with pytest.raises(InputError, match="unknown dump format"):
         Scene.table1().with_(dump_every=1.0, dump_format="xyz")
     r = subprocess.run([sys.executable, "-m", "expansion.cli", "run", "spam", "--n", "16", "--dump-format", "h5md",

@@ -141,3 +141,63 @@ def test_particle_resume_with_a_relative_results_folder(tmp_path):
     r = subprocess.run([EXE, "run", *args, "--resume"], cwd=tmp_path, capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     assert (tmp_path / "rel" / "r" / "history.csv").exists()
+
+
+# -- the trajectory survives ------------------------------------------------------------------
+
+_WRITER = """
+import sys, numpy as np
+from expansion.methods.lammps.trajectory import H5mdTrajectory
+N, rng = 4096, np.random.default_rng(1)
+with H5mdTrajectory(sys.argv[1], N, 100.0, 0.2, 6.0) as w:
+    for i in range(100000):
+        w.write(5 * i, i, rng.uniform(-50, 50, (N, 2)), rng.normal(size=(N, 2)))
+        print(w.frames, flush=True)
+"""
+
+
+@pytest.mark.parametrize("after", [5, 23, 61])
+def test_a_killed_h5md_writer_leaves_every_frame_it_flushed(tmp_path, after):
+    # SIGKILL lands anywhere, mid-frame included: the file opens, and holds at least every frame the
+    # writer had reported written (each is flushed before it reports)
+    from expansion.analysis.dumps import DumpError, ke_history
+    path = tmp_path / "traj.h5md"
+    p = subprocess.Popen([sys.executable, "-c", _WRITER, str(path)], stdout=subprocess.PIPE, text=True)
+    for _ in range(after):
+        written = int(p.stdout.readline())
+    os.kill(p.pid, signal.SIGKILL)
+    p.wait()
+    try:
+        res = ke_history(path, None, None)
+    except DumpError as exc:                      # killed mid-frame: the frames before it
+        assert "incomplete" in str(exc)
+        res = exc.results
+    assert len(res.t) >= written and np.array_equal(res.t, 0.2 * 5 * np.arange(len(res.t)))
+
+
+@pytest.mark.lammps
+def test_a_killed_run_resumes_its_trajectory_to_the_uninterrupted_one(tmp_path):
+    from expansion.analysis.dumps import ke_history
+    import h5py
+    args = ["spam", "--n", "16", "--t-end", "30", "--dump-every", "1", "--quiet"]
+    subprocess.run([EXE, "run", *args, "--out", str(tmp_path / "full")], check=True, capture_output=True)
+    p = subprocess.run([EXE, "run", *args, "--checkpoint-every", "10", "--out", str(tmp_path / "cut")],
+                       capture_output=True, env=_faulted("kill"))
+    assert p.returncode == -signal.SIGKILL and (tmp_path / ".cut.checkpoint.h5md").exists()
+    killed = ke_history(tmp_path / ".cut.checkpoint.h5md", None, None)
+    assert len(killed.t) >= 11                         # frames 0..10 were on disk when the checkpoint was made
+    r = subprocess.run([EXE, "run", *args, "--checkpoint-every", "10", "--resume", "--out", str(tmp_path / "cut")],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert not (tmp_path / ".cut.checkpoint.h5md").exists()
+    with h5py.File(tmp_path / "full" / "traj.h5md") as a, h5py.File(tmp_path / "cut" / "traj.h5md") as b:
+        steps = a["particles/trajectory/box/edges/step"][:]
+        np.testing.assert_array_equal(steps, b["particles/trajectory/box/edges/step"][:])
+        assert len(steps) == 31
+        L = float(a["expansion"].attrs["L"])
+        for key in ("v_xd", "v_yd", "v_vxd", "v_vyd"):
+            # LAMMPS's restart: round-off, not bit for bit (neighbour lists rebuilt); positions as
+            # periodic images (read_restart wraps the atoms into the box)
+            d = a[f"observables/{key}/value"][:] - b[f"observables/{key}/value"][:]
+            d = d - L * np.round(d / L) if key in ("v_xd", "v_yd") else d
+            assert np.max(np.abs(d)) <= 1e-10 * L

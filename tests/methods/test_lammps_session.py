@@ -107,7 +107,8 @@ def test_an_error_in_a_python_fix_ends_the_run_at_the_next_sample_and_is_raised(
 
 def _deck_defaults(deck: str) -> dict:
     """The ``variable NAME index VALUE`` defaults of a deck, as text."""
-    from expansion.methods.lammps.runner import DECKS
+    from expansion.core.resources import decks
+    DECKS = decks()
     out = {}
     for line in (DECKS / deck).read_text().splitlines():
         parts = line.split("#")[0].split()

@@ -10,13 +10,13 @@ import pytest
 
 import expansion
 from expansion.methods.lammps.decks import write_data
-from expansion.methods.lammps.runner import DECKS
 from expansion.core.problem import Problem
 from expansion.core.reference import paper_row
 from expansion.core.scene import Scene
 
 pytestmark = pytest.mark.lammps
 REPO = Path(__file__).resolve().parents[2]
+DECKS = REPO / "lammps_inputs"      # the decks as a plain-lmp user runs them
 
 
 def test_import_and_load_lammps_with_a_clean_environment():

@@ -39,6 +39,7 @@ from MDAnalysis.analysis.results import Results, ResultsGroup
 from expansion.core import diagnostics as dg
 from expansion.core import folders, runtime
 from expansion.core.errors import InputError
+from expansion.core.h5md import complete_frames
 
 EXTRA = list(folders.DOUBLE_COLUMNS)   # the deck's dump columns and the H5MD observables
 
@@ -300,12 +301,16 @@ def ke_history(path, dt: float | None, h: float | None, L: float | None = None, 
 
 
 def h5md_settings(path) -> dict:
-    """dt, h and L (double precision) of the driver's H5MD file, {} for one without them."""
+    """dt, h and L (double precision) of the driver's H5MD file, {} for one without them, and
+    ``complete``: its frames written whole (a file whose writer was killed holds every frame up to
+    its last flush: :func:`expansion.core.h5md.complete_frames`)."""
     try:
         with h5py.File(path, "r") as f:
             g = f.get("expansion")
-            return {k: float(g.attrs[k]) for k in ("dt", "h", "L") if g is not None and k in g.attrs}
-    except OSError as exc:
+            out = {k: float(g.attrs[k]) for k in ("dt", "h", "L") if g is not None and k in g.attrs}
+            out["complete"] = complete_frames(f)
+            return out
+    except (OSError, KeyError) as exc:
         raise DumpError(f"cannot read {path}: {str(exc).splitlines()[0]}") from None
 
 
@@ -316,18 +321,27 @@ def _h5md_history(path, dt, h, L, backend, n_workers):
     if dt is None or h is None:
         raise DumpError(f"{path}: no dt or h in the file (not written by expansion?); give them")
     u = open_trajectory(path)
-    if u.trajectory.n_frames == 0:
-        raise DumpError(f"{path}: no frame found")
-    with warnings.catch_warnings():
-        warnings.filterwarnings("ignore", message="Reader has no dt")   # the times are step * dt
-        return _analysed(KineticEnergyHistory(u, h=h, L=L, dt=dt), path, backend, n_workers).results
-
-
-def _analysed(a, path, backend, n_workers):
-    """``a`` run (MDAnalysis's backend ``backend``); DumpError with the frames before the first one
-    that could not be read."""
     try:
-        a.run(**_run_kwargs(backend, n_workers))
+        frames, whole = u.trajectory.n_frames, got["complete"]
+        if frames == 0 or whole == 0:
+            raise DumpError(f"{path}: no {'whole ' if frames else ''}frame found", _empty_results())
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message="Reader has no dt")   # the times are step * dt
+            results = _analysed(KineticEnergyHistory(u, h=h, L=L, dt=dt), path, backend, n_workers,
+                                stop=whole).results
+    finally:
+        u.trajectory.close()   # the file is free again (a resumed run continues it)
+    if whole < frames:
+        raise DumpError(f"{path}: frame {whole} is incomplete (its writer stopped mid-frame); kept the {whole} "
+                        "frames before it", results)
+    return results
+
+
+def _analysed(a, path, backend, n_workers, stop=None):
+    """``a`` run (MDAnalysis's backend ``backend``) on the frames before ``stop`` (all: None); DumpError
+    with the frames before the first one that could not be read."""
+    try:
+        a.run(stop=stop, **_run_kwargs(backend, n_workers))
     except Exception as exc:
         k = getattr(a, "frames_done", 0)  # frames before the one MDAnalysis could not read
         for key in ("t", "K", "K_particles"):

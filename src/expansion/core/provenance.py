@@ -14,47 +14,57 @@ from pathlib import Path
 import numba
 import numpy
 
-PACKAGE = Path(__file__).resolve().parents[1]          # src/expansion
-REPO = PACKAGE.parents[1]                              # the checkout (editable install)
+from expansion.core import resources
+
+PACKAGE = resources.PACKAGE                            # .../expansion
 # the sources that decide a run's numbers: not the studies, the CLI or the drawing
 RUN_SOURCES = ("core", "methods", "api.py")
+
+
+def _hash(files: list[Path], decks: list[Path]) -> str:
+    """sha256 (first 16 hex digits) of the files' names and bytes: the package's sources by their
+    path in the package, the decks as ``lammps_inputs/NAME`` (the same in a wheel and a checkout)."""
+    h = hashlib.sha256()
+    for f in files + decks:
+        h.update(str(Path("lammps_inputs") / f.name if f in decks else f.relative_to(PACKAGE)).encode())
+        h.update(f.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def _decks() -> list[Path]:
+    try:
+        return resources.files("decks")
+    except FileNotFoundError:
+        return []
 
 
 @functools.lru_cache(maxsize=1)
 def code_hash() -> str:
     """sha256 (first 16 hex digits) of every file that decides a run's numbers: core/, methods/,
     api.py and the LAMMPS decks. Two runs with the same hash ran the same code."""
-    h = hashlib.sha256()
     files = []
     for part in RUN_SOURCES:
         p = PACKAGE / part
         files += sorted(p.rglob("*.py")) if p.is_dir() else [p]
-    decks = REPO / "lammps_inputs"
-    files += sorted(decks.glob("*")) if decks.is_dir() else []
-    for f in files:
-        h.update(str(f.relative_to(REPO if f.is_relative_to(REPO) else f.parent)).encode())
-        h.update(f.read_bytes())
-    return h.hexdigest()[:16]
+    return _hash(files, _decks())
 
 
 @functools.lru_cache(maxsize=1)
 def source_hash() -> str:
     """sha256 (first 16 hex digits) of every source file of the package and the LAMMPS decks: what a
     cluster worker must share with its client (the studies that run there included)."""
-    h = hashlib.sha256()
-    decks = REPO / "lammps_inputs"
-    files = sorted(PACKAGE.rglob("*.py")) + (sorted(decks.glob("*")) if decks.is_dir() else [])
-    for f in files:
-        h.update(str(f.relative_to(REPO if f.is_relative_to(REPO) else f.parent)).encode())
-        h.update(f.read_bytes())
-    return h.hexdigest()[:16]
+    return _hash(sorted(f for f in PACKAGE.rglob("*.py") if resources.PACKAGED["analysis"] not in f.parts), _decks())
 
 
 @functools.lru_cache(maxsize=1)
 def git() -> dict:
-    """The checkout's commit and whether the run sources differ from it (None outside git)."""
+    """The checkout's commit and whether the run sources differ from it (None for a wheel, or outside git)."""
+    repo = resources.checkout()
+    if repo is None:
+        return dict(commit=None, dirty=None)
+
     def call(*args):
-        return subprocess.run(["git", "-C", str(REPO), *args], capture_output=True, text=True, timeout=10)
+        return subprocess.run(["git", "-C", str(repo), *args], capture_output=True, text=True, timeout=10)
     try:
         head = call("rev-parse", "HEAD")
         if head.returncode != 0:

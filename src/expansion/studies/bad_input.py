@@ -15,7 +15,6 @@ import tempfile
 import time
 from pathlib import Path
 
-SCRIPT = Path(__file__).resolve().parents[3] / "analysis" / "ke_history.py"
 
 # (label, arguments, expected exit code); "@" in an argument is the case's own temporary folder
 CASES = [
@@ -119,10 +118,10 @@ def damaged_dump_case() -> dict:
         raw = (work / "r" / "traj.lammpsdump.gz").read_bytes()
         (work / "cut.lammpsdump.gz").write_bytes(raw[: int(0.6 * len(raw))])
         before = _snapshot(work)
-        r = subprocess.run([sys.executable, str(SCRIPT), "cut.lammpsdump.gz", "--dt", "0.05"], cwd=work,
+        r = subprocess.run([sys.executable, "-m", "expansion.cli", "ke-history", "cut.lammpsdump.gz", "--dt", "0.05"], cwd=work,
                            capture_output=True, text=True)
         left = sorted(_snapshot(work) - before)
-        return dict(case="a gzip dump cut at 60%", command="python analysis/ke_history.py cut.lammpsdump.gz",
+        return dict(case="a gzip dump cut at 60%", command="expansion ke-history cut.lammpsdump.gz",
                     exit=r.returncode, expected=2, message=(r.stderr.strip().splitlines() or [""])[0].replace(tmp, "TMP")[:160],
                     left=_summarise(left), user_files_intact=True, clean="Traceback" not in r.stderr)
 

@@ -34,10 +34,9 @@ import time
 from pathlib import Path
 
 import expansion.api as api
-from expansion.core import runtime
+from expansion.core import resources, runtime
 from expansion.core.problem import Problem
 from expansion.core.scene import Scene
-from expansion.methods.lammps.runner import DECKS
 from expansion.methods.lammps.sampling import sample_steps
 
 BUSY = "import time\nend = time.time() + {seconds}\nx = 0\nwhile time.time() < end:\n    x += 1\n"
@@ -79,7 +78,7 @@ def pair_text(row: dict) -> str:
 def lmp_cmd(n: int, t_end: float, dt: float, threads: int, folder: str, *variables) -> list[str]:
     """Plain ``lmp`` on the SPAM deck; ``variables``: more ``-var NAME VALUE`` pairs (NAME, VALUE, ...)."""
     extra = [a for name, value in zip(variables[::2], variables[1::2]) for a in ("-var", name, str(value))]
-    return [_exe("lmp"), "-in", str(DECKS / "in.spam"), "-var", "decks", str(DECKS), "-var", "n", str(n),
+    return [_exe("lmp"), "-in", str(resources.decks() / "in.spam"), "-var", "decks", str(resources.decks()), "-var", "n", str(n),
             "-var", "t_end", repr(t_end), "-var", "dt", repr(dt), "-var", "threads", str(threads), *extra,
             "-var", "table_file", f"{folder}/lucy.table", "-log", f"{folder}/log.lammps", "-screen", "none"]
 

@@ -40,10 +40,10 @@ from pathlib import Path
 import numba
 import numpy as np
 
+from expansion.core import resources
 from expansion.core.problem import Problem
 from expansion.core.scene import Scene
 from expansion.methods.lammps.decks import deck_variables, write_data
-from expansion.methods.lammps.runner import DECKS
 from expansion.methods.lammps.runner import LammpsSession
 from expansion.studies.bench import baselines
 from expansion.studies.bench.speed import child_env
@@ -55,7 +55,7 @@ from expansion.methods.lagrange import LagrangeSolver
 from expansion.methods.lagrange import Params as LP
 from expansion.methods.lagrange.reference import NumpyLagrange
 from expansion.methods.grid_driver import run_grid
-from expansion.methods import get
+from expansion.methods.registry import get
 from expansion.core.provenance import machine, versions
 from expansion.core.record import atomic_write, to_json
 
@@ -92,7 +92,7 @@ def lattice_deck(n: int, d: str, steps: int, dt: float = 0.05, threads: int = 2,
     data = f"{d}/lattice.data"
     write_data(data, x, L, "throughput")
     v = deck_variables(problem, Scene.table1(), data, dt, threads, pair=pair_style, table_n=2000)
-    v.update(decks=str(DECKS), thermo_every=10 * steps)
+    v.update(decks=str(resources.decks()), thermo_every=10 * steps)
     return v
 
 
@@ -101,7 +101,7 @@ def lmp_binary(n: int, steps: int, dt: float = 0.05, threads: int = 2) -> dict:
     with tempfile.TemporaryDirectory() as d:
         v = lattice_deck(n, d, steps, dt, threads)
         v["t_end"] = repr(steps * dt)
-        cmd = [lmp_executable(), "-in", str(DECKS / "in.spam"), "-log", f"{d}/log.lammps", "-screen", "none", "-nocite"]
+        cmd = [lmp_executable(), "-in", str(resources.decks() / "in.spam"), "-log", f"{d}/log.lammps", "-screen", "none", "-nocite"]
         for k, val in v.items():
             cmd += ["-var", k, str(val)]
         env = child_env(threads)   # lmp on libgomp's defaults, as a user's

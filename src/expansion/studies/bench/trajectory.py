@@ -20,7 +20,6 @@ import time
 from pathlib import Path
 
 from expansion.core.problem import Problem
-from expansion.core.provenance import REPO
 from expansion.studies.bench.speed import timed, run_cmd
 
 EVERY = 1.2
@@ -62,7 +61,6 @@ def _bytes_rate(path: Path, folder: Path) -> tuple[float, float]:
 
 def measure(cases=CASES, every: float = EVERY, out=print) -> list[dict]:
     from expansion.analysis.dumps import ke_history   # deferred: MDAnalysis
-    script = REPO / "analysis" / "ke_history.py"
     rows = []
     for n, t_end in cases:
         p = Problem(n)
@@ -82,7 +80,8 @@ def measure(cases=CASES, every: float = EVERY, out=print) -> list[dict]:
                 bare_frames, bare = _bare_read(traj)
                 nbytes, bytes_s = _bytes_rate(traj, d)
                 t0 = time.perf_counter()
-                subprocess.run([sys.executable, str(script), str(folder)], capture_output=True, text=True, check=True)
+                subprocess.run([sys.executable, "-m", "expansion.cli", "ke-history", str(folder)], capture_output=True,
+                               text=True, check=True)
                 script_s = time.perf_counter() - t0
                 row = dict(n=n, N=N, t_end=t_end, every=every, format=fmt, frames=frames, insitu_s=insitu, run_s=run,
                            dump_cost_s=run - insitu, ke_history_s=analysis, ke_history_s_per_frame=analysis / frames,
