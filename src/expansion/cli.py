@@ -346,9 +346,14 @@ def _add_reference(sub) -> None:
                     "each from t = 0 (docs/cluster.md)")
     rf.add_argument("--show", action="store_true", help="print the shipped reference's extrema and provenance")
     rf.add_argument("--json", action="store_true", help="with --show: one JSON object")
-    sub.add_parser("warmup", help="compile every numba kernel into the on-disk cache (make setup runs it)",
-                   description="Runs each method briefly at a tiny size (nothing is written but the cache), so numba's kernels are "
-                   "compiled into their on-disk cache and a user's first run does not pay for it.")
+    wu = sub.add_parser("warmup", help="compile the numba kernels into the on-disk cache (make setup runs it)",
+                        description="Runs each method briefly at a tiny size (nothing is written but the cache), so "
+                        "numba's kernels are compiled into their on-disk cache and a user's first run does not pay for "
+                        "it: the methods' defaults (the ALE included), in groups that share no kernel, side by side "
+                        "in --jobs processes; --all also compiles the other variants (Lagrange's zone viscosity, "
+                        "Euler's RK4, SPAM_M's smoothed motion), which otherwise compile on their first use.")
+    wu.add_argument("--jobs", type=_at_least_one, default=2, help="processes compiling at once [2]")
+    wu.add_argument("--all", action="store_true", dest="all_variants", help="every compiled variant, not only the defaults")
     ad = sub.add_parser("advise", help="the cheapest measured way to a given error (the bench's results, or the "
                         "front the package ships scaled to this machine)",
                         description="From results/bench/bench.csv (expansion bench) if there is one, else from the "
@@ -519,7 +524,7 @@ def _dispatch(args, rest) -> int:
     elif args.command == "docs":
         publish(root=args.root, docs=args.docs)
     elif args.command == "warmup":
-        print(f"warmup: {warmup.warmup():.1f} s")
+        print(f"warmup: {warmup.warmup(jobs=args.jobs, all_variants=args.all_variants):.1f} s")
     elif args.command == "reference":
         return cmd_reference(args)
     elif args.command == "advise":

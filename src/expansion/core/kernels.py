@@ -162,8 +162,8 @@ def summation_density(x: np.ndarray, L: float, h: float, m: float = 1.0, pairs=N
 @nb.njit(cache=True, parallel=True)
 def _deposit(x, v, L, ng, h, m, nt):
     """rho, px, py (ng, ng) at the cell centres: each particle adds m w, m w v_x, m w v_y to the cells
-    within h of it. Positions (any number of columns >= 2, LAMMPS's own (N, 3) arrays too) are
-    wrapped into the box here. nt threads each deposit a block of particles into their own grids,
+    within h of it. Positions and velocities (N, 2), C-contiguous (:func:`grid_fields`); the
+    positions are wrapped into the box here. nt threads each deposit a block of particles into their own grids,
     summed at the end (no two threads write one cell).
 
     The inner loop runs along a row of cells (contiguous in memory) with the squared distances of
@@ -225,10 +225,15 @@ def grid_fields(x: np.ndarray, v: np.ndarray, L: float, ng: int, h: float, m: fl
     rho(r) = sum_j m w(|r - r_j|), p(r) = sum_j m v_j w(|r - r_j|) at
     r = ((i + 1/2) L/ng - L/2, (k + 1/2) L/ng - L/2) (docs/physics.md 4).
 
-    x, v : (N, >= 2) positions (wrapped into the box here) and velocities; views of LAMMPS's
-    arrays are read in place. Returns rho (ng, ng), px (ng, ng), py (ng, ng); index [i, k] is (x_i, y_k).
+    x, v : (N, >= 2) positions (wrapped into the box here) and velocities, LAMMPS's (N, 3) views
+    among them: their first two columns are copied into contiguous (N, 2) arrays first, so the
+    deposit has one compiled signature for every caller (a second one cost 4-5 s of compilation in a
+    fresh clone; the copy costs about 1/50 of the deposit, and the sums are the same to the bit).
+    Returns rho (ng, ng), px (ng, ng), py (ng, ng); index [i, k] is (x_i, y_k).
     """
     _check_box(L, h)
+    x = np.ascontiguousarray(x[:, :2], dtype=np.float64)
+    v = np.ascontiguousarray(v[:, :2], dtype=np.float64)
     out = _deposit(x, v, float(L), int(ng), float(h), float(m), nb.get_num_threads())
     return out[0], out[1], out[2]
 @nb.njit(cache=True)

@@ -1,13 +1,26 @@
-"""`expansion warmup`: compile every numba kernel into numba's on-disk cache once (``make setup`` runs it).
+"""`expansion warmup`: compile the numba kernels into numba's on-disk cache once (``make setup`` runs it).
 
 numba compiles a kernel the first time it is called and keeps the machine code in ``__pycache__``
 (``cache=True``); a fresh clone would otherwise pay the compilation inside its first runs (measured:
 SPAM_M's first run at n = 64 took 11.3 s against 3.5 s warm). This runs each method once at a
-tiny size, without saving anything, so every kernel and each of its type signatures is compiled.
+tiny size, without saving anything, so that every kernel and each of its type signatures is
+compiled.
+
+Two choices make a fresh clone's first run quicker (docs/decisions.md, "A quicker first run"):
+
+* the cases run in ``jobs`` processes side by side, in groups that share no kernel (the particle
+  methods and the K deposit; Lagrange and its ALE; Euler and fv), so no kernel is compiled twice
+  and no cache file is written by two processes;
+* by default only the settings a first run uses (every method's defaults, the ALE included: the
+  Lagrange row of ``make run`` rezones); ``all_variants`` adds the other compiled variants
+  (Lagrange's zone viscosity, Euler's RK4, SPAM_M's smoothed motion), which otherwise compile on
+  their first use.
 """
 from __future__ import annotations
 
+import multiprocessing
 import time
+from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
@@ -15,35 +28,67 @@ import expansion.api as api
 from expansion.core import diagnostics, runtime
 from expansion.core.scene import Scene
 
-CASES = [("spam", 16, {}), ("spam_m", 16, {}), ("spam_m", 16, {"motion": "smoothed"}), ("euler", 12, {}),
-         ("euler", 12, {"integrator": "rk4"}), ("lagrange", 12, {}), ("lagrange", 12, {"viscosity": "zone"}),
-         ("fv", 12, {})]
+# groups of (method, n, params) that share no compiled kernel, costliest first (a fresh clone here:
+# Lagrange with its ALE about 40 s, the particle methods and the K deposit about 25 s, Euler and fv 8 s)
+GROUPS = [
+    [("lagrange", 12, {})],
+    [("spam", 16, {}), ("spam_m", 16, {}), ("K deposit", 0, {})],
+    [("euler", 12, {}), ("fv", 12, {})],
+]
+VARIANTS = [  # compiled on their first use unless asked for (``all_variants``)
+    [("lagrange", 12, {"viscosity": "zone"})],
+    [("spam_m", 16, {"motion": "smoothed"})],
+    [("euler", 12, {"integrator": "rk4"})],
+]
+SCENE = Scene(name="warmup", stop="t-end", t_end_tau=0.05,
+              quantities=("K", "K_particles", "energy", "momentum", "mass", "entropy", "health", "dissipation"))
 
 
-def warmup(out=print) -> float:
-    """Run every case briefly (the entropy and dissipation observers too); the seconds it took."""
+def _case(method: str, n: int, params: dict) -> str:
+    """One case, compiled; a line that says how long it took."""
+    t0 = time.perf_counter()
+    if method == "K deposit":
+        # the dump analysis's K, on plain (N, 2) arrays (the LAMMPS runs compile the same signature)
+        x = np.column_stack([np.linspace(-6.0, 6.0, 8), np.zeros(8)])
+        diagnostics.hydrodynamic_ke_particles(x, np.zeros_like(x), 16.0, 3.0)
+        return f"warmup: the K deposit compiled in {time.perf_counter() - t0:.1f} s"
+    try:
+        api.run(method, n, scene=SCENE, save=False, **params)
+        if method == "lagrange":     # its half step has a loop of its own without the dissipation accounts
+            api.run(method, n, scene=SCENE.with_(quantities=("K",)), save=False, **params)
+            # and the ALE's rezone and remap, which act only once a zone is distorted enough
+            api.run(method, n, scene=SCENE.with_(t_end_tau=1.0, quantities=("K",)), save=False,
+                    rezone_kappa=2.0, **params)
+    except api.LammpsUnavailable as exc:
+        return f"warmup: {method} skipped ({exc})"
+    return f"warmup: {method} {params or ''} compiled in {time.perf_counter() - t0:.1f} s"
+
+
+def _group(cases: list) -> list[str]:
+    runtime.configure()
+    return [_case(*c) for c in cases]
+
+
+def groups(all_variants: bool = False) -> list[list]:
+    """The groups to compile: the defaults, and with ``all_variants`` each variant beside its method."""
+    if not all_variants:
+        return [list(g) for g in GROUPS]
+    return [list(g) + list(v) for g, v in zip(GROUPS, VARIANTS)]
+
+
+def warmup(out=print, jobs: int = 2, all_variants: bool = False) -> float:
+    """Compile every group's cases, ``jobs`` groups at once (each in a fresh process: one, in this
+    one); the seconds it took."""
     runtime.configure()
     start = time.perf_counter()
-    scene = Scene(name="warmup", stop="t-end", t_end_tau=0.05,
-                  quantities=("K", "K_particles", "energy", "momentum", "mass", "entropy", "health", "dissipation"))
-    for method, n, params in CASES:
-        t0 = time.perf_counter()
-        try:
-            api.run(method, n, scene=scene, save=False, **params)
-            if method == "lagrange":     # its half step has a loop of its own without the dissipation accounts
-                api.run(method, n, scene=scene.with_(quantities=("K",)), save=False, **params)
-                # and the ALE's rezone and remap, which act only once a zone is distorted enough
-                api.run(method, n, scene=scene.with_(t_end_tau=1.0, quantities=("K",)), save=False,
-                        rezone_kappa=2.0, **params)
-        except api.LammpsUnavailable as exc:
-            out(f"warmup: {method} skipped ({exc})")
-            continue
-        out(f"warmup: {method} {params or ''} compiled in {time.perf_counter() - t0:.1f} s")
-    # the dump analysis and the held samples of a thinned K cadence hand the K deposit plain (N, 2)
-    # arrays, another type than LAMMPS's (N, 3) views: a signature of its own (uncompiled, a first
-    # analysis took 8.1 s for 6 frames, then 0.6 s)
-    t0 = time.perf_counter()
-    x = np.column_stack([np.linspace(-6.0, 6.0, 8), np.zeros(8)])
-    diagnostics.hydrodynamic_ke_particles(x, np.zeros_like(x), 16.0, 3.0)
-    out(f"warmup: the dump analysis's K compiled in {time.perf_counter() - t0:.1f} s")
+    todo = groups(all_variants)
+    if jobs <= 1:
+        for g in todo:
+            for line in _group(g):
+                out(line)
+    else:
+        with ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
+            for lines in pool.map(_group, todo):
+                for line in lines:
+                    out(line)
     return time.perf_counter() - start

@@ -50,10 +50,12 @@ _DI = np.array([1, -1, 0, 0])   # the four logical neighbours: +i, -i, +j, -j
 _DJ = np.array([0, 0, 1, -1])
 _CI = np.array([0, 1, 1, 0])    # a zone's corners, counter-clockwise
 _CJ = np.array([0, 0, 1, 1])
-JIT = dict(cache=True, error_model="numpy")
+JIT = dict(cache=True, error_model="numpy")   # no numba-level inlining: LLVM inlines the small helpers
+# itself; forcing it (inline="always") doubled the ALE's compile time (24 -> 13 s on a fresh clone)
+# for the same speed, and without fast-math the results are the same to the bit (measured)
 
 
-@nb.njit(inline="always", **JIT)
+@nb.njit(**JIT)
 def _wrap(i, n):
     """(i mod n, the number of wraps) for -n <= i < 2n, without integer division."""
     if i < 0:
@@ -63,7 +65,7 @@ def _wrap(i, n):
     return i, 0.0
 
 
-@nb.njit(inline="always", **JIT)
+@nb.njit(**JIT)
 def _at(X, i, j, L):
     """Position of node (i, j) of the periodic mesh X (n, n, 2) for -n <= i, j < 2n: node
     (i mod n, j mod n) shifted by L for each wrap."""
@@ -73,7 +75,7 @@ def _at(X, i, j, L):
     return X[ii, jj, 0] + L * si, X[ii, jj, 1] + L * sj
 
 
-@nb.njit(inline="always", **JIT)
+@nb.njit(**JIT)
 def _corners(X, i, j, L):
     """Zone (i, j)'s corners (i, j), (i+1, j), (i+1, j+1), (i, j+1), counter-clockwise, unwrapped."""
     x0, y0 = _at(X, i, j, L)
@@ -83,7 +85,7 @@ def _corners(X, i, j, L):
     return x0, y0, x1, y1, x2, y2, x3, y3
 
 
-@nb.njit(inline="always", **JIT)
+@nb.njit(**JIT)
 def _signed_q(ax, ay, bx, by):
     """A corner's quality 2 (a x b) / (|a|^2 + |b|^2) for its two edges a, b: 1/kappa where the corner
     is convex (1 for a right angle between equal edges), <= 0 where it is re-entrant or inverted."""
@@ -175,7 +177,7 @@ def rezone(X, L, flagged, sweeps):
 
 # -- the remap ---------------------------------------------------------------------------------
 
-@nb.njit(inline="always", **JIT)
+@nb.njit(**JIT)
 def _swept(px0, py0, qx0, qy0, qx1, qy1, px1, py1):
     """Signed area of the region an edge p -> q sweeps from (p0, q0) to (p1, q1) (the quadrilateral
     p0, q0, q1, p1) and that region's centre (the mean of its corners)."""
@@ -183,7 +185,7 @@ def _swept(px0, py0, qx0, qy0, qx1, qy1, px1, py1):
     return a, 0.25 * (px0 + qx0 + qx1 + px1), 0.25 * (py0 + qy0 + qy1 + py1)
 
 
-@nb.njit(inline="always", **JIT)
+@nb.njit(**JIT)
 def _xface(X0, X1, i, j, L):
     """x-face (i, j), the edge node (i, j) -> node (i, j+1) between zones (i-1, j) and (i, j): the area
     zone (i, j) gains from zone (i-1, j), and the swept region's centre."""
@@ -194,7 +196,7 @@ def _xface(X0, X1, i, j, L):
     return _swept(px0, py0, qx0, qy0, qx1, qy1, px1, py1)
 
 
-@nb.njit(inline="always", **JIT)
+@nb.njit(**JIT)
 def _yface(X0, X1, i, j, L):
     """y-face (i, j), the edge node (i, j) -> node (i+1, j) between zones (i, j-1) and (i, j): the area
     zone (i, j) gains from zone (i, j-1) (minus the swept area: the zone lies left of the edge), and
@@ -403,7 +405,7 @@ def remap(X0, X1, L, M, e, u, order):
     return M1, e1, u1, 0.5 * mass, dK, amin
 
 
-@nb.njit(inline="always", **JIT)
+@nb.njit(**JIT)
 def _flux(v, sx, sy, i, j, rho, e, G, C, L):
     """(mass, internal energy) in a swept region of area v (signed) centred at (sx, sy), from donor
     zone (i, j)'s reconstructions (its indices may wrap)."""
@@ -416,14 +418,14 @@ def _flux(v, sx, sy, i, j, rho, e, G, C, L):
     return m, m * s
 
 
-@nb.njit(inline="always", **JIT)
+@nb.njit(**JIT)
 def _mid(X, i1, j1, i2, j2, L):
     x1, y1 = _at(X, i1, j1, L)
     x2, y2 = _at(X, i2, j2, L)
     return 0.5 * (x1 + x2), 0.5 * (y1 + y2)
 
 
-@nb.njit(inline="always", **JIT)
+@nb.njit(**JIT)
 def _dual(D, ia, ja, ib, jb, fx, fy, u, Gu, X, L, P, Kadv):
     """Mass D from node a to node b across a half-median at (fx, fy) (negative: from b to a): the
     donor's limited velocity there carries momentum and kinetic energy."""
@@ -443,7 +445,7 @@ def _dual(D, ia, ja, ib, jb, fx, fy, u, Gu, X, L, P, Kadv):
     Kadv[b0, b1] += k
 
 
-@nb.njit(inline="always", **JIT)
+@nb.njit(**JIT)
 def _node_mass_at(M, i, j):
     """A node's mass: a quarter of each of its four zones, summed in :func:`node_mass`'s order."""
     n = M.shape[0]
