@@ -10,8 +10,8 @@ def test_the_groups_share_no_method_and_the_variants_wait_for_all():
     assert not any(c[2] for g in warmup.groups() for c in g)          # defaults only
     assert {c[2].get("viscosity") for g in every for c in g} >= {"zone"}
     # a variant compiles in its own method's group: no kernel in two processes
-    for g in every:
-        assert len({c[0] for c in g if c[0] in ("lagrange", "euler", "spam", "spam_m")} - {c[0] for c in g}) == 0
+    for default, both in zip(warmup.groups(), every):
+        assert {c[0] for c in both} == {c[0] for c in default}
 
 
 def test_warmup_compiles_every_group_in_two_processes():
