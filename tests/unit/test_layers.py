@@ -22,6 +22,8 @@ DOWN_TO_METHODS = {  # studies that measure the methods' own kernels and LAMMPS 
     "expansion.studies.bench.defaults": "drives LAMMPS sessions directly to time pair styles",
     "expansion.studies.bench.step_parts": "runs SPAM's LAMMPS sessions and samplers side by side, one part added at a time",
     "expansion.studies.lagrange_failure": "steps the Lagrange solver by hand to read each step's per-zone heating",
+    "expansion.studies.warmup": "compiles the Lagrange ALE's kernels alone, apart from the force kernels another "
+    "process compiles",
 }
 LOCAL_OK = {  # (module, imported) -> why the import waits for its function
     ("expansion.plotting", "matplotlib"): "heavy (about 0.5 s); a run that draws nothing never loads it",

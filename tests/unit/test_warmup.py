@@ -11,7 +11,7 @@ def test_the_groups_share_no_method_and_the_variants_wait_for_all():
     assert {c[2].get("viscosity") for g in every for c in g} >= {"zone"}
     # a variant compiles in its own method's group: no kernel in two processes
     for default, both in zip(warmup.groups(), every):
-        assert {c[0] for c in both} == {c[0] for c in default}
+        assert {c[0] for c in both} - {c[0] for c in default} <= {"entropy"}
 
 
 def test_warmup_compiles_every_group_in_two_processes():

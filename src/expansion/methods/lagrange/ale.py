@@ -493,3 +493,15 @@ def _subcycled(X, u, e, M, L, D, k, order):
             return None
         mass, dK, Xa = mass + dm, dK + dk, Xb
     return Xa, u, e, M, mass, dK
+
+
+def warm(n: int = 8) -> None:
+    """Compile the rezone and the remap (``expansion warmup``): one event on a tiny periodic mesh with
+    a displaced node, with the argument types of the solver's calls, so the cache holds the very
+    signatures a run needs."""
+    q = np.arange(n) - n / 2.0
+    X = np.stack(np.meshgrid(q, q, indexing="ij"), axis=-1)
+    X[n // 2, n // 2] += 0.3
+    flagged = np.zeros((n, n), dtype=np.bool_)
+    flagged[n // 2 - 1:n // 2 + 1, n // 2 - 1:n // 2 + 1] = True
+    step(X, np.zeros((n, n, 2)), np.full((n, n), 0.5), np.ones((n, n)), float(n), flagged, 2, 2)
