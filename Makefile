@@ -6,11 +6,14 @@ STAMP   := .venv/.installed
 
 setup: $(STAMP)
 
-$(STAMP): pyproject.toml
+# Bytecode for the package and every library, on both cores (pip's own pass is serial: 37 s against
+# 21 + 12 here); with PYTHONDONTWRITEBYTECODE set, a process would otherwise compile every module it
+# imports. The numba kernels in groups, two processes side by side (docs/decisions.md).
+$(STAMP): pyproject.toml setup.py
 	test -x $(PY) || python3 -m venv .venv
-	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[test]'
-	$(PY) -m compileall -q src           # bytecode now: with PYTHONDONTWRITEBYTECODE set, every process compiled 60 modules (0.1-0.2 s)
+	$(PY) -m pip install --quiet --no-compile --upgrade pip
+	$(PY) -m pip install --quiet --no-compile -e '.[test]'
+	$(PY) -m compileall -q -j 0 src $$($(PY) -c "import sysconfig; print(sysconfig.get_paths()['purelib'])") >/dev/null
 	.venv/bin/expansion warmup           # compile the numba kernels once, into their on-disk cache
 	touch $(STAMP)
 
