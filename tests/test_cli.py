@@ -1,8 +1,10 @@
 """The CLI: bad input is one line and exit 2, with no result files; results when good."""
 import json
 import os
+import signal
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -207,3 +209,35 @@ def test_grid_summaries_define_only_what_they_record():
     from expansion.core.scene import Scene
     grid = expansion.run("euler", 12, scene=Scene.table1().with_(t_end=1.0), save=False).meta
     assert "K_particles" not in grid["definitions"] and "K" in grid["definitions"]
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_during_the_compiled_kernels_is_an_interrupt_with_its_checkpoint(sig, tmp_path):
+    # a grid run spends its time inside numba's kernels (the Lagrange ALE here, event after event); a
+    # KeyboardInterrupt raised there came back as "SystemError: CPUDispatcher(<function remap>) returned a
+    # result with an exception set", exit 1 (3 of 4 tries). Signals now wait for the end of the step.
+    p = subprocess.Popen([sys.executable, "-m", "expansion.cli", "run", "lagrange", "--n", "48", "--scene",
+                          "free-expansion", "--checkpoint-every", "2", "--quiet", "--out", "r"], cwd=tmp_path,
+                         stderr=subprocess.PIPE, text=True,
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))   # not ignored if we were
+    deadline = time.time() + 120
+    while not (tmp_path / ".r.checkpoint.npz").exists() and time.time() < deadline:
+        time.sleep(0.2)
+    time.sleep(1.0)
+    p.send_signal(sig)
+    err = p.communicate(timeout=60)[1]
+    assert p.returncode == 130, err
+    assert "interrupted" in err and "SystemError" not in err and "--resume continues it" in err
+
+
+def test_an_interrupt_wrapped_by_a_compiled_kernels_dispatch_is_still_an_interrupt(monkeypatch, capsys):
+    import expansion.cli as cli
+
+    def wrapped(*a, **k):
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as exc:
+            raise SystemError("CPUDispatcher(<function remap>) returned a result with an exception set") from exc
+    monkeypatch.setattr(cli, "_dispatch", wrapped)
+    assert main(["run", "euler", "--n", "12"]) == 130
+    assert "interrupted" in capsys.readouterr().err

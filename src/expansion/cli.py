@@ -595,8 +595,10 @@ def main(argv=None) -> int:
         if "--traceback" in argv:
             traceback.print_exc()
         text = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
-        print(f"expansion: internal error: {type(exc).__name__}: {text}; please report it with the command"
-              + ("" if "--traceback" in argv else " (--traceback shows where)"), file=sys.stderr)
+        where = traceback.extract_tb(exc.__traceback__)[-1] if exc.__traceback__ is not None else None
+        at = f" (at {where.filename.rsplit('/', 1)[-1]}:{where.lineno}, in {where.name})" if where else ""
+        print(f"expansion: internal error: {type(exc).__name__}: {text}{at}; please report it with the command"
+              + ("" if "--traceback" in argv else "; --traceback shows the whole traceback"), file=sys.stderr)
         return EXIT_INTERNAL
     finally:
         signal.signal(signal.SIGTERM, previous)
