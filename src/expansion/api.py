@@ -314,7 +314,7 @@ def checkpointed(folder: str | os.PathLike, method: str, n: int, scene: Scene, p
         return None
     _, loop, cols, _ = got
     m, prob = pl.method, pl.problem
-    meta = dict(method=m.name, n=prob.n, N=prob.N, L=prob.box(m.layout), M=prob.mass(m.layout),
+    meta = dict(method=m.name, n=prob.n, N=prob.count(m.layout), L=prob.box(m.layout), M=prob.mass(m.layout),
                 params=dataclasses.asdict(pl.params), scene=scene.name, status="partial",
                 t_end=float(loop["t"]), steps=int(loop["steps"]), checkpoint=str(ck.path))
     return Record({k: np.asarray(v, dtype=float) for k, v in cols.items()}, meta)

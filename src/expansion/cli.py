@@ -345,6 +345,9 @@ def _add_reference(sub) -> None:
                     help="run the missing levels on the Dask cluster of this scheduler (tcp://HOST:PORT, or `local`), "
                     "each from t = 0 (docs/cluster.md)")
     rf.add_argument("--show", action="store_true", help="print the shipped reference's extrema and provenance")
+    rf.add_argument("--scene", default="table1", choices=("table1", "riemann"),
+                    help="table1: the continuum of the sinusoid (the fv ladder); riemann: the double shock tube's "
+                    "exact solution (its star state and wave speeds; nothing to run) [table1]")
     rf.add_argument("--json", action="store_true", help="with --show: one JSON object")
     wu = sub.add_parser("warmup", help="compile the numba kernels into the on-disk cache (make setup runs it)",
                         description="Runs each method briefly at a tiny size (nothing is written but the cache), so "
@@ -433,7 +436,12 @@ def cmd_run(args, rest) -> int:
 def summary_line(meta: dict) -> str:
     """One line for the terminal: the scene's own figures, to a sensible precision."""
     head = f"{meta['label']} n = {meta['n']}"
-    if meta.get("dS_expected") is not None:
+    err = meta.get("exact_error") or {}
+    if "K_end_rel" in err:
+        fields = ", ".join(f"{k[3:]} {err[k]:.3g}" for k in ("L1_rho", "L1_u", "L1_P") if k in err)
+        body = (f"L1 errors {fields or '(no fields offered)'}; K/M at t = {meta['t_end']:.4g}: {err['K_end_over_M']:.5g} "
+                f"(exact {err['K_end_over_M_exact']:.5g}, {err['K_end_rel']:+.2%})")
+    elif meta.get("dS_expected") is not None:
         body = (f"S/N rose by {number(meta.get('dS_tau'), '{:.4g}')} by tau and {number(meta.get('dS_2tau'), '{:.4g}')} by 2 tau "
                 f"(ln 4 = {meta['dS_expected']:.4f})")
     else:
@@ -463,6 +471,9 @@ def cmd_lattice(args) -> int:
 
 
 def cmd_reference(args) -> int:
+    if args.scene != "table1":
+        print(reference_study.show_exact(args.scene, as_json=args.json))
+        return EXIT_OK
     if args.show:
         print(reference_study.show(as_json=args.json))
         return EXIT_OK

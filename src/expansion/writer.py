@@ -14,7 +14,7 @@ from pathlib import Path
 
 import expansion.plotting as plotting
 from expansion.core import diagnostics as dg
-from expansion.core import folders, provenance
+from expansion.core import exact, folders, provenance
 from expansion.core.record import Record
 from expansion.core.reference import KEYS, paper_comparison
 from expansion.core.scene import COLUMNS
@@ -37,7 +37,7 @@ def summarize(record: Record, pl, wall: float, load: float) -> None:
     """Extrema, status, the paper's row, units and provenance into ``record.meta``."""
     m, p, prob, scene = pl.method, pl.params, pl.problem, pl.scene
     L = prob.box(m.layout)
-    meta = dict(schema=SCHEMA, method=m.name, label=m.display(p), tag=m.tag(p), n=prob.n, N=prob.N, L=L,
+    meta = dict(schema=SCHEMA, method=m.name, label=m.display(p), tag=m.tag(p), n=prob.n, N=prob.count(m.layout), L=L,
                 M=prob.mass(m.layout), layout=m.layout, problem=prob.name, scene=scene.name)
     if "K" in record.columns:
         ext = dg.first_extrema(record["t"], record["K"], scene.rise)
@@ -46,10 +46,13 @@ def summarize(record: Record, pl, wall: float, load: float) -> None:
                 ext[f"t_{kind}"] = ext[f"K_{kind}"] = None
         meta.update({k: ext[k] for k in KEYS}, max_confirmed=ext["max_confirmed"], min_confirmed=ext["min_confirmed"])
     E0 = record.meta.get("E0")
-    meta.update(E0=E0, E0_per_N=E0 / prob.N if E0 is not None else None, wall_s=wall)
+    meta.update(E0=E0, E0_per_N=E0 / prob.count(m.layout) if E0 is not None else None, wall_s=wall)
     meta.update(record.meta)
     if "S" in record.columns and len(record.t) > 1:
         meta.update(dg.entropy_summary(record.t, record["S"], L))
+    state = prob.state
+    if state.exact_until_tau > 0 and len(record.t):
+        meta["exact_error"] = _scored(record, state, L, meta["M"])
     if scene.stop == "first-min" and meta["status"] == "ok" and not meta.get("min_confirmed"):
         meta["status"] = "no-minimum"
         meta["message"] = f"first minimum not confirmed by t = {record['t'][-1]:.6g}"
@@ -66,6 +69,22 @@ def summarize(record: Record, pl, wall: float, load: float) -> None:
                 load1_at_start=load, command=" ".join(sys.argv), out=pl.shown if pl.out is not None else None,
                 origin=m.origin, origin_hash=m.source_hash)
     record.meta = meta
+
+
+def _scored(record: Record, state, L: float, M: float) -> dict:
+    """The run's errors against its state's exact answer (:mod:`expansion.core.exact`): the fields'
+    L1 norms at the last field time and K(t) over the samples up to the answer's limit; what the
+    method does not offer is left out."""
+    out = {}
+    valid = record.t <= state.exact_until_tau * L * (1 - 1e-9)
+    if "K" in record.columns and valid.sum() > 1:
+        out.update(exact.k_errors(state, record.t[valid], record["K"][valid], L, M))
+    times = [t for t in record.fields if t <= state.exact_until_tau * L * (1 - 1e-9)]
+    if times:
+        out.update(exact.field_errors(state, record.fields[max(times)], max(times), L), fields_t=max(times))
+    else:
+        out["fields"] = "not offered"
+    return out
 
 
 def store(record: Record, pl, stage: Path) -> None:

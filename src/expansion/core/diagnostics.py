@@ -33,6 +33,28 @@ def hydrodynamic_ke_particles(x: np.ndarray, v: np.ndarray, L: float, h: float,
     return float(0.5 * dA * np.sum((px[occupied] ** 2 + py[occupied] ** 2) / rho[occupied]))
 
 
+def particle_fields(x: np.ndarray, v: np.ndarray, e: np.ndarray, L: float, h: float, m: float = 1.0,
+                    ng: int | None = None) -> dict:
+    """The continuum fields of particles on K's grid (ng x ng cell centres, ng = round(L), as
+    :func:`hydrodynamic_ke_particles`): rho(r) = sum_j m w, u(r) = p_x / rho, v(r) = p_y / rho and
+    P(r) = rho (e-bar + e_eff), e-bar = sum_j m e_j w / rho the smoothed specific internal energy
+    (SPAM: e_j = rho_j/2, the pair potential's share) and e_eff = (<v^2> - |<v>|^2)/2 the thermal
+    part carried by the velocity fluctuations (docs/physics.md 6 and 8: P = rho e, gamma = 2).
+
+    Returns {name: (x, y, values, dA)} for rho, u, v, P: each an (ng, ng) array at the cell centres
+    ((i + 1/2) L/ng - L/2, ...), dA = (L/ng)^2. An empty cell (rho = 0) has u = v = P = 0."""
+    ng = int(round(L)) if ng is None else int(ng)
+    rho, px, py, rho_e, rho_v2 = kernels.grid_moments(x, v, e, L, ng, h, m)
+    full = rho > 0
+    safe = np.where(full, rho, 1.0)
+    u, w = np.where(full, px / safe, 0.0), np.where(full, py / safe, 0.0)
+    rho_eff = np.where(full, 0.5 * np.maximum(rho_v2 - (px * px + py * py) / safe, 0.0), 0.0)
+    c = (np.arange(ng) + 0.5) * L / ng - L / 2
+    X, Y = np.meshgrid(c, c, indexing="ij")
+    dA = np.full_like(rho, (L / ng) ** 2)
+    return dict(rho=(X, Y, rho, dA), u=(X, Y, u, dA), v=(X, Y, w, dA), P=(X, Y, rho_e + rho_eff, dA))
+
+
 def particle_ke(v: np.ndarray, m: float = 1.0) -> float:
     """sum_i m v_i^2 / 2: includes thermal fluctuations; reported beside K, never for it."""
     v = np.asarray(v)[:, :2]

@@ -237,6 +237,51 @@ def grid_fields(x: np.ndarray, v: np.ndarray, L: float, ng: int, h: float, m: fl
     out = _deposit(x, v, float(L), int(ng), float(h), float(m), nb.get_num_threads())
     return out[0], out[1], out[2]
 @nb.njit(cache=True)
+def _deposit_moments(x, v, e, L, ng, h, m):
+    """rho, p_x, p_y, rho e-bar, rho <v^2> (5, ng, ng) at the cell centres: each particle adds m w
+    times 1, v_x, v_y, e_j and |v_j|^2 to the cells within h of it (serial: a scene's fields are
+    taken once or a few times a run; the sums are those of :func:`_deposit` for the first three)."""
+    dg = L / ng
+    inv = 1.0 / dg
+    h2, ih, norm = h * h, 1.0 / h, m * lucy_norm(h)
+    reach = int(math.ceil(h * inv)) + 1
+    out = np.zeros((5, ng, ng))
+    for p in range(x.shape[0]):
+        px_, py_ = x[p, 0] + 0.5 * L, x[p, 1] + 0.5 * L
+        px_ -= L * math.floor(px_ / L)
+        py_ -= L * math.floor(py_ / L)
+        fx, fy = px_ * inv - 0.5, py_ * inv - 0.5
+        a0, b0 = int(math.floor(fx)) - reach + 1, int(math.floor(fy)) - reach + 1
+        vx, vy, ep = v[p, 0], v[p, 1], e[p]
+        v2 = vx * vx + vy * vy
+        for a in range(a0, a0 + 2 * reach):
+            dx = (fx - a) * dg
+            for b in range(b0, b0 + 2 * reach):
+                dy = (fy - b) * dg
+                r2 = dx * dx + dy * dy
+                if r2 < h2:
+                    w = lucy_w_q(math.sqrt(r2) * ih, norm)
+                    i, k = a % ng, b % ng
+                    out[0, i, k] += w
+                    out[1, i, k] += w * vx
+                    out[2, i, k] += w * vy
+                    out[3, i, k] += w * ep
+                    out[4, i, k] += w * v2
+    return out
+
+
+def grid_moments(x: np.ndarray, v: np.ndarray, e: np.ndarray, L: float, ng: int, h: float, m: float = 1.0):
+    """The smoothed fields of :func:`grid_fields` and two more, on the same ng x ng cell centres:
+    rho, p_x, p_y, sum_j m e_j w and sum_j m |v_j|^2 w (e: the particles' specific internal energy),
+    each (ng, ng)."""
+    _check_box(L, h)
+    x = np.ascontiguousarray(x[:, :2], dtype=np.float64)
+    v = np.ascontiguousarray(v[:, :2], dtype=np.float64)
+    out = _deposit_moments(x, v, np.ascontiguousarray(e, dtype=np.float64), float(L), int(ng), float(h), float(m))
+    return tuple(out[k] for k in range(5))
+
+
+@nb.njit(cache=True)
 def _smoothed_moments(N, I, J, R, v, h):
     """Kernel-weighted <v> (N, 2) and <v^2> (N,), self term included."""
     w0 = _w(0.0, h)

@@ -1,8 +1,10 @@
-"""Problem: the physics and the initial state (docs/physics.md sections 1, 2 and 6).
+"""Problem: the physics and the initial state (docs/physics.md sections 1, 2, 6 and 8).
 
-A :class:`Problem` is frozen: it says *what* is simulated, never *how*. The
-same Problem feeds every method; particle methods ask for :meth:`Problem.lattice`
-and grid methods for :meth:`Problem.grid_points` / :meth:`Problem.mapped_mesh`.
+A :class:`Problem` is frozen: it says *what* is simulated, never *how*. The same Problem feeds
+every method; its initial state (:mod:`expansion.core.initial`: the sinusoid of Table I, the free
+expansion, the double shock tube) gives the fields and how each discretisation starts from them:
+particle methods ask for :meth:`Problem.lattice`, grid methods for :meth:`Problem.grid_points`,
+:meth:`Problem.cell_averages` or :meth:`Problem.mesh`.
 
 Conventions (docs/physics.md section 1): two dimensions, periodic square cell of side
 L centred on the origin, coordinates in [-L/2, L/2); ideal gas with gamma = 2,
@@ -16,10 +18,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from expansion.core.errors import InputError
+from expansion.core.initial import GAMMA, STATES, InitialState, Sinusoid
+from expansion.core.mesh import Mesh, area_and_gradient
 
 H = 6.0      # Lucy smoothing range (docs/physics.md section 1)
-GAMMA = 2.0  # ideal-gas exponent: P = (GAMMA - 1) rho e = rho e (docs/physics.md section 1)
-PROBLEMS = ("sinusoid", "free-expansion")
+PROBLEMS = tuple(STATES)
 
 
 def pressure(rho, e):
@@ -39,13 +42,14 @@ class Problem:
     Parameters
     ----------
     n : int
-        Particles per side (N = n^2) or grid zones per side.
-    name : {"sinusoid", "free-expansion"}
-        ``sinusoid``: rho = f(x) f(y), f = [1 + a cos(kx)] / (1 + a)
-        (docs/physics.md section 2). ``free-expansion``: uniform rho0 = 1 in the central
-        square of side L/2, vacuum elsewhere (docs/physics.md section 6).
+        Particles per side (N about n^2) or grid zones per side.
+    name : {"sinusoid", "free-expansion", "riemann"}
+        The initial state (:data:`expansion.core.initial.STATES`). ``sinusoid``: rho = f(x) f(y),
+        f = [1 + a cos(kx)] / (1 + a) (docs/physics.md section 2). ``free-expansion``: uniform
+        rho0 = 1 in the central square of side L/2, vacuum elsewhere (section 6). ``riemann``: the
+        periodic double shock tube, rho = 1 for |x| < L/4 and 1/4 elsewhere (section 8).
     amplitude : float
-        The ``a`` of f; 0.9 in the paper (361-fold density contrast).
+        The ``a`` of f; 0.9 in the paper (361-fold density contrast). The sinusoid's only.
     h : float
         Lucy smoothing range, 6 in the paper.
     jitter : float
@@ -74,95 +78,78 @@ class Problem:
         if not 0.0 <= self.jitter < 0.5:
             raise InputError(f"jitter must lie in [0, 0.5), got {self.jitter!r}")
 
+    @property
+    def state(self) -> InitialState:
+        """The initial state (:mod:`expansion.core.initial`)."""
+        return Sinusoid(self.amplitude) if self.name == "sinusoid" else STATES[self.name]()
+
+    @property
+    def vacuum(self) -> bool:
+        """The state holds empty space: a grid method fills it with its floor gas."""
+        return self.state.vacuum
+
     # -- sizes -------------------------------------------------------------
     @property
     def N(self) -> int:
-        """Number of particles (or zones), n^2."""
+        """Number of zones, n^2 (and of particles, for every state but the double shock tube's,
+        whose lattice holds :meth:`particles`)."""
         return self.n * self.n
 
-    def box(self, layout: str) -> float:
-        """Cell side L for ``layout`` = "particles" or "grid".
+    def particles(self) -> int:
+        """Particles of the state's lattice (n^2, or about it)."""
+        return self.state.particles(self.n)
 
-        sinusoid: particles of unit mass at mean density 1/(1+a)^2 give
-        L = (1+a) n (= 1.9 n); grids have unit spacing, L = n (docs/physics.md 2).
-        free-expansion: particles, a unit lattice filling the central half,
-        L = 2 n; grids, unit zones, L = n (the gas fills n/2 x n/2 of them).
-        """
+    def count(self, layout: str) -> int:
+        """The particles (``layout`` "particles") or the zones ("grid") a run of this problem holds."""
+        return self.particles() if layout == "particles" else self.N
+
+    def box(self, layout: str) -> float:
+        """Cell side L for ``layout`` = "particles" or "grid" (the state's:
+        sinusoid L = 1.9 n for particles, free expansion 2 n, double shock tube 4 round(n sqrt(8/5)/4);
+        grids L = n, unit zones)."""
         if layout not in ("particles", "grid"):
             raise InputError(f"layout must be 'particles' or 'grid', got {layout!r}")
-        if self.name == "free-expansion":
-            return 2.0 * self.n if layout == "particles" else float(self.n)
-        return (1.0 + self.amplitude) * self.n if layout == "particles" else float(self.n)
+        return self.state.box(layout, self.n)
 
     def mass(self, layout: str) -> float:
-        """Total mass M: N for particles (mass 1 each); for a grid of unit zones
-        the integral of rho, n^2 / (1+a)^2 (sinusoid) or (L/2)^2 (free expansion)."""
-        if layout == "particles":
-            return float(self.N)
-        L = self.box("grid")
-        return (L / 2.0) ** 2 if self.name == "free-expansion" else self.N / (1.0 + self.amplitude) ** 2
+        """Total mass M: the particles (mass 1 each); for a grid of unit zones the integral of rho,
+        n^2 / (1+a)^2 (sinusoid), (L/2)^2 (free expansion), 5 n^2 / 8 (double shock tube)."""
+        return self.state.mass(layout, self.n)
 
     # -- continuum fields ----------------------------------------------------
     def f(self, x: np.ndarray, L: float) -> np.ndarray:
-        """f(x) = [1 + a cos(2 pi x / L)] / (1 + a), so f(0) = 1."""
-        return (1.0 + self.amplitude * np.cos(2.0 * math.pi * x / L)) / (1.0 + self.amplitude)
+        """The sinusoid's f(x) = [1 + a cos(2 pi x / L)] / (1 + a), so f(0) = 1."""
+        return Sinusoid(self.amplitude).fx(x, L)
 
     def density(self, x: np.ndarray, y: np.ndarray, L: float) -> np.ndarray:
         """Initial density rho(x, y), shapes broadcast."""
-        if self.name == "free-expansion":
-            inside = (np.abs(x) < L / 4) & (np.abs(y) < L / 4)
-            return inside.astype(float)
-        return self.f(x, L) * self.f(y, L)
+        return self.state.density(x, y, L)
+
+    def specific_energy(self, x: np.ndarray, y: np.ndarray, L: float) -> np.ndarray:
+        """Initial specific internal energy e(x, y) = rho/2."""
+        return self.state.specific_energy(x, y, L)
+
+    def velocity(self, x: np.ndarray, y: np.ndarray, L: float) -> tuple[np.ndarray, np.ndarray]:
+        """Initial velocity (vx, vy): at rest."""
+        return self.state.velocity(x, y, L)
 
     def E0_per_mass(self) -> float:
-        """Continuum initial internal energy per unit mass, E0 / M.
-
-        E0 = integral rho^2/2 dA with e = rho/2. For the sinusoid,
-        integral f^2 dx = L (1 + a^2/2) / (1+a)^2 and M = L^2 / (1+a)^2, so
-        E0/M = (1 + a^2/2)^2 / (2 (1+a)^2) = 0.27341 for a = 0.9 (docs/physics.md 2).
-        Free expansion: rho = 1, E0/M = 1/2.
-        """
-        if self.name == "free-expansion":
-            return 0.5
-        a = self.amplitude
-        return (1.0 + a * a / 2.0) ** 2 / (2.0 * (1.0 + a) ** 2)
+        """Continuum initial internal energy per unit mass, E0 / M = integral rho^2/2 / integral rho:
+        0.27341 for the sinusoid (docs/physics.md 2), 1/2 for the free expansion, 0.425 for the
+        double shock tube."""
+        return self.state.E0_per_mass()
 
     # -- discretisations -----------------------------------------------------
     def mapped_coordinates(self, m: int, L: float, offset: float = 0.5) -> np.ndarray:
-        """The equal-mass 1-D map: x_a solves F(x_a) = (a + offset) L/m - L/2.
-
-        F(x) = x + a sin(kx)/k is (1+a) times the cumulative of f, so equal
-        steps in F hold equal mass (docs/physics.md 2, the paper's Fig. 3). F' >= 1-a
-        > 0, so Newton's iteration from x = s converges monotonically; it is
-        run to round-off. Shape (m,).
-        """
-        a = self.amplitude
-        k = 2.0 * math.pi / L
-        s = (np.arange(m) + offset) * L / m - L / 2.0
-        x = s.copy()
-        for _ in range(100):
-            F = x + a * np.sin(k * x) / k - s
-            x_new = x - F / (1.0 + a * np.cos(k * x))
-            if np.max(np.abs(x_new - x)) < 1e-14 * L:
-                x = x_new
-                break
-            x = x_new
-        return x
+        """The sinusoid's equal-mass 1-D map (:meth:`expansion.core.initial.Sinusoid.mapped_coordinates`)."""
+        return Sinusoid(self.amplitude).mapped_coordinates(m, L, offset)
 
     def lattice(self) -> tuple[np.ndarray, float]:
-        """Particle positions, shape (N, 2), and the box side L.
-
-        sinusoid: the mapped n x n lattice (every particle mass 1).
-        free-expansion: a unit square lattice of n x n in the central square.
-        Positions lie in [-L/2, L/2).
-        """
-        L = self.box("particles")
-        if self.name == "free-expansion":
-            q = (np.arange(self.n) + 0.5) - self.n / 2.0
-        else:
-            q = self.mapped_coordinates(self.n, L)
-        X, Y = np.meshgrid(q, q, indexing="ij")
-        return self.jittered(np.column_stack([X.ravel(), Y.ravel()]), q, L), L
+        """Particle positions, shape (N, 2), and the box side L: unit masses on the state's lattice
+        (sinusoid: the mapped n x n lattice; free expansion: a unit lattice in the central square;
+        double shock tube: spacing 1 and 2 in its slabs), jittered as asked. Positions in [-L/2, L/2)."""
+        x, q, L = self.state.lattice(self.n)
+        return self.jittered(x, q, L), L
 
     def jittered(self, x: np.ndarray, q: np.ndarray, L: float) -> np.ndarray:
         """x displaced by jitter x the local 1-D spacings of q (uniform in +-jitter)."""
@@ -183,13 +170,34 @@ class Problem:
         L = self.box("grid")
         return np.arange(self.n) - L / 2.0 + (0.5 if staggered else 0.0), L
 
-    def mapped_mesh(self) -> tuple[np.ndarray, float]:
-        """Lagrangian node coordinates (1-D, shape (n,)) with equal-mass zones.
+    def cell_averages(self, floor: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        """(rho, rho e) averaged exactly over the n x n unit cells (n, n), the floor gas (density
+        ``floor``, e = floor/2) where the state holds less."""
+        xc, L = self.grid_points(staggered=True)
+        rho, rho_e = self.state.cell_averages(xc, L)
+        if floor > 0:
+            rho, rho_e = np.maximum(rho, floor), np.maximum(rho_e, 0.5 * floor * floor)
+        return rho, rho_e
 
-        Node a sits at F(x_a) = a L/n - L/2, so each zone between nodes a and
-        a+1 holds mass (L/n)^2 / (1+a)^2 = 1/3.61 for a unit grid.
-        """
+    def mapped_mesh(self) -> tuple[np.ndarray, float]:
+        """Lagrangian node coordinates (1-D, shape (n,)) and L: the sinusoid's mapped mesh (node a at
+        F(x_a) = a L/n - L/2: every zone holds (L/n)^2/(1+a)^2 = 1/3.61), a uniform mesh otherwise."""
         L = self.box("grid")
-        if self.name == "free-expansion":  # uniform gas: a uniform mesh; zone masses follow rho
-            return np.arange(self.n) * (L / self.n) - L / 2.0, L
-        return self.mapped_coordinates(self.n, L, offset=0.0), L
+        return self.state.mesh_nodes(self.n, L), L
+
+    def mesh(self, floor: float = 0.0) -> tuple[np.ndarray, np.ndarray, float]:
+        """(nodes (n, n, 2), zone masses (n, n), L) of the Lagrangian mesh, jittered as asked. The
+        sinusoid's mapped zones hold equal masses, mass / n^2, exactly. A uniform mesh's zones are
+        the unit cells: each holds its exact average density (the floor gas where the state holds
+        less); a jittered one, the density at its centre (the mean of its corners) times its area."""
+        q, L = self.mapped_mesh()
+        X0 = np.stack(np.meshgrid(q, q, indexing="ij"), axis=-1)
+        X0 = self.jittered(X0.reshape(-1, 2), q, L).reshape(X0.shape)
+        if self.state.equal_mass_mesh():
+            return X0, np.full((self.n, self.n), self.mass("grid") / self.N), L
+        if self.jitter == 0:
+            return X0, self.cell_averages(floor)[0], L
+        C = Mesh(self.n, L).corners(X0)
+        A, _ = area_and_gradient(C)
+        c = C.mean(axis=0)
+        return X0, np.maximum(self.density(c[..., 0], c[..., 1], L), floor) * A, L

@@ -4,8 +4,9 @@ On disk a Record is a folder with ``history.csv`` (one column per time
 series, ``t`` first; each number as the shortest
 text that reads back to the same double) and ``summary.json`` (parameters, versions, wall time,
 extrema, status). Snapshots, when a scene asks for them, go to
-``snapshots.npz``. Every file is written to a temporary name and renamed, so
-a folder never holds a half-written result.
+``snapshots.npz``, and the scored fields of a scene with an exact answer
+(time -> name -> (x, y, values, dA)) to ``fields.npz``. Every file is written to
+a temporary name and renamed, so a folder never holds a half-written result.
 """
 from __future__ import annotations
 
@@ -30,6 +31,7 @@ class Record:
     columns: dict[str, np.ndarray]
     meta: dict
     snapshots: dict[float, np.ndarray] = field(default_factory=dict)
+    fields: dict[float, dict] = field(default_factory=dict)   # time -> name -> (x, y, values, dA)
 
     @property
     def t(self) -> np.ndarray:
@@ -56,6 +58,8 @@ class Record:
         if self.snapshots:
             atomic_write(folder / "snapshots.npz", lambda f: np.savez_compressed(f, **snapshot_arrays(self.snapshots)),
                          binary=True)
+        if self.fields:
+            atomic_write(folder / "fields.npz", lambda f: np.savez_compressed(f, **field_arrays(self.fields)), binary=True)
         atomic_write(folder / "summary.json", lambda f: f.write(to_json(self.meta, indent=2) + "\n"))
         return folder
 
@@ -67,11 +71,14 @@ class Record:
             names = f.readline().strip().split(",")
         data = np.loadtxt(folder / "history.csv", delimiter=",", skiprows=1, ndmin=2)
         columns = {k: data[:, i] for i, k in enumerate(names)}
-        snaps = {}
+        snaps, fields = {}, {}
         if (folder / "snapshots.npz").exists():
             with np.load(folder / "snapshots.npz") as z:
                 snaps = snapshots_of({k: z[k] for k in z.files})
-        return cls(columns, meta, snaps)
+        if (folder / "fields.npz").exists():
+            with np.load(folder / "fields.npz") as z:
+                fields = fields_of({k: z[k] for k in z.files})
+        return cls(columns, meta, snaps, fields)
 
 
 def snapshot_arrays(snaps: dict) -> dict:
@@ -90,6 +97,28 @@ def snapshots_of(arrays: dict) -> dict:
     if "X_final" in arrays:
         old[math.inf] = arrays["X_final"]
     return dict(sorted(old.items()))
+
+
+FIELD_PARTS = ("x", "y", "values", "dA")
+
+
+def field_arrays(fields: dict) -> dict:
+    """Fields (time -> name -> (x, y, values, dA)) as named arrays: ``times`` and ``<i>:<name>:<part>``."""
+    times = sorted(fields)
+    out = dict(times=np.asarray(times, dtype=float))
+    for i, t in enumerate(times):
+        for name, parts in fields[t].items():
+            out.update({f"{i}:{name}:{p}": np.asarray(a, dtype=float) for p, a in zip(FIELD_PARTS, parts)})
+    return out
+
+
+def fields_of(arrays: dict) -> dict:
+    """The inverse of :func:`field_arrays`."""
+    out = {}
+    for i, t in enumerate(arrays.get("times", [])):
+        names = {k.split(":")[1] for k in arrays if k.startswith(f"{i}:")}
+        out[float(t)] = {n: tuple(arrays[f"{i}:{n}:{p}"] for p in FIELD_PARTS) for n in sorted(names)}
+    return out
 
 
 def nearest(snaps: dict, t: float) -> tuple[float, np.ndarray]:

@@ -74,6 +74,8 @@ class Scene:
     t_end_tau : end time (``t-end``) or cap (``first-min``), in tau.
     t_end : end time in time units; overrides ``t_end_tau`` and implies ``t-end``.
     snapshots_tau : times (in tau) at which particle / mesh snapshots are kept.
+    fields_tau : times (in tau) at which the method's fields (rho, u, v, P at its own points) are
+        kept, for a scene scored against an exact answer (the double shock tube: its end).
     dump_every : trajectory frame spacing in time units (particle methods; None: no trajectory).
     dump_format : ``h5md`` (the default: the driver writes ``traj.h5md`` through MDAnalysis's H5MD
         writer; docs/decisions.md) or ``lammps`` (LAMMPS writes its gzip text dump
@@ -99,6 +101,7 @@ class Scene:
     t_end_tau: float = 3.0
     t_end: float | None = None
     snapshots_tau: tuple[float, ...] = ()
+    fields_tau: tuple[float, ...] = ()
     dump_every: float | None = None
     dump_format: str = "h5md"
     quantities: tuple[str, ...] = ("K", "K_particles", "energy", "health", "dissipation")
@@ -124,8 +127,8 @@ class Scene:
             raise InputError(f"unknown dump format {self.dump_format!r}; choose from {', '.join(DUMP_FORMATS)}")
         if isinstance(self.k_every, bool) or not isinstance(self.k_every, int) or self.k_every < 1:
             raise InputError(f"k-every must be a whole number of samples >= 1, got {self.k_every!r}")
-        if any(not (math.isfinite(x) and x >= 0) for x in self.snapshots_tau):
-            raise InputError(f"snapshot times must be finite and >= 0, got {self.snapshots_tau}")
+        if any(not (math.isfinite(x) and x >= 0) for x in self.snapshots_tau + self.fields_tau):
+            raise InputError(f"snapshot and field times must be finite and >= 0, got {self.snapshots_tau + self.fields_tau}")
         if set(self.images) - set(IMAGES):
             raise InputError(f"unknown images {sorted(set(self.images) - set(IMAGES))}; choose from {', '.join(IMAGES)}")
 
@@ -148,6 +151,14 @@ class Scene:
         return cls(name="free-expansion", problem="free-expansion", stop="t-end", t_end_tau=2.0,
                    sample_every_tau=1.0 / 100.0, snapshots_tau=(0.125, 0.25, 0.5, 1.0, 2.0),
                    quantities=("K", "K_particles", "energy", "entropy", "health"), images=("snapshots",))
+
+    @classmethod
+    def riemann(cls) -> "Scene":
+        """The periodic double shock tube (docs/physics.md 8) to t = 0.2 L, before the waves of its two
+        interfaces meet: K(t) every tau/500 (against the exact K, linear in t), the conserved totals,
+        and the fields at the end (against the exact solution)."""
+        return cls(name="riemann", problem="riemann", stop="t-end", t_end_tau=0.2, sample_every_tau=1.0 / 500.0,
+                   quantities=("K", "K_particles", "energy", "momentum", "mass"), fields_tau=(0.2,))
 
     @classmethod
     def reference(cls) -> "Scene":
@@ -189,4 +200,4 @@ class Scene:
 
 
 SCENES = {"table1": Scene.table1, "figures": Scene.figures, "free-expansion": Scene.free_expansion,
-          "reference": Scene.reference}
+          "riemann": Scene.riemann, "reference": Scene.reference}

@@ -20,6 +20,7 @@ itself), and::
                                               # with hold, K left out and the state it needs held
     k_of(held) -> K                           # K of a held state (Thinning evaluates it later)
     snapshot() -> array                       # the positions to keep at a snapshot time
+    fields() -> None | {name: (x, y, values, dA)}   # the scored fields at a field time (None: not offered)
     checkpoint_state() -> (state, loop, write_restart)   # what a checkpoint adds to the history
     meta() -> dict                            # the driver's own counters for the Record
 
@@ -133,14 +134,18 @@ class Controller:
     """
 
     def __init__(self, scene, L: float, *, every=..., t_end: float | None = None, snapshot_times=None,
-                 keep_ends: bool = False, max_drift: float | None = None, k_every: int = 1, checkpoint=None,
-                 progress=None):
+                 field_times=None, keep_ends: bool = False, max_drift: float | None = None, k_every: int = 1,
+                 checkpoint=None, progress=None):
         self.scene, self.L, self.progress, self.checkpoint = scene, L, progress, checkpoint
         self.every = scene.sample_interval(L) if every is ... else every
         self.t_end = scene.end_time(L) if t_end is None else t_end
         if snapshot_times is None:
             snapshot_times = [x * L for x in scene.snapshots_tau if x * L <= self.t_end]
         self.snap_times, self.keep_ends = sorted(snapshot_times), keep_ends
+        if field_times is None:
+            field_times = [x * L for x in scene.fields_tau if x * L <= self.t_end * (1 + TOL)]
+        self.field_times = sorted(field_times)
+        self.fields: dict[float, dict] = {}
         self.guard = EnergyGuard(max_drift)
         self.k_every = k_every
         self.thin = None
@@ -161,7 +166,7 @@ class Controller:
     def next_break(self, t: float, samples_inside: bool) -> float:
         """Where the driver must stand still next: the next snapshot or the end, and, for a driver
         that does not sample inside its advance, the next sample."""
-        later = [ts for ts in self.snap_times if ts > t * (1 + TOL)]
+        later = [ts for ts in self.snap_times + self.field_times if ts > t * (1 + TOL)]
         return min([self.t_end if samples_inside else self.next_sample()] + later)
 
     def due(self, t: float) -> bool:
@@ -210,6 +215,10 @@ class Controller:
         """The driver stands still at ``t``: the snapshot, the sample and the checkpoint due there."""
         if any(abs(t - ts) <= 1e-9 * max(1.0, ts) for ts in self.snap_times):
             self.snaps[stamp(t)] = self.driver.snapshot()
+        if any(abs(t - ts) <= 1e-9 * max(1.0, ts) for ts in self.field_times):
+            got = self.driver.fields()
+            if got is not None:
+                self.fields[stamp(t)] = got
         self.at(t)
         if self.checkpoint_due and self.why is None:
             state, loop, write_restart = self.driver.checkpoint_state()
@@ -251,7 +260,7 @@ class Controller:
         meta = dict(status=status, message=message, t_end=driver.t, loop_s=time.perf_counter() - start,
                     sample_s=self.seconds, E0=self.guard.E0, energy_drift=self.guard.drift,
                     samples_taken=self.thin.count, samples_kept=len(self.thin.rows), **driver.meta())
-        return Record(self.columns(), meta, self.snaps)
+        return Record(self.columns(), meta, self.snaps, self.fields)
 
     def columns(self) -> dict:
         """The kept samples' columns, in the order the observers gave them."""

@@ -148,6 +148,10 @@ class GridDriver:
     def snapshot(self):
         return np.array(self.solver.snapshot(self.state))
 
+    def fields(self):
+        """The solver's ``fields(state)`` (optional: None if it has none)."""
+        return self.solver.fields(self.state) if hasattr(self.solver, "fields") else None
+
     def checkpoint_state(self):
         return self.state, dict(steps=self.steps, evals=self.evals, dts=self.dts), None
 

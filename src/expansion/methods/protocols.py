@@ -83,6 +83,10 @@ class Driver(Protocol):
     def snapshot(self) -> np.ndarray:
         """The positions (particles, mesh nodes) to keep at a snapshot time."""
 
+    def fields(self) -> dict | None:
+        """{name: (x, y, values, dA)} of rho, u, v, P at the method's own points, at a field time of a
+        scene with an exact answer; None if the method offers none."""
+
     def checkpoint_state(self) -> tuple:
         """(state, the driver's loop counters, a restart writer or None) for a checkpoint."""
 

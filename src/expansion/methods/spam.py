@@ -56,7 +56,7 @@ def validate(problem, scene, params) -> None:
 def memory_bytes(problem, params) -> float:
     """Peak memory: ~180 MB of libraries, ~700 B per atom measured at n = 128; 1 KB per atom
     (LAMMPS's neighbour lists and the K grid of 3.61 cells per atom) leaves a margin."""
-    return 2.5e8 + 1.0e3 * problem.N
+    return 2.5e8 + 1.0e3 * problem.particles()
 
 
 def open_session(problem, scene, params: Params, workdir, checkpoint=None, hooked: bool = True):

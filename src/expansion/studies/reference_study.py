@@ -58,6 +58,7 @@ from expansion.core.convergence import richardson_ladder
 from expansion.core import diagnostics as dg
 from expansion.core import provenance
 from expansion.core.errors import InputError
+from expansion.core.problem import Problem
 from expansion.core import pool
 from expansion.core.record import atomic_write
 from expansion.core import reference
@@ -313,6 +314,29 @@ def run_reference(root: str = "results", levels=LADDER, install: bool = False, s
     out(f"  history to t/L = {WINDOW}: observed order {ref['history_order']:.2f}, uncertainty {ref['history_err']:.3%} "
         f"of max K/M; to t/L = {EARLY}: order {ref['early_order']:.2f}, {ref['early_err']:.3%}")
     return ref
+
+
+def show_exact(scene: str, as_json: bool = False) -> str:
+    """The exact answer of a scene that has one (``riemann``): the star state and the wave speeds of
+    the interface at x = +L/4, in units rho_L = 1, c_L = 1, and the exact K/M's growth rate."""
+    problem = Problem(16, name=Scene.named(scene).problem)
+    state = problem.state
+    if state.exact_until_tau <= 0:
+        raise InputError(f"scene {scene!r} has no exact answer; `expansion reference --show` gives the continuum")
+    sol = state.solution()
+    flat = sol.as_dict()
+    rate = float(state.exact_K(1.0, 1.0)) / problem.mass("grid") * problem.n ** 2   # K/M per unit t/L
+    flat.update(units="rho_L = 1, c_L = 1 (the dense slab; P = rho^2/2, gamma = 2)", interface="x = +L/4",
+                valid_until_t_over_L=state.exact_until_tau, K_over_M_per_t_over_L=rate)
+    if as_json:
+        return json.dumps(_clean(flat))
+    speeds = ", ".join(f"{k.replace('_speed', '')} {v:.6g}" for k, v in sol.speeds.items())
+    return "\n".join([
+        f"exact solution of the {scene} scene: the interface at x = +L/4 (dense gas on its left), units rho_L = 1, c_L = 1:",
+        f"  p* = {sol.p_star:.6g}, u* = {sol.u_star:.6g}, rho*_left = {sol.rho_star_left:.6g}, "
+        f"rho*_right = {sol.rho_star_right:.6g} ({sol.left_wave} to the left, {sol.right_wave} to the right)",
+        f"  wave speeds (x/t): {speeds}",
+        f"  K/M = {rate:.6g} t/L until the waves of the two interfaces meet at t = {state.exact_until_tau:.4f} L"])
 
 
 def show(as_json: bool = False, folder=None) -> str:

@@ -134,19 +134,22 @@ class EulerSolver(ConservedTotals):
 
     # -- state -------------------------------------------------------------
     def init(self) -> np.ndarray:
-        """Fields sampled from the formula: rho at the centres, e = rho/2 at the nodes, v = 0.
+        """Fields sampled from the formula (the Problem's initial state): rho at the centres, the
+        specific energy e (= rho/2) and the velocity at the nodes; m = rho_n v, E = rho_n (e + v^2/2).
 
         Vacuum (the free expansion) is a gas of density ``rho_floor`` with
         e = rho_floor/2: the scheme has no empty zones. The sinusoid's least
         density, 0.0028, lies above the default floor, which then does nothing.
+        A node on a jump (a slab's or the square's edge) takes the mean of its two sides.
         """
         xn, L = self.problem.grid_points(staggered=False)
         xc, _ = self.problem.grid_points(staggered=True)
         floor = self.p.rho_floor
         rho_c = np.maximum(self.problem.density(xc[:, None], xc[None, :], L), floor)
-        e_n = 0.5 * np.maximum(self.problem.density(xn[:, None], xn[None, :], L), floor)
+        e_n = np.maximum(self.problem.specific_energy(xn[:, None], xn[None, :], L), 0.5 * floor)
+        vx, vy = self.problem.velocity(xn[:, None], xn[None, :], L)
         rho_n = centre_to_node(rho_c)
-        return np.stack([rho_c, np.zeros_like(rho_c), np.zeros_like(rho_c), rho_n * e_n])
+        return np.stack([rho_c, rho_n * vx, rho_n * vy, rho_n * (e_n + 0.5 * (vx * vx + vy * vy))])
 
     def primitives(self, U):
         rho_c, mx, my, E = U
@@ -253,6 +256,19 @@ class EulerSolver(ConservedTotals):
         _, rho_n, _, _, e_n = self.primitives(U)
         return dict(S=float(np.sum(rho_n * np.log(np.maximum(e_n, 1e-300) / rho_n)) / np.sum(rho_n)))
 
+    def fields(self, U) -> dict:
+        """The fields a scene with an exact answer scores (:attr:`Scene.fields_tau`): {name: (x, y,
+        values, dA)}: rho and P = rho_c e_c (as the scheme forms it) at the zone centres, the
+        velocity (u, v) at the nodes; dA = 1."""
+        rho_c, _, vx, vy, e_n = self.primitives(U)
+        xn, _ = self.problem.grid_points(staggered=False)
+        xc, _ = self.problem.grid_points(staggered=True)
+        Xc, Yc = np.meshgrid(xc, xc, indexing="ij")
+        Xn, Yn = np.meshgrid(xn, xn, indexing="ij")
+        one = np.ones_like(rho_c)
+        P = pressure(rho_c, node_to_centre(e_n))
+        return dict(rho=(Xc, Yc, rho_c, one), u=(Xn, Yn, vx, one), v=(Xn, Yn, vy, one), P=(Xc, Yc, P, one))
+
     def _checkerboard(self, U) -> dict:
         """K_cb: the kinetic energy of the nodal checkerboard, which the stencils cannot see."""
         rho_c, _, vx, vy, _ = self.primitives(U)
@@ -321,6 +337,6 @@ def run(problem, scene, params: Params, workdir=None, progress=None, checkpoint=
     solver = EulerSolver(problem, params)
     record = run_grid(solver, scene, problem.box("grid"), progress=progress, checkpoint=checkpoint)
     record.meta.update(eta=params.eta, eta_v=params.eta_v, kappa=params.kappa)
-    if problem.name == "free-expansion":
+    if problem.vacuum:
         record.meta["vacuum"] = f"density floor {params.rho_floor:g} (e = rho/2 there)"
     return record

@@ -36,7 +36,6 @@ K = sum over cells of (1/2) rho |v|^2 dA (dA = 1). Vacuum (the free expansion) i
 from __future__ import annotations
 
 import contextlib
-import math
 import os
 from dataclasses import dataclass
 from importlib import metadata
@@ -85,18 +84,6 @@ def _inside(folder):
         os.chdir(cwd)
 
 
-def _cell_average(problem, x: np.ndarray, L: float, power: int) -> np.ndarray:
-    """Exact average of f(x)^power over the unit cells centred at x (power 1 or 2), f = (1 + a cos kx)/(1 + a)."""
-    a, k = problem.amplitude, 2.0 * math.pi / L
-    lo, hi = x - 0.5, x + 0.5
-    if power == 1:
-        integral = (hi - lo) + a * (np.sin(k * hi) - np.sin(k * lo)) / k
-    else:
-        prim = lambda y: y + 2 * a * np.sin(k * y) / k + a * a * (y / 2 + np.sin(2 * k * y) / (4 * k))
-        integral = prim(hi) - prim(lo)
-    return integral / (hi - lo) / (1.0 + a) ** power
-
-
 class FVSolver(ConservedTotals):
     """State: conserved (rho, m_x, m_y, E) on the n x n cells, shape (4, n, n); pyro holds a copy with ghosts."""
 
@@ -128,15 +115,9 @@ class FVSolver(ConservedTotals):
 
     # -- state ---------------------------------------------------------------------------------
     def init(self) -> np.ndarray:
-        """Cell averages of the initial state (see the module docstring); vacuum as gas at rho_floor."""
-        xc, L = self.problem.grid_points(staggered=True)
-        floor = self.p.rho_floor
-        if self.problem.name == "sinusoid":
-            rho = np.outer(_cell_average(self.problem, xc, L, 1), _cell_average(self.problem, xc, L, 1))
-            rho_e = 0.5 * np.outer(_cell_average(self.problem, xc, L, 2), _cell_average(self.problem, xc, L, 2))
-        else:
-            rho = np.maximum(self.problem.density(xc[:, None], xc[None, :], L), floor)
-            rho_e = 0.5 * rho * rho
+        """Exact cell averages of the initial state (:meth:`Problem.cell_averages`: see the module
+        docstring); vacuum as gas at rho_floor with e = rho_floor/2. Every state starts at rest."""
+        rho, rho_e = self.problem.cell_averages(self.p.rho_floor)
         return np.stack([rho, np.zeros_like(rho), np.zeros_like(rho), rho_e])
 
     def _load(self, U) -> None:
@@ -192,6 +173,15 @@ class FVSolver(ConservedTotals):
         """S/M = sum rho ln(e / rho) / sum rho (docs/physics.md 6's s = ln(e/rho) per unit mass)."""
         return dict(S=float(np.sum(U[0] * np.log(np.maximum(self._e(U), 1e-300) / U[0])) / np.sum(U[0])))
 
+    def fields(self, U) -> dict:
+        """The scored fields (:attr:`Scene.fields_tau`) at the cell centres, dA = 1: rho, u, v and
+        P = (gamma - 1) rho e."""
+        xc, _ = self.problem.grid_points(staggered=True)
+        X, Y = np.meshgrid(xc, xc, indexing="ij")
+        one = np.ones_like(U[0])
+        P = (GAMMA - 1.0) * U[0] * self._e(U)
+        return dict(rho=(X, Y, U[0], one), u=(X, Y, U[1] / U[0], one), v=(X, Y, U[2] / U[0], one), P=(X, Y, P, one))
+
     def snapshot(self, U):
         return U[0]
 
@@ -217,6 +207,6 @@ def run(problem, scene, params: Params, workdir, progress=None, checkpoint=None)
                        scheme=f"pyro {params.solver}, {params.riemann}, limiter {params.limiter}, "
                        f"flattening {'on' if params.flattening else 'off'}, cfl {params.cfl:g}",
                        tracing=params.tracing if params.solver == "compressible" else None)
-    if problem.name == "free-expansion":
+    if problem.vacuum:
         record.meta["vacuum"] = f"density floor {params.rho_floor:g} (e = rho/2 there)"
     return record

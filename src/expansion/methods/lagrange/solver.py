@@ -4,8 +4,9 @@ Mesh: n x n periodic nodes, mapped like the particle lattice so that every
 zone holds mass (L/n)^2/(1+a)^2 = 1/3.61 (docs/physics.md 2, Fig. 3 left). Zone (i, j)
 has corners 1..4 = nodes (i, j), (i+1, j), (i+1, j+1), (i, j+1),
 counter-clockwise. Node mass: a quarter of each of its four zones, so every
-node carries 1/3.61 too. The free expansion uses a uniform mesh whose zone
-masses follow rho, with vacuum as gas at ``rho_floor`` (no empty zones).
+node carries 1/3.61 too. The other initial states (the free expansion, the double
+shock tube) start on a uniform mesh whose zones hold the state's exact cell
+averages, vacuum as gas at ``rho_floor`` (no empty zones): :meth:`Problem.mesh`.
 
 Compatible staggered hydrodynamics (Caramana, Burton, Shashkov & Whalen,
 J. Comput. Phys. 146, 227, 1998):
@@ -148,18 +149,10 @@ class LagrangeSolver:
         self.problem, self.p = problem, params
         self._cached = None
         self.n = problem.n
-        nodes, self.L = problem.mapped_mesh()
+        # the sinusoid's mapped mesh (every zone 1/3.61), or a uniform one whose zones hold the state's
+        # mass (vacuum as gas at rho_floor: no empty zones)
+        self.X0, self.M, self.L = problem.mesh(params.rho_floor)
         self.mesh = Mesh(self.n, self.L)
-        self.nodes1d = nodes
-        q = nodes
-        X0 = np.stack(np.meshgrid(q, q, indexing="ij"), axis=-1)
-        self.X0 = problem.jittered(X0.reshape(-1, 2), q, self.L).reshape(X0.shape)
-        A, _ = area_and_gradient(self.mesh.corners(self.X0))
-        if problem.name == "sinusoid":   # the mapped mesh: every zone holds exactly 1/3.61
-            self.M = np.full((self.n, self.n), problem.mass("grid") / problem.N)
-        else:                            # uniform mesh; vacuum is gas at rho_floor (no empty zones)
-            c = self.mesh.corners(self.X0).mean(axis=0)
-            self.M = np.maximum(problem.density(c[..., 0], c[..., 1], self.L), params.rho_floor) * A
         self.m = ale.node_mass(self.M)
         self.observers = dict(K=self._K, energy=self._energy, momentum=self._momentum, mass=self._mass,
                               entropy=self._entropy, health=self._health, dissipation=self._dissipation)
@@ -300,6 +293,19 @@ class LagrangeSolver:
         return dict(W_q=float(s["W_q"]), W_hg=float(s["W_hg"]), ale_events=float(a[0]), ale_mass=float(a[1]),
                     W_ale=float(a[2]))
 
+    def fields(self, s) -> dict:
+        """The scored fields (:attr:`Scene.fields_tau`): rho = M/A and P = rho e at the zone centres
+        (the mean of each zone's corners), dA = A; the velocity (u, v) at the nodes, dA = a quarter
+        of each of the node's four zones. Points wrapped into the box."""
+        C = self.mesh.corners(s["X"])
+        A, _ = area_and_gradient(C)
+        c = _wrapped(C.mean(axis=0), self.L)
+        X = _wrapped(s["X"], self.L)
+        rho = s["M"] / A
+        dA_nodes = ale.node_mass(A)   # the node gather of a quarter of each zone: of areas, as of masses
+        return dict(rho=(c[..., 0], c[..., 1], rho, A), P=(c[..., 0], c[..., 1], rho * s["e"], A),
+                    u=(X[..., 0], X[..., 1], s["u"][..., 0], dA_nodes), v=(X[..., 0], X[..., 1], s["u"][..., 1], dA_nodes))
+
     def snapshot(self, s):
         return s["X"]
 
@@ -321,7 +327,7 @@ def run(problem, scene, params: Params, workdir=None, progress=None, checkpoint=
     solver = LagrangeSolver(problem, params)
     solver.accounts = "dissipation" in scene.quantities
     record = run_grid(solver, scene, solver.L, progress=progress, checkpoint=checkpoint)
-    if problem.name == "free-expansion":
+    if problem.vacuum:
         record.meta["vacuum"] = f"density floor {params.rho_floor:g} (e = rho/2 there)"
     record.meta.update(viscosity=params.active_viscosity, hourglass=params.active_hourglass,
                        limiter=params.limiter if params.active_viscosity != "none" else None, cfl=params.step_cfl,
@@ -338,6 +344,11 @@ def run(problem, scene, params: Params, workdir=None, progress=None, checkpoint=
         record.meta.update(inverted_max=int(inv.max()) if len(inv) else 0,
                            first_inverted_t=float(record.t[hit[0]]) if len(hit) else None)
     return record
+
+
+def _wrapped(X, L):
+    """Positions (..., 2) into the box [-L/2, L/2)."""
+    return X - L * np.floor((X + 0.5 * L) / L)
 
 
 # -- Christensen's monotonic limiter ---------------------------------------------------------

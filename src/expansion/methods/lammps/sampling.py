@@ -27,7 +27,7 @@ import numba
 import numpy as np
 
 from expansion.core import diagnostics as dg
-from expansion.core import folders
+from expansion.core import folders, kernels
 from expansion.core.errors import LammpsError
 from expansion.core.record import Record
 from expansion.core.scene import COLUMNS
@@ -88,6 +88,16 @@ class Observers:
     def k_of(self, state) -> float:
         """K of positions and velocities (x, v)."""
         return float(dg.hydrodynamic_ke_particles(state[0], state[1], self.L, self.h))
+
+    def fields(self) -> dict:
+        """The Lucy-smoothed fields on K's grid (:func:`expansion.core.diagnostics.particle_fields`),
+        with each particle's specific internal energy: SPAM_M's own e, SPAM's rho_i/2 (its pair
+        potential's share; the thermal part comes from the velocity fluctuations)."""
+        s = self.s
+        x, v = s.positions(), s.velocities()
+        e = self.internal_energy(s) if self.internal_energy is not None else \
+            0.5 * kernels.summation_density(x, self.L, self.h)
+        return dg.particle_fields(x, v, e, self.L, self.h)
 
 
 @contextlib.contextmanager
@@ -220,6 +230,9 @@ class LammpsDriver:
     def snapshot(self):
         return self.s.positions()
 
+    def fields(self):
+        return self.obs.fields()
+
     def checkpoint_state(self):
         loop = dict(step=self.s.step, steps=self.s.step)
         if self.frames is not None:   # the trajectory's frames so far, on disk before the checkpoint names them
@@ -251,8 +264,9 @@ def run_lammps_method(session, problem, scene, params, L, progress=None, interna
         raise ValueError(f"the session's hook runs every {session.hook_every} steps, the scene's every "
                          f"{hook_steps(scene, L, dt)}")
     nmax = int(math.ceil(scene.end_time(L) / dt - 1e-9))
-    snap_steps = sorted({int(round(x * L / dt)) for x in scene.snapshots_tau if x * L <= scene.end_time(L) + 1e-9})
-    ctl = Controller(scene, L, every=every * dt, t_end=nmax * dt, snapshot_times=[k * dt for k in snap_steps],
+    on_clock = lambda taus: sorted({int(round(x * L / dt)) * dt for x in taus if x * L <= scene.end_time(L) + 1e-9})   # noqa: E731
+    ctl = Controller(scene, L, every=every * dt, t_end=nmax * dt, snapshot_times=on_clock(scene.snapshots_tau),
+                     field_times=on_clock(scene.fields_tau),
                      max_drift=scene.max_drift, k_every=scene.k_every, checkpoint=checkpoint, progress=progress)
     obs = Observers(session, problem, scene, L, internal_energy)
     frames = _Frames(session, scene, L, dt, problem.h, mpi_rank() == 0, checkpoint, resumed) \

@@ -86,7 +86,7 @@ def validate(problem, scene, params) -> None:
 def memory_bytes(problem, params) -> float:
     """Peak memory: ~190 MB of libraries, ~1.5 KB per atom measured at n = 128 (ghosts, the half
     Verlet list, per-thread accumulators); 2 KB per atom leaves a margin."""
-    return 2.5e8 + 2.0e3 * problem.N
+    return 2.5e8 + 2.0e3 * problem.particles()
 
 
 class MonaghanFix:
