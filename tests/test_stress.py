@@ -55,6 +55,10 @@ def test_envelope_rows_cover_the_sizes_and_the_quick_subset_is_a_subset():
     assert ("lagrange", 96, "5tau") in {key(r) for r in quick}
     assert all(r["n"] <= 96 for r in full if r["kind"] == "10tau" and r["layout"] == "grid")
     assert all(r["n"] <= 64 for r in full if r["kind"] == "10tau" and r["layout"] == "particles")
+    for kind in ("riemann", "free-expansion"):   # the scenes of discontinuities: every method at two sizes
+        for method in ("spam", "spam_m", "euler", "lagrange", "fv"):
+            assert {r["n"] for r in full if r["kind"] == kind and r["method"] == method} == {64, 128}
+            assert {r["n"] for r in quick if r["kind"] == kind and r["method"] == method} == {64}
 
 
 def test_envelope_writes_its_table_from_the_runs_and_reuses_finished_rows(tmp_path, monkeypatch):

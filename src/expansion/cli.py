@@ -37,6 +37,7 @@ from expansion.studies.publish import publish
 from expansion.studies.lagrange_failure import run_failure
 from expansion.studies.stress import run_stress
 from expansion.studies.figures import make_figures
+from expansion.studies.verify import run_verify
 from expansion.studies.report import write_report
 from expansion.studies.overview import run_overview
 from expansion.studies import reference_study
@@ -199,6 +200,23 @@ def _add_studies(sub) -> None:
                     help="every particle row on K MPI ranks (LAMMPS's own MPI, one thread each) "
                     "[1; the --extended 512^2 rows 2]")
     t1.add_argument("--root", default="results", help="results folder [results]")
+    vf = sub.add_parser("verify", help="every method against an exact answer: the double shock tube's ladder, the free "
+                        "expansion -> results/verify/",
+                        description="riemann: every method on a ladder of sizes (grids 32^2-256^2, particles 32^2-256^2) "
+                        "on the periodic double shock tube, its L1 errors of rho, u and P and K(t)/M against the exact "
+                        "solution, the observed orders, each shock against the Rankine-Hugoniot jump and its width, and "
+                        "the profiles beside the exact ones -> results/verify/RIEMANN.md, riemann.csv, riemann.png. "
+                        "free-expansion: every method at 64^2 and 128^2 to 2 tau: the entropy's rise against ln 4, the "
+                        "energy drift, what the vacuum treatment adds or moves, the front against the exact "
+                        "rarefaction -> results/verify/FREE_EXPANSION.md. Finished runs of the same code are reused.")
+    vf.add_argument("--scene", choices=("riemann", "free-expansion"), default="riemann", help="which scene [riemann]")
+    vf.add_argument("--quick", action="store_true", help="only the sizes that take seconds (64^2 and below)")
+    vf.add_argument("--methods", default="", metavar="NAMES", help="only these methods' rows (a plugin's too) [the five]")
+    vf.add_argument("--jobs", type=_integer, default=2, help="rows run at once [2]")
+    vf.add_argument("--force", action="store_true", help="rerun rows whose results exist")
+    vf.add_argument("--reuse-stale", action="store_true", help="reuse finished rows of other code versions too")
+    vf.add_argument("--scheduler", default=None, metavar="ADDRESS", help="run the rows on a Dask cluster (docs/cluster.md)")
+    vf.add_argument("--root", default="results", help="results folder [results]")
     fg = sub.add_parser("figures", help="regenerate the paper's figures into results/figures (PNG) and REPORT.md",
                         description="Figs. 1 and 3-8 and a convergence plot into results/figures/, and the generated "
                         "results/REPORT.md (its verdicts computed from the numbers beside them); runs what is missing, "
@@ -265,9 +283,10 @@ def _add_bench(sub) -> None:
                         "Writes results/bench/bench.csv, throughput.json, pareto.png and BENCH.md. Finished points "
                         "of the same code are reused.")
     bn.add_argument("--root", default="results", help="results folder [results]")
-    bn.add_argument("--part", choices=("all", "sweep", "throughput", "viscosity", "speed", "mdanalysis", "busy", "defaults", "cfl", "trajectory", "per-step", "step-parts", "cluster"),
+    bn.add_argument("--part", choices=("all", "sweep", "riemann", "throughput", "viscosity", "speed", "mdanalysis", "busy", "defaults", "cfl", "trajectory", "per-step", "step-parts", "cluster"),
                     default="all",
-                    help="what to measure [all]; defaults: the particle time step and cadence; cfl: Lagrange's CFL number; "
+                    help="what to measure [all]; riemann: run time against the exact error (L1 of rho) on the double "
+                    "shock tube, every method's ladder; defaults: the particle time step and cadence; cfl: Lagrange's CFL number; "
                     "trajectory: the text dump and the H5MD file against the in-situ K(t), at 16 384 and 65 536 atoms; "
                     "per-step (also in speed): SPAM against plain lmp and SPAM_M against SPAM per step, start-up excluded, "
                     "and step-parts; step-parts: where SPAM's step goes (LAMMPS, the hook, the energy tally, the samples, "
@@ -365,8 +384,14 @@ def _add_reference(sub) -> None:
                         "reference is at most --error, with its wall time; or, if none reached it, the closest. It "
                         "says where its points come from and the scale factors.")
     ad.add_argument("--error", type=_number, required=True, help="the largest acceptable relative error, e.g. 0.01")
-    ad.add_argument("--quantity", default="history", choices=("history", "early", "K_max", "t_max", "K_min", "t_min"),
-                    help="which error [history: max |K/M - K_ref/M| / max K_ref/M to t/L = 0.9; early: to t/L = 0.3]")
+    ad.add_argument("--scene", default="table1", choices=("table1", "riemann"),
+                    help="table1: errors against the sinusoid's continuum; riemann: against the double shock tube's "
+                    "exact solution (expansion bench --part riemann) [table1]")
+    ad.add_argument("--quantity", default=None,
+                    choices=("history", "early", "K_max", "t_max", "K_min", "t_min", "L1_rho", "L1_u", "L1_P", "K_end"),
+                    help="which error [table1: history, max |K/M - K_ref/M| / max K_ref/M to t/L = 0.9 (early: to "
+                    "t/L = 0.3); riemann: L1_rho, the relative L1 error of rho at t = 0.2 L (L1_u, L1_P, K_end: "
+                    "|K/K_exact - 1| at the end)]")
     ad.add_argument("--root", default="results", help="results folder [results]")
 
 def _progress_bar(enabled: bool):
@@ -527,6 +552,8 @@ def _dispatch(args, rest) -> int:
             run_stress(root=args.root, part=args.part)
     elif args.command == "bench":
         return cmd_bench(args)
+    elif args.command == "verify":
+        print(f"report: {run_verify(root=args.root, scene=args.scene, quick=args.quick, jobs=args.jobs, force=args.force, stale=args.reuse_stale, methods=_names(args.methods), scheduler=args.scheduler, out=lambda line: print(line, flush=True))}")
     elif args.command == "figures":
         make_figures(root=args.root)
         print(f"report: {write_report(args.root)}")
@@ -539,7 +566,7 @@ def _dispatch(args, rest) -> int:
     elif args.command == "reference":
         return cmd_reference(args)
     elif args.command == "advise":
-        print(advise(args.root, args.error, args.quantity))
+        print(advise(args.root, args.error, args.quantity, scene=args.scene))
     elif args.command == "overview":
         run_overview(progress_factory=lambda: _progress_bar(sys.stderr.isatty())[0])
     return EXIT_OK

@@ -144,6 +144,45 @@ def histories(curves, title: str, path: Path, per_mass: bool = False, x_over_L: 
     return save_png(fig, path)
 
 
+def riemann_profiles(series, exact_profile, path: Path, title: str) -> Path:
+    """rho, u and P against x/L, each method's y-averaged profile beside the exact solution.
+    ``series``: (label, {name: (x, values)}, L) per run; ``exact_profile``: (x/L, rho, u, P)."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))
+    s, *ex = exact_profile
+    for ax, name, e in zip(axes, ("rho", "u", "P"), ex):
+        ax.plot(s, e, color="k", lw=1.6, label="exact")
+        for label, prof, L in series:
+            if name in prof:
+                x, q = prof[name]
+                ax.plot(np.asarray(x) / L, q, lw=0.9, label=label)
+        ax.set_xlabel("x / L")
+        ax.set_title(name)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7)
+    fig.suptitle(title)
+    fig.tight_layout()
+    _LAST["riemann"] = dict(series=[label for label, _, _ in series])
+    return save_png(fig, path)
+
+
+def entropy_histories(curves, expected: float, path: Path, title: str) -> Path:
+    """S/N(t) - S/N(0) against t/tau for several runs, with the expected rise (ln 4) as a line.
+    ``curves``: (label, t, S, L)."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7.5, 4.8))
+    ax.axhline(expected, color="k", ls="--", lw=1.2, label=f"ln 4 = {expected:.4f}")
+    for label, t, S, L in curves:
+        ax.plot(np.asarray(t) / L, np.asarray(S) - S[0], label=label)
+    ax.set_xlabel("t / tau")
+    ax.set_ylabel("S/N - S/N(0)  (coarse-grained entropy per unit mass)")
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    _LAST["entropy"] = dict(labels=[c[0] for c in curves])
+    return save_png(fig, path)
+
+
 def density_surfaces(snaps: dict, L: float, times, path: Path, h: float) -> Path:
     """Smoothed density rho(x, y) = sum_j w(|r - r_j|) on the unit grid at the snapshots nearest
     each (name, time) in ``times`` (Fig. 8)."""

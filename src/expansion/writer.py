@@ -53,6 +53,8 @@ def summarize(record: Record, pl, wall: float, load: float) -> None:
     state = prob.state
     if state.exact_until_tau > 0 and len(record.t):
         meta["exact_error"] = _scored(record, state, L, meta["M"])
+    if state.vacuum and len(record.t):
+        meta.update(_vacuum(record, state, prob, m.layout, L, getattr(p, "rho_floor", None)))
     if scene.stop == "first-min" and meta["status"] == "ok" and not meta.get("min_confirmed"):
         meta["status"] = "no-minimum"
         meta["message"] = f"first minimum not confirmed by t = {record['t'][-1]:.6g}"
@@ -84,6 +86,20 @@ def _scored(record: Record, state, L: float, M: float) -> dict:
         out.update(exact.field_errors(state, record.fields[max(times)], max(times), L), fields_t=max(times))
     else:
         out["fields"] = "not offered"
+    return out
+
+
+def _vacuum(record: Record, state, prob, layout: str, L: float, floor: float | None) -> dict:
+    """A run of a state with vacuum: its front against the exact rarefaction (from the early fields),
+    and what a grid's floor gas adds to the state at the start, its mass and internal energy (what
+    the method adds or moves during the run it tallies itself, in ``meta['vacuum']``)."""
+    out = {}
+    if record.fields:
+        out["front"] = exact.front_errors(state, record.fields, L)
+    if layout == "grid" and floor:
+        mass, energy = prob.floor_gas(floor)
+        M, E = prob.mass("grid"), prob.E0_per_mass() * prob.mass("grid")
+        out["vacuum_added"] = dict(floor=floor, mass=mass, mass_over_M=mass / M, energy=energy, energy_over_E0=energy / E)
     return out
 
 

@@ -157,6 +157,7 @@ def test_ale_state_is_accounted_and_total_energy_conserved_in_a_long_run():
 
 def test_pure_lagrange_stays_available_and_fig1_keeps_the_bare_mesh():
     p = lagrange.Params(rezone="none")
-    assert p.active_rezone == "none" and lagrange.Params(controls=False).active_rezone == "none"
+    assert p.active_rezone() == "none" and lagrange.Params(controls=False).active_rezone() == "none"
+    assert lagrange.Params().active_rezone() == "winslow" and lagrange.Params().active_rezone(vacuum=True) == "eulerian"
     rec = expansion.run("lagrange", 12, scene=Scene.table1().with_(t_end=12.0), save=False, controls=False)
     assert rec.meta["rezone"] == "none" and rec.meta.get("ale_events", 0) == 0

@@ -225,6 +225,32 @@ class FreeExpansion(InitialState):
     vacuum = True
     fx = fy = TopHat(1.0, 0.0)
 
+    @staticmethod
+    @functools.lru_cache(maxsize=1)
+    def face() -> riemann.Solution:
+        """Each face of the square early on, away from the corners: the gas (rho 1, P 1/2, c0 = 1) at
+        rest against vacuum, a rarefaction whose front runs at 2 c0 / (gamma - 1) = 2 c0."""
+        return riemann.solve(riemann.State(1.0, 0.0, 0.5), riemann.State(0.0, 0.0, 0.0), GAMMA)
+
+    def front_xi(self, threshold: float) -> float:
+        """x/t (from the face) where the face's exact rarefaction has density ``threshold`` (of rho0 =
+        1): 1.7 for 0.01 (rho = (2 - xi)^2 / 9 for gamma = 2); bisection on the exact profile."""
+        sol = self.face()
+        lo, hi = sol.speeds["left_head_speed"], sol.speeds["front_speed"]
+        for _ in range(200):
+            mid = 0.5 * (lo + hi)
+            if riemann.sample(sol, np.array([mid]))[0][0] > threshold:
+                lo = mid
+            else:
+                hi = mid
+        return 0.5 * (lo + hi)
+
+    @property
+    def face_until_tau(self) -> float:
+        """The face's 1-D solution holds on the centre line until its front reaches the box's edge,
+        L/4 at 2 c0: t = L/8 (the corners' waves reach the centre line later, at L/4)."""
+        return 0.125
+
     def box(self, layout, n):
         """Particles: a unit lattice of n x n filling the central half, L = 2 n; grids L = n (the gas
         fills n/2 x n/2 unit zones)."""

@@ -179,6 +179,12 @@ class Problem:
             rho, rho_e = np.maximum(rho, floor), np.maximum(rho_e, 0.5 * floor * floor)
         return rho, rho_e
 
+    def floor_gas(self, floor: float) -> tuple[float, float]:
+        """(mass, internal energy) the floor gas adds to the state on the unit grid: the cells' exact
+        averages raised to ``floor`` and ``floor^2/2`` (:meth:`cell_averages`), less the state's own."""
+        rho, rho_e = self.cell_averages()
+        return float(np.sum(np.maximum(rho, floor) - rho)), float(np.sum(np.maximum(rho_e, 0.5 * floor * floor) - rho_e))
+
     def mapped_mesh(self) -> tuple[np.ndarray, float]:
         """Lagrangian node coordinates (1-D, shape (n,)) and L: the sinusoid's mapped mesh (node a at
         F(x_a) = a L/n - L/2: every zone holds (L/n)^2/(1+a)^2 = 1/3.61), a uniform mesh otherwise."""

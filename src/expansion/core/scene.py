@@ -147,10 +147,14 @@ class Scene:
 
     @classmethod
     def free_expansion(cls) -> "Scene":
-        """The fourfold free expansion (Fig. 2): snapshots, K(t) and entropy to 2 tau."""
+        """The fourfold free expansion (Fig. 2): snapshots, K(t), entropy and (grids) mass to 2 tau, and
+        the fields at four early times, whose front along the centre line is set against the exact
+        1-D rarefaction into vacuum (its front at 2 c0)."""
         return cls(name="free-expansion", problem="free-expansion", stop="t-end", t_end_tau=2.0,
                    sample_every_tau=1.0 / 100.0, snapshots_tau=(0.125, 0.25, 0.5, 1.0, 2.0),
-                   quantities=("K", "K_particles", "energy", "entropy", "health"), images=("snapshots",))
+                   quantities=("K", "K_particles", "energy", "entropy", "health", "mass", "dissipation"),
+                   images=("snapshots",),
+                   fields_tau=(1 / 64, 1 / 32, 3 / 64, 1 / 16))
 
     @classmethod
     def riemann(cls) -> "Scene":

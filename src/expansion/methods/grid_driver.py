@@ -91,6 +91,8 @@ class GridDriver:
             return None
         self.state, loop, cols, snaps = saved
         self.t, self.steps, self.evals, self.dts = loop["t"], loop["steps"], loop["evals"], loop["dts"]
+        if "tallies" in loop:
+            self.solver.tallies.update(loop["tallies"])
         return loop, cols, snaps
 
     def advance_to(self, t_next: float, at=None) -> str | None:
@@ -153,7 +155,12 @@ class GridDriver:
         return self.solver.fields(self.state) if hasattr(self.solver, "fields") else None
 
     def checkpoint_state(self):
-        return self.state, dict(steps=self.steps, evals=self.evals, dts=self.dts), None
+        """The state and the loop's counters, and a solver's running ``tallies`` (a dict of numbers it
+        keeps beside the state, such as Euler's floors' accounts), if it has them."""
+        loop = dict(steps=self.steps, evals=self.evals, dts=self.dts)
+        if isinstance(getattr(self.solver, "tallies", None), dict):
+            loop["tallies"] = dict(self.solver.tallies)
+        return self.state, loop, None
 
     def meta(self) -> dict:
         dts = self.dts

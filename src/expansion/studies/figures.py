@@ -1,6 +1,9 @@
 """The paper's figures (``expansion figures``) into ``results/figures/``, from runs it makes or reuses.
 
-Fig. 1: 12 x 12 Lagrangian meshes at t = tau without and with controls; Fig. 3: the initial mesh
+Fig. 1: 12 x 12 Lagrangian meshes at t = tau without and with controls; Fig. 2: the free expansion,
+SPAM's 16 384 particles (128^2, L = 256) at t/tau = 1/8 ... 2, and beside it every method's
+coarse-grained entropy S/N(t) against ln 4 (SPAM at 128^2, the others at 64^2, the runs of
+``expansion verify --scene free-expansion``, reused); Fig. 3: the initial mesh
 and lattice; Figs. 4 and 6: SPAM and SPAM_M particle snapshots at t/tau = 1/8 ... 2 (N = 4096);
 Fig. 5: their K(t); Fig. 7: Euler(0.10) against Lagrange at L = 48; Fig. 8: SPAM_M's density at the
 first maximum and minimum of K; and a convergence plot: each method's first maximum against 1/L.
@@ -8,6 +11,7 @@ The runs live in ``results/figures/runs/<tag>-n<N>`` and are reused when finishe
 """
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -19,7 +23,7 @@ from expansion.core.problem import Problem
 from expansion.core.record import Record
 from expansion.core.reference import continuum_extrema
 from expansion.core.scene import Scene
-from expansion.studies import table1
+from expansion.studies import table1, verify
 
 SNAP_TAU = (0.125, 0.25, 0.5, 1.0, 2.0)
 
@@ -42,6 +46,33 @@ def fig1_meshes(root: Path, figs: Path) -> dict:
                                                  f"12 x 12 at t = tau, {'with' if ctl else 'without'} controls "
                                                  f"(E_hg/K = {ratio:.2g})")
     return made
+
+
+FIG2_SIZES = {"spam": 128}   # the paper's Fig. 2 size; the other methods' entropy curves at 64^2
+
+
+def fig2_runs(root: Path) -> dict:
+    """The free-expansion runs of Fig. 2, label -> Record (in verify's folders: one run serves both)."""
+    scene = verify.scene_of("free-expansion")
+    runs = {}
+    for label, method, params in verify.SERIES:
+        n = FIG2_SIZES.get(method, 64)
+        folder = api.default_out(method, n, scene, root, **params)
+        runs[label] = api.finished(folder, method, scene, **params) or api.run(method, n, scene=scene, out=folder,
+                                                                            **params)
+    return runs
+
+
+def fig2_free_expansion(root: Path, figs: Path) -> dict:
+    """Fig. 2: SPAM's 128^2 particles expanding fourfold, and every method's S/N(t) against ln 4."""
+    runs = fig2_runs(root)
+    spam = runs["SPAM"]
+    curves = [(f"{label} {r.meta['n']}^2", r.t, r["S"], r.meta["L"]) for label, r in runs.items() if "S" in r.columns]
+    return dict(fig2=plotting.snapshot_panels(spam.snapshots, spam.meta["L"], SNAP_TAU,
+                                              f"SPAM, free expansion, N = {spam.meta['N']} (L = {spam.meta['L']:g})",
+                                              figs / "fig2_free_expansion_spam.png"),
+                fig2_entropy=plotting.entropy_histories(curves, math.log(4.0), figs / "fig2_entropy.png",
+                                                        "Free expansion: S/N(t) - S/N(0) against ln 4"))
 
 
 def fig3_initial(figs: Path) -> dict:
@@ -109,8 +140,8 @@ def make_figures(root: str = "results", out=print) -> dict[str, Path]:
     root = Path(root)
     figs = root / "figures"
     made = {}
-    for part in (lambda: fig3_initial(figs), lambda: fig1_meshes(root, figs), lambda: particle_figures(root, figs),
-                 lambda: fig7_grids(root, figs), lambda: convergence(root, figs)):
+    for part in (lambda: fig3_initial(figs), lambda: fig1_meshes(root, figs), lambda: fig2_free_expansion(root, figs),
+                 lambda: particle_figures(root, figs), lambda: fig7_grids(root, figs), lambda: convergence(root, figs)):
         for key, path in part().items():
             made[key] = path
             out(f"{key}: {path}")

@@ -3,6 +3,7 @@ numbers are read from the results, and whose verdicts are computed from those nu
 the test it applies). Nothing here runs a method."""
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -13,6 +14,7 @@ from expansion.core.kernels import grid_fields
 from expansion.core.problem import Problem
 from expansion.core.record import Record, atomic_write, nearest
 from expansion.core.scene import Scene
+from expansion.studies import figures, verify
 
 HG_ON, HG_OFF = 0.01, 0.05   # E_hg/K below which the mesh counts as free of zero-energy modes, above which as full
 
@@ -23,6 +25,35 @@ def _load(root: Path, method: str, n: int, scene: Scene, **params):
         return Record.load(folder)
     except (OSError, ValueError):
         return None
+
+
+def _load_from(folder: Path):
+    try:
+        return Record.load(folder)
+    except (OSError, ValueError):
+        return None
+
+
+def fig2_text(spam: Record) -> str:
+    """Fig. 2's paragraph, from the run: how far the entropy has risen by tau and 2 tau."""
+    m = spam.meta
+    ln4 = math.log(4.0)
+    return (f"N = {m['N']} particles, L = {m['L']:g}, starting as a unit lattice in the central square. The "
+            f"coarse-grained entropy S/N rose by {m['dS_tau']:.3f} by tau ({m['dS_tau'] / ln4:.0%} of ln 4 = "
+            f"{ln4:.3f}) and by {m['dS_2tau']:.3f} by 2 tau ({m['dS_2tau'] / ln4:.0%})"
+            + ("; most of the rise within one sound traversal time, as the paper found." if m["dS_tau"] > 0.5 * ln4
+               else "."))
+
+
+def entropy_text(free: dict) -> str:
+    """The entropy paragraph: each method's rise by tau and 2 tau against ln 4, from its run."""
+    ln4 = math.log(4.0)
+    parts = [f"{label} {r.meta['n']}^2: {r.meta['dS_tau']:.3f} by tau, {r.meta['dS_2tau']:.3f} by 2 tau "
+             f"({r.meta['dS_2tau'] / ln4:.0%} of ln 4)" for label, r in free.items()
+             if r is not None and r.meta.get("dS_2tau") is not None]
+    return ("Each method's S/N(t) - S/N(0) (particles: smoothed fields with the fluctuations' e_eff; grids: their own "
+            "fields, mass-weighted): " + "; ".join(parts) + ". The whole table, with each method's vacuum treatment "
+            "and its front against the exact rarefaction: `expansion verify --scene free-expansion`.")
 
 
 def fig1_text(off: Record, on: Record) -> str:
@@ -99,6 +130,13 @@ def write_report(root: str = "results") -> Path:
     if off and on:
         for name, ctl in (("fig1_mesh12_no_controls.png", "without"), ("fig1_mesh12_controls.png", "with")):
             fig(name, f"Fig. 1: 12 x 12 Lagrangian mesh at t = tau, {ctl} controls", fig1_text(off, on))
+    scene = verify.scene_of("free-expansion")
+    free = {label: _load_from(api.default_out(method, figures.FIG2_SIZES.get(method, 64), scene, root, **params))
+            for label, method, params in verify.SERIES}
+    if free.get("SPAM") is not None:
+        fig("fig2_free_expansion_spam.png", "Fig. 2: the free expansion, SPAM, t/tau = 1/8, 1/4, 1/2, 1, 2",
+            fig2_text(free["SPAM"]))
+        fig("fig2_entropy.png", "Fig. 2 (beside it): every method's coarse-grained entropy against ln 4", entropy_text(free))
     nodes, L = Problem(48).mapped_mesh()
     widths = np.diff(np.append(nodes, nodes[0] + L))
     fig("fig3_mesh48.png", "Fig. 3 (left): initial 48 x 48 mesh",

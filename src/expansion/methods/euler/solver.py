@@ -53,6 +53,7 @@ from expansion.methods.euler import kernels as compiled
 from expansion.methods.grid_driver import ConservedTotals, run_grid
 
 INTEGRATORS = ("rkl2", "rk4")
+POSITIVITY = ("cap", "off")
 RK4_REAL = 2.785   # RK4's stability interval on the negative real axis
 RK4_IMAG = 2.828   # ... and on the imaginary axis
 
@@ -70,6 +71,9 @@ class Params:
                                      low_open=True)
     rho_floor: float = option(1e-3, "density of the gas that stands in for vacuum (free expansion)",
                               low=0.0, low_open=True)
+    positivity: str = option("cap", "a node whose e falls below the floor gas's (rho_floor/2): cap, its kinetic energy "
+                             "gives the deficit (total energy kept, the kinetic energy turned into heat tallied as "
+                             "W_cap); off: the run stops as unstable", choices=POSITIVITY)
     compiled: bool = option(True, "compiled (numba) right-hand side; off: the NumPy definition", run_only=True)
 
     def __post_init__(self):
@@ -128,6 +132,7 @@ class EulerSolver(ConservedTotals):
     def __init__(self, problem, params: Params):
         self.problem, self.p = problem, params
         self.n = problem.n
+        self.tallies = dict(mass_added=0.0, W_cap=0.0, capped=0)   # the floors' accounts (checkpointed)
         self.eta, self.eta_v, self.kappa = params.eta, params.eta_v, params.kappa
         self.observers = dict(K=self._K, energy=self._energy, momentum=self._momentum, mass=self._mass,
                               entropy=self._entropy, health=self._checkerboard)
@@ -232,6 +237,10 @@ class EulerSolver(ConservedTotals):
         return min(dt_h, dt_p)
 
     def advance(self, U, dt):
+        U, evals = self._integrate(U, dt)
+        return self._floors(U), evals
+
+    def _integrate(self, U, dt):
         if self.p.integrator == "rk4":
             return _rk4(lambda V: self.rhs(V), U, dt), 4
         rate = self.parabolic_rate(U)
@@ -243,6 +252,39 @@ class EulerSolver(ConservedTotals):
         U = _rk4(lambda V: self.rhs(V, parabolic=False), U, dt)
         U, n2 = _rkl2(par, U, 0.5 * dt, self.p.diffusive_safety * 2.0 / rate, stage)
         return U, n1 + n2 + 4
+
+    def _floors(self, U):
+        """The floor gas's bounds, after each step, each tallied (:attr:`tallies`): a zone's density
+        below ``rho_floor`` is raised to it (mass added), and with ``positivity`` cap a node whose
+        specific internal energy falls below the floor gas's, rho_floor/2, gets it back from its own
+        kinetic energy: |v| scaled so that E/rho_n - |v|^2/2 = rho_floor/2, E unchanged (the kinetic
+        energy turned into heat tallied as W_cap; momentum changes at that node only, by symmetry
+        not in total). A state above both bounds is returned untouched: the sinusoid never reaches
+        them (Table I unchanged)."""
+        floor = self.p.rho_floor
+        if np.min(U[0]) < floor:
+            low = U[0] < floor
+            U = U.copy()
+            self.tallies["mass_added"] += float(np.sum(floor - U[0][low]))
+            U[0][low] = floor
+        if self.p.positivity == "off" or not np.all(np.isfinite(U)):
+            return U
+        _, rho_n, vx, vy, e_n = self.primitives(U)
+        e_min = 0.5 * floor
+        bad = e_n < e_min
+        if not bad.any():
+            return U
+        k_old = 0.5 * (vx * vx + vy * vy)
+        k_new = np.maximum(U[3] / rho_n - e_min, 0.0)
+        if np.any(bad & (k_new <= 0)):   # not even the whole kinetic energy makes up the deficit
+            return U                      # (check() then stops the run)
+        scale = np.sqrt(np.where(bad & (k_old > 0), k_new / np.where(k_old > 0, k_old, 1.0), 1.0))
+        U = U.copy()
+        self.tallies["W_cap"] += float(np.sum(rho_n[bad] * (k_old[bad] - k_new[bad])))
+        self.tallies["capped"] += int(bad.sum())
+        U[1] *= scale
+        U[2] *= scale
+        return U
 
     # -- what the scene records (one observer per quantity) -------------------------------------
     def _K(self, U) -> dict:
@@ -337,6 +379,11 @@ def run(problem, scene, params: Params, workdir=None, progress=None, checkpoint=
     solver = EulerSolver(problem, params)
     record = run_grid(solver, scene, problem.box("grid"), progress=progress, checkpoint=checkpoint)
     record.meta.update(eta=params.eta, eta_v=params.eta_v, kappa=params.kappa)
-    if problem.vacuum:
-        record.meta["vacuum"] = f"density floor {params.rho_floor:g} (e = rho/2 there)"
+    t = solver.tallies
+    if problem.vacuum or t["capped"] or t["mass_added"]:
+        E0 = record.meta.get("E0") or 1.0
+        record.meta["vacuum"] = dict(treatment=f"density floor {params.rho_floor:g} (e = rho/2 there); positivity "
+                                     f"{params.positivity}", mass_added=t["mass_added"],
+                                     mass_added_over_M=t["mass_added"] / problem.mass("grid"), energy_added=0.0,
+                                     W_cap=t["W_cap"], W_cap_over_E0=t["W_cap"] / E0, capped_node_steps=t["capped"])
     return record

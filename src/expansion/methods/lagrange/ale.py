@@ -468,6 +468,15 @@ def step(X, u, e, M, L, flagged, sweeps=2, order=2):
     target, moved = rezone(X, L, flagged, sweeps)
     if moved == 0:
         return None
+    return move(X, u, e, M, L, target, order, moved)
+
+
+def move(X, u, e, M, L, target, order=2, moved=None):
+    """The state carried from mesh X to ``target`` by the remap, in as many equal sub-moves as keep
+    every zone's outflow within MAX_OUTFLOW of its area (at most MAX_SUBCYCLES; a larger move is
+    shortened); a move whose remap leaves a zone of non-positive area, mass or energy is halved, up
+    to four times. The rezone of :func:`step`, and the Eulerian rezone (``target`` the initial mesh).
+    Returns None (no remap kept every zone positive) or dict(X, u, e, M, mass, dK, moved, subcycles)."""
     D = target - X
     k = max(1, math.ceil(outflow_fraction(X, target, L) / MAX_OUTFLOW))
     if k > MAX_SUBCYCLES:

@@ -88,7 +88,7 @@ VISCOSITIES = ("none", "edge", "zone")   # the kernel's viscosity modes 0, 1, 2
 CFL_EDGE = 0.6    # by the time-step rule (module docstring); 1.2 fails at 192^2
 CFL_ZONE = 0.3    # the zone viscosity goes unstable at 96^2 from cfl 0.4 on (0.3 runs to the minimum)
 LIMITERS = ("christensen", "none")
-REZONES = ("winslow", "none")
+REZONES = ("auto", "winslow", "eulerian", "none")
 
 
 @dataclass(frozen=True)
@@ -113,8 +113,12 @@ class Params:
                               low=0.0, low_open=True)
     hourglass_dt: bool = option(True, "limit the step by the stability bound of the hourglass damping (off: the "
                                 "step of the code before ALE, with which distorted zones fail)")
-    rezone: str = option("winslow", "ALE: Winslow rezone of the zones whose condition number exceeds --rezone-kappa "
-                         "and a conservative remap; none: the pure Lagrangian mesh", choices=REZONES)
+    rezone: str = option("auto", "ALE: winslow, a Winslow rezone of the zones whose condition number exceeds "
+                         "--rezone-kappa and a conservative remap; eulerian, a remap back to the initial mesh every "
+                         "--rezone-every steps (ALE over a low-density background); none, the pure Lagrangian mesh; "
+                         "auto, eulerian for a state that holds vacuum (the free expansion), else winslow",
+                         choices=REZONES)
+    rezone_every: int = option(10, "eulerian rezone: steps between remaps to the initial mesh", low=1, high=10_000)
     rezone_kappa: float = option(20.0, "condition number above which a zone is rezoned (1: square; "
                                  "the initial mesh's worst is 9.5)", low=1.0, low_open=True)
     rezone_sweeps: int = option(2, "Winslow sweeps per rezone", low=1, high=100)
@@ -136,10 +140,12 @@ class Params:
     def active_hourglass(self) -> float:
         return self.hourglass if self.controls else 0.0
 
-    @property
-    def active_rezone(self) -> str:
-        """``rezone``, or none with the controls off (Fig. 1 left shows the bare Lagrangian mesh)."""
-        return self.rezone if self.controls else "none"
+    def active_rezone(self, vacuum: bool = False) -> str:
+        """``rezone`` (auto: eulerian where the initial state holds ``vacuum``, else winslow), or none
+        with the controls off (Fig. 1 left shows the bare Lagrangian mesh)."""
+        if not self.controls:
+            return "none"
+        return ("eulerian" if vacuum else "winslow") if self.rezone == "auto" else self.rezone
 
 
 class LagrangeSolver:
@@ -153,6 +159,7 @@ class LagrangeSolver:
         # mass (vacuum as gas at rho_floor: no empty zones)
         self.X0, self.M, self.L = problem.mesh(params.rho_floor)
         self.mesh = Mesh(self.n, self.L)
+        self.rezone = params.active_rezone(problem.vacuum)
         self.m = ale.node_mass(self.M)
         self.observers = dict(K=self._K, energy=self._energy, momentum=self._momentum, mass=self._mass,
                               entropy=self._entropy, health=self._health, dissipation=self._dissipation)
@@ -168,7 +175,7 @@ class LagrangeSolver:
         rho = self.M / A
         return dict(X=self.X0.copy(), u=np.zeros_like(self.X0), e=0.5 * rho,  # e = rho/2 (docs/physics.md 2)
                     M=self.M.copy(), m=self.m.copy(), W_q=np.float64(0.0), W_hg=np.float64(0.0),
-                    ale=np.zeros(3))   # ALE events, mass moved, kinetic energy turned into heat
+                    ale=np.zeros(4))   # ALE events, mass moved, kinetic energy turned into heat, steps since a remap
 
     # -- forces -------------------------------------------------------------------
     def forces(self, X, u, e, M, slot: str = "half"):
@@ -207,14 +214,29 @@ class LagrangeSolver:
                                         hg_rate, s["m"], self.p.step_cfl, self.p.max_dvol))
 
     def advance(self, s, dt):
-        """One predictor-corrector step (module docstring), then, with ``rezone`` on, an ALE event
-        if the new mesh has a zone whose condition number exceeds ``rezone_kappa`` (:mod:`ale`).
-        The viscous and hourglass work of the corrector's forces on ubar is added to the state's
-        running accounts W_q, W_hg; the ALE's to ``ale`` (events, mass moved, heat made)."""
+        """One predictor-corrector step (module docstring), then the ALE of ``rezone``: winslow, an
+        event if the new mesh has a zone whose condition number exceeds ``rezone_kappa``; eulerian, a
+        remap back to the initial mesh every ``rezone_every`` steps (:mod:`ale`). The viscous and
+        hourglass work of the corrector's forces on ubar is added to the state's running accounts
+        W_q, W_hg; the ALE's to ``ale`` (events, mass moved, heat made, steps since a remap)."""
         out = self._step(s, dt)
-        if self.p.active_rezone != "none":
+        if self.rezone == "winslow":
             out = self._ale(out)
+        elif self.rezone == "eulerian":
+            out = self._eulerian(out)
         return out, 2
+
+    def _eulerian(self, s):
+        """``s``, or every ``rezone_every`` steps ``s`` remapped back to the initial mesh (:func:`ale.move`:
+        the ALE of a gas flowing through a fixed background, as the free expansion's vacuum is)."""
+        since = s["ale"][3] + 1.0
+        if since < self.p.rezone_every:
+            return dict(s, ale=s["ale"] + np.array([0.0, 0.0, 0.0, 1.0]))
+        done = ale.move(s["X"], s["u"], s["e"], s["M"], self.L, self.X0, self.p.remap_order)
+        if done is None:   # no remap kept every zone positive: Lagrangian until the next try
+            return dict(s, ale=s["ale"] + np.array([0.0, 0.0, 0.0, 1.0]))
+        return dict(s, X=done["X"], u=done["u"], e=done["e"], M=done["M"], m=ale.node_mass(done["M"]),
+                    ale=np.array([s["ale"][0] + 1.0, s["ale"][1] + done["mass"], s["ale"][2] + done["dK"], 0.0]))
 
     def _ale(self, s):
         """``s``, or where its mesh quality fails, ``s`` rezoned and remapped (:func:`ale.step`). The
@@ -227,7 +249,7 @@ class LagrangeSolver:
         if done is None:
             return s
         return dict(s, X=done["X"], u=done["u"], e=done["e"], M=done["M"], m=ale.node_mass(done["M"]),
-                    ale=s["ale"] + np.array([1.0, done["mass"], done["dK"]]))
+                    ale=s["ale"] + np.array([1.0, done["mass"], done["dK"], 0.0]))
 
     def _step(self, s, dt):
         """The predictor-corrector step in compiled passes (:meth:`NumpyLagrange._step
@@ -331,7 +353,7 @@ def run(problem, scene, params: Params, workdir=None, progress=None, checkpoint=
         record.meta["vacuum"] = f"density floor {params.rho_floor:g} (e = rho/2 there)"
     record.meta.update(viscosity=params.active_viscosity, hourglass=params.active_hourglass,
                        limiter=params.limiter if params.active_viscosity != "none" else None, cfl=params.step_cfl,
-                       rezone=params.active_rezone)
+                       rezone=solver.rezone, **({"rezone_every": params.rezone_every} if solver.rezone == "eulerian" else {}))
     if "aspect_max" in record.columns and len(record.t):
         record.meta.update(aspect_max=float(np.max(record["aspect_max"])), kappa_max=float(np.max(record["kappa_max"])),
                            jac_min=float(np.min(record["jac_min"])), e_min=float(np.min(record["e_min"])))

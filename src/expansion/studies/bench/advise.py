@@ -24,6 +24,7 @@ from expansion.core import provenance
 from expansion.core.errors import InputError
 from expansion.core.record import atomic_write, write_csv
 from expansion.core.scene import Scene
+from expansion.studies.bench import riemann
 from expansion.studies.bench.sweep import (CSV_FIELDS, label_of, METRICS, cheapest, load_reference, read_csv,
                                            uncertainty)
 
@@ -74,34 +75,48 @@ def local_calibration() -> dict:
 
 
 def ship(root: str | Path, out=print) -> Path:
-    """Copy ``root``'s bench.csv into the package as the shipped front, with the machine and this
-    machine's calibration (``expansion bench --ship``)."""
-    src = Path(root) / "bench" / "bench.csv"
-    if not src.exists():
-        raise InputError(f"{src} is missing: run `expansion bench --part sweep` first")
-    rows = read_csv(src)
+    """Copy ``root``'s bench csvs (the sinusoid's front, and the double shock tube's if measured) into
+    the package as the shipped fronts, with the machine and this machine's calibration (``expansion
+    bench --ship``)."""
+    if not any((Path(root) / "bench" / FRONTS[s][0]).exists() for s in FRONTS):
+        raise InputError(f"{Path(root) / 'bench'} holds no front: run `expansion bench --part sweep` (or riemann) first")
     code = provenance.git()   # before the front is written into the package's sources
-    meta = dict(machine=provenance.machine(), code=code, date=time.strftime("%Y-%m-%d"), calibration=calibration(),
-                source="expansion bench --part sweep (results/bench/bench.csv)", points=len(rows))
-    write_csv(DATA / "front.csv", [{k: r.get(k) for k in CSV_FIELDS if k != "folder"} for r in rows],
-              [k for k in CSV_FIELDS if k != "folder"])   # where the points lay on the measuring machine: not shipped
-    path = atomic_write(DATA / "front.json", lambda f: f.write(json.dumps(meta, indent=2) + "\n"))
-    out(f"wrote {DATA / 'front.csv'} ({len(rows)} points) and {path}")
+    cal = calibration()
+    path = None
+    for scene, fields in (("table1", CSV_FIELDS), ("riemann", riemann.CSV_FIELDS)):
+        name, shipped, reader, part = FRONTS[scene]
+        if not (Path(root) / "bench" / name).exists():
+            continue
+        rows = reader(Path(root) / "bench" / name)
+        meta = dict(machine=provenance.machine(), code=code, date=time.strftime("%Y-%m-%d"), calibration=cal,
+                    source=f"expansion bench --part {part} (results/bench/{name})", points=len(rows))
+        keep = [k for k in fields if k != "folder"]   # where the points lay on the measuring machine: not shipped
+        write_csv(DATA / f"{shipped}.csv", [{k: r.get(k) for k in keep} for r in rows], keep)
+        path = atomic_write(DATA / f"{shipped}.json", lambda f, meta=meta: f.write(json.dumps(meta, indent=2) + "\n"))
+        out(f"wrote {DATA / (shipped + '.csv')} ({len(rows)} points) and {path}")
     return path
 
 
-def _front(root: str | Path) -> tuple[list[dict], str]:
-    """(rows, where they come from): this machine's bench.csv, or the shipped front scaled here."""
-    local = Path(root) / "bench" / "bench.csv"
+FRONTS = {  # scene -> (the bench's csv, the shipped one, its reader, the bench part that measures it)
+    "table1": ("bench.csv", "front", read_csv, "sweep"),
+    "riemann": ("riemann.csv", "front_riemann", riemann.read_rows, "riemann"),
+}
+
+
+def _front(root: str | Path, scene: str = "table1") -> tuple[list[dict], str]:
+    """(rows, where they come from): this machine's bench csv of the scene, or the shipped front
+    scaled here."""
+    name, shipped_name, reader, part = FRONTS[scene]
+    local = Path(root) / "bench" / name
     if local.exists():
-        return read_csv(local), f"measured on this machine ({local})"
-    shipped = DATA / "front.csv"
+        return reader(local), f"measured on this machine ({local})"
+    shipped = DATA / f"{shipped_name}.csv"
     if not shipped.exists():
-        raise InputError(f"{local} is missing and the package ships no front: run `expansion bench --part sweep`")
-    meta = json.loads((DATA / "front.json").read_text())
+        raise InputError(f"{local} is missing and the package ships no front: run `expansion bench --part {part}`")
+    meta = json.loads((DATA / f"{shipped_name}.json").read_text())
     here = local_calibration()
     scale = {f: here[f] / meta["calibration"][f] for f in here}
-    rows = read_csv(shipped)
+    rows = reader(shipped)
     for r in rows:
         r["wall_s"] = r["wall_s"] * scale[family(r["method"])]
     m = meta["machine"]
@@ -112,14 +127,21 @@ def _front(root: str | Path) -> tuple[list[dict], str]:
     return rows, where
 
 
-def advise(root: str | Path, error: float, quantity: str = "history") -> str:
+def advise(root: str | Path, error: float, quantity: str | None = None, scene: str = "table1") -> str:
+    """The cheapest measured run of ``scene``'s front whose ``quantity`` error is at most ``error``
+    (table1: against the continuum, default quantity history; riemann: against the exact solution,
+    default L1_rho)."""
     if not (isinstance(error, float) and math.isfinite(error) and error > 0):
         raise InputError(f"--error must be a positive number, got {error!r}")
-    if quantity not in QUANTITY:
-        raise InputError(f"--quantity must be one of {', '.join(QUANTITY)}, got {quantity!r}")
-    rows, where = _front(root)
-    metric = QUANTITY[quantity]
-    ref_err = uncertainty(load_reference(), metric)
+    if scene not in FRONTS:
+        raise InputError(f"--scene must be one of {', '.join(FRONTS)}, got {scene!r}")
+    known = QUANTITY if scene == "table1" else {q: q for q in riemann.METRICS}
+    quantity = quantity or ("history" if scene == "table1" else "L1_rho")
+    if quantity not in known:
+        raise InputError(f"--quantity for the {scene} scene must be one of {', '.join(known)}, got {quantity!r}")
+    rows, where = _front(root, scene)
+    metric = known[quantity]
+    ref_err = uncertainty(load_reference(), metric) if scene == "table1" else 0.0   # an exact answer: no uncertainty
     what = f"{quantity} error <= {error:.3g}"
     best = cheapest(rows, error, metric)
     note = (f" (the reference itself is uncertain to {ref_err:.2%}: below about {5 * ref_err:.2%} the answer is "

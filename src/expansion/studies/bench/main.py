@@ -10,6 +10,7 @@ from expansion.core.provenance import git, machine, versions
 from expansion.core.record import atomic_write, to_json
 from expansion.studies.bench import cluster, defaults, speed, step_parts, trajectory
 from expansion.studies.bench.report import write_report
+from expansion.studies.bench.riemann import run_riemann_front
 from expansion.studies.bench.sweep import run_sweep
 from expansion.studies.bench.throughput import run_throughput
 from expansion.studies.bench.viscosity import run_viscosity
@@ -50,6 +51,8 @@ def run_bench(root: str = "results", part: str = "all", quick: bool = False, for
             save_speed(root, dict(cluster=cluster.measure(quick=quick)))
         if part in ("all", "sweep"):
             run_sweep(root=root, quick=quick, force=force, stale=stale, rerun=rerun, methods=methods, scheduler=scheduler)
+        if part in ("all", "riemann"):
+            run_riemann_front(root=root, quick=quick, force=force, stale=stale, methods=methods)
         if part in ("all", "throughput"):
             sizes = dict(particle_sizes=(32,), grid_sizes=(48,)) if quick else {}
             run_throughput(root=root, **sizes)

@@ -16,6 +16,7 @@ import expansion.plotting as plotting
 from expansion.core.errors import InputError
 
 from expansion.core.record import atomic_write
+from expansion.studies.bench import riemann
 from expansion.studies.bench.speed import pair_text
 from expansion.core.text import number
 from expansion.studies.bench.sweep import (EARLY, label_of, METRICS, RESOLVES, TARGETS, WINDOW, cheapest, load_reference,
@@ -205,10 +206,12 @@ def write_report(root="results") -> Path:
     bench = Path(root) / "bench"
     csv_path, tp_path, sp_path = bench / "bench.csv", bench / "throughput.json", bench / "speed.json"
     visc = bench / "VISCOSITY.md"
-    if not any(p.exists() for p in (csv_path, tp_path, sp_path, visc)):
+    if not any(p.exists() for p in (csv_path, tp_path, sp_path, visc, bench / "riemann.csv")):
         raise InputError(f"{csv_path} is missing: run `expansion bench` first")
     md = ["# Benchmarks: run time against error, and throughput", ""]
     md += sweep_md(bench, csv_path) if csv_path.exists() else ["Sweep: not run yet (`expansion bench --part sweep`).", ""]
+    if (bench / "riemann.csv").exists():
+        md += riemann.front_md(riemann.read_rows(bench / "riemann.csv"))
     speed = json.loads(sp_path.read_text()) if sp_path.exists() else {}
     if "defaults" in speed:
         md += defaults_md(speed)
