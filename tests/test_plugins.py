@@ -167,7 +167,8 @@ def test_a_plugin_has_envelope_rows(plugins, tmp_path):
     plugins({"rusanov": lambda: _rusanov().METHOD})
     from expansion.studies import envelope
     got = envelope.rows(methods=("rusanov",))
-    assert {r["method"] for r in got} == {"rusanov"} and {r["kind"] for r in got} == {"first-min", "10tau"}
+    assert {r["method"] for r in got} == {"rusanov"}
+    assert {r["kind"] for r in got} == {"first-min", "10tau", "riemann", "free-expansion"}
     small = [r for r in got if r["n"] <= 24]
     import unittest.mock as mock
     with mock.patch.object(envelope, "rows", lambda full=False, methods=(): [dict(r) for r in small]):

@@ -159,4 +159,4 @@ def test_docs_regenerates_each_method_pages_options_table_between_its_markers(tm
     assert euler.startswith("# Euler\n\nprose\n") and euler.endswith("\n\nafter\n") and "stale" not in euler
     assert "| `--eta` | 0.05 |" in euler and "| `--integrator` | rkl2 | rkl2, rk4 |" in euler
     assert (docs / "methods" / "fv.md").read_text() == "# fv, no markers: left alone\n"
-    assert "| `--rezone` | winslow |" in (docs / "methods" / "lagrange.md").read_text()   # created with its table
+    assert "| `--rezone` | auto |" in (docs / "methods" / "lagrange.md").read_text()   # created with its table

@@ -50,10 +50,25 @@ def test_spam_entropy_rises_toward_ln4(tmp_path):
     assert (tmp_path / "r" / "snapshots.png").exists()
 
 
-@pytest.mark.parametrize("method", ["euler", pytest.param("lagrange", marks=pytest.mark.slow)])
-def test_grid_methods_report_their_failure(method, tmp_path):
-    # Lagrange takes ever smaller steps in the floor zones before it fails (~1 min at n = 16): slow
-    rec = expansion.run(method, 16, scene=Scene.free_expansion(), out=tmp_path / "r")
+@pytest.mark.parametrize("method", ["euler", "lagrange", "fv"])
+def test_grid_methods_run_the_free_expansion_and_report_their_vacuum(method, tmp_path):
+    # the grids failed here in the paper; with their vacuum treatments (docs/decisions.md) they run to
+    # 2 tau with the total energy conserved to round-off and most of ln 4 risen
+    rec = expansion.run(method, 32, scene=Scene.free_expansion(), out=tmp_path / "r")
     m = rec.meta
-    assert m["status"] == "unstable" and "negative internal energy" in m["message"]
-    assert "floor" in m["vacuum"] and (tmp_path / "r" / "history.csv").exists()
+    assert m["status"] == "ok" and m["energy_drift"] < 1e-12, m["message"]
+    assert m["dS_2tau"] > 0.7 * math.log(4)
+    added = m["vacuum_added"]        # the floor gas: 1e-3 over 3/4 of the box
+    assert added["mass_over_M"] == pytest.approx(3 * 1e-3, rel=1e-9) and added["energy_over_E0"] < 1e-5
+    f = m["front"]
+    assert len(f["t"]) == 4 and all(math.isfinite(x) for x in f["x"]) and 1.0 < f["speed"] < 2.5
+    if method == "lagrange":
+        assert m["rezone"] == "eulerian" and m["ale_events"] > 0 and m["W_ale"] > 0
+    if method == "euler":
+        assert m["vacuum"]["W_cap"] >= 0 and "positivity cap" in m["vacuum"]["treatment"]
+
+
+def test_euler_without_its_positivity_cap_still_says_it_fails(tmp_path):
+    rec = expansion.run("euler", 64, scene=Scene.free_expansion(), out=tmp_path / "r", positivity="off")   # fails at t = 5.5
+    assert rec.meta["status"] == "unstable" and "negative internal energy" in rec.meta["message"]
+    assert (tmp_path / "r" / "history.csv").exists()

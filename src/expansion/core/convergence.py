@@ -105,9 +105,17 @@ def asymptotic_tail(y) -> int:
 def limit(x, y, sizes) -> dict:
     """The limit at x = 1/L = 0 of y over ``sizes`` (increasing), fitted on the asymptotic range
     (:func:`asymptotic_tail`) by the form that best predicts the largest size from the smaller ones
-    (each form's prediction residual kept), +- the larger of the fit's standard error and the spread
-    to the next-best form. Fewer than three sizes in that range: no limit, and ``why`` says whether
-    the sequence turns over (its last change has the other sign) or does not settle."""
+    (each form's prediction residual kept). Fewer than three sizes in that range: no limit, and
+    ``why`` says whether the sequence turns over (its last change has the other sign) or does not
+    settle.
+
+    Its uncertainty adds, in quadrature, the fit's standard error (the scatter of the points about
+    the form) and the form's own error: the larger of the spread to the next-best form and the best
+    form's out-of-sample prediction error, |prediction of the largest size from the smaller ones -
+    its value|. That prediction steps from 1/L_(k-1) to 1/L_k = 1/L_(k-1) / 2, a step as long as the
+    last one to 1/L = 0, so its miss measures the extrapolation's own error; a standard error alone
+    leaves it out (SPAM_M's K_max/M limit was 7 of those sigmas from the continuum it converges to,
+    with a prediction miss of 1.4e-3). The parts are kept (``err_fit``, ``err_form``)."""
     x, y_all = np.asarray(x, float), np.asarray(y, float)
     tail = asymptotic_tail(y_all)
     used = list(sizes)[len(y_all) - tail:]
@@ -133,6 +141,10 @@ def limit(x, y, sizes) -> dict:
         return dict(value=None, err=None, form=None, forms=forms, sizes=used, why="no form fits: no limit claimed")
     best = ranked[0]
     spread = abs(forms[best]["value"] - forms[ranked[1]]["value"]) if len(ranked) > 1 else math.nan
-    candidates = [v for v in (forms[best]["err"], spread) if math.isfinite(v)]
-    err = max(candidates) if candidates else abs(forms[best]["residual"])
-    return dict(value=forms[best]["value"], err=float(err), form=best, forms=forms, sizes=used, why=None)
+    model = [v for v in (spread, abs(forms[best]["residual"])) if math.isfinite(v)]
+    err_form = max(model) if model else math.nan
+    err_fit = forms[best]["err"]
+    parts = [v for v in (err_fit, err_form) if math.isfinite(v)]
+    err = math.sqrt(sum(v * v for v in parts)) if parts else math.nan
+    return dict(value=forms[best]["value"], err=float(err), err_fit=err_fit, err_form=err_form, form=best,
+                forms=forms, sizes=used, why=None)

@@ -1,6 +1,7 @@
 """`expansion docs`: copy the pages the commands generated into the documentation.
 
-docs/validation.md is `results/table1.md` (Table I, the continuum limits); docs/performance.md is
+docs/validation.md is `results/table1.md` (Table I, the continuum limits) followed by the pages of
+`expansion verify` (`results/verify/RIEMANN.md`, `FREE_EXPANSION.md`); docs/performance.md is
 `results/bench/BENCH.md` (run time against error, throughput) with its pictures; docs/reliability.md
 gathers `results/stress/`: STRESS.md, ENVELOPE.md, lagrange-failure/FAILURE.md, DISORDER.md and
 INPUT.md, whichever exist, their pictures copied beside into docs/img/. Each page keeps the stamp
@@ -21,6 +22,7 @@ from expansion.core.record import atomic_write
 
 OPTIONS_BEGIN, OPTIONS_END = "<!-- options:begin (expansion docs) -->", "<!-- options:end -->"
 RELIABILITY = ("STRESS.md", "ENVELOPE.md", "lagrange-failure/FAILURE.md", "DISORDER.md", "INPUT.md")
+VERIFY = ("RIEMANN.md", "FREE_EXPANSION.md")
 
 
 def _shift(text: str) -> str:
@@ -86,8 +88,13 @@ def publish(root: str = "results", docs: str = "docs", out=print) -> list[Path]:
     written = []
     table = root_p / "table1.md"
     if table.exists():
-        body = "# Validation: Table I and the continuum limit\n\nCopied by `expansion docs` from `results/table1.md`.\n\n"
-        written.append(atomic_write(docs_p / "validation.md", lambda f: f.write(body + _shift(table.read_text()))))
+        body = ("# Validation: Table I, the continuum limit, and the exact answers\n\nCopied by `expansion docs` from "
+                "`results/table1.md` and the pages of `expansion verify` (`results/verify/`).\n\n" + _shift(table.read_text()))
+        for name in VERIFY:
+            page = root_p / "verify" / name
+            if page.exists():
+                body += "\n" + _shift(_pictures(page, docs_p, written))
+        written.append(atomic_write(docs_p / "validation.md", lambda f, b=body: f.write(b)))
     bench = root_p / "bench" / "BENCH.md"
     if bench.exists():
         text = _pictures(bench, docs_p, written)

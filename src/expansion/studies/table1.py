@@ -195,12 +195,15 @@ def limit_lines(done: list[dict]) -> list[str]:
     md += ["Each method's limit of K_max/M and t_max/L in 1/L, fitted only on the sizes in the asymptotic range "
            "(the largest sizes over which the successive changes keep one sign and shrink; fewer than three, and "
            "no limit is claimed), by the form (linear over the three largest sizes, quadratic over four, or "
-           "a + b L^-p through three) that best predicts the largest size from the smaller ones; +- the larger of "
-           "the fit's standard error and the spread to the next-best form (a form with neither: its prediction "
-           "residual). 'off by' is the distance from the reference in units of the combined uncertainty.", "",
-           "| method | sizes fitted | form | K_max/M limit | vs continuum | off by "
-           "| sizes fitted | form | t_max/L limit | vs continuum | off by |",
-           "|---|---|---|---|---|---|---|---|---|---|---|"]
+           "a + b L^-p through three) that best predicts the largest size from the smaller ones; +- the fit's "
+           "standard error and the form's own error (the larger of the spread to the next-best form and the best "
+           "form's miss in predicting the largest size from the smaller ones: an out-of-sample error) in quadrature. "
+           "'off by' is the distance from the reference in units of the combined uncertainty (the limit's and the "
+           "reference's in quadrature); 'within 2 sigma' says whether a method that converges to the continuum "
+           "(all but conventional SPAM, docs/physics.md 7) agrees with it.", "",
+           "| method | sizes fitted | form | K_max/M limit | vs continuum | off by | within 2 sigma "
+           "| sizes fitted | form | t_max/L limit | vs continuum | off by | within 2 sigma |",
+           "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for lim in limits(done):
         cells = []
         for key, rk in (("K", "K_max_M"), ("t", "t_max_L")):
@@ -208,14 +211,15 @@ def limit_lines(done: list[dict]) -> list[str]:
             r = ref.get(rk) if ref else None
             cells.append(", ".join(map(str, c["sizes"])))
             if c["value"] is None:
-                cells += ["-", c["why"], "-", "-"]
+                cells += ["-", c["why"], "-", "-", "-"]
                 continue
             if r and r.get("value") is not None:
                 d = (c["value"] - r["value"]) / r["value"]
                 sigma = abs(c["value"] - r["value"]) / math.hypot(c["err"], r["err"] or 0.0)
-                cells += [c["form"], plus_minus(c["value"], c["err"]), f"{d:+.2%}", f"{sigma:.1f} sigma"]
+                agrees = ("yes" if sigma <= 2 else "no") if lim["label"] in CONVERGING else "(not expected to)"
+                cells += [c["form"], plus_minus(c["value"], c["err"]), f"{d:+.2%}", f"{sigma:.1f} sigma", agrees]
             else:
-                cells += [c["form"], plus_minus(c["value"], c["err"]), "-", "-"]
+                cells += [c["form"], plus_minus(c["value"], c["err"]), "-", "-", "-"]
         md.append(f"| {lim['label']} | " + " | ".join(cells) + " |")
     md += ["", "Prediction residuals of each form (its fit without the largest size, minus the largest size's value):", "",
            "| method | quantity | linear | quadratic | order |", "|---|---|---|---|---|"]

@@ -28,13 +28,13 @@ import numpy as np
 
 import expansion.api as api
 import expansion.plotting as plotting
-from expansion.core import exact, pool
+from expansion.core import convergence, exact, pool
 from expansion.core.errors import InputError
 from expansion.core.problem import Problem
 from expansion.core.provenance import git, machine
 from expansion.core.record import Record, atomic_write, write_csv
 from expansion.core.scene import Scene
-from expansion.core.text import cell, number
+from expansion.core.text import cell, number, plus_minus
 
 SERIES = (("SPAM", "spam", {}), ("SPAM_M", "spam_m", {}), ("Euler(0.05)", "euler", {"eta": 0.05}),
           ("Lagrange", "lagrange", {}), ("fv", "fv", {}))
@@ -184,6 +184,26 @@ def _riemann_page(done: list[dict], root: Path, dest: Path, command: str, wall: 
             o = orders([(r["n"], (r["meta"].get("exact_error") or {}).get(key)) for r in mine])
             body.append([label, key, ", ".join(f"{s:.2f}" for s in o["steps"]) or "-", o["fit"]])
     md += _md_table(["method", "error", "successive", "over all sizes"], body)
+    md += ["", "## Limits against the exact answer", "",
+           "Each method's K(0.2 L)/M over its sizes, extrapolated to 1/L = 0 as Table I's limits are "
+           "(`core/convergence.py`: the asymptotic range only, the form that best predicts the largest size, +- the "
+           "fit's standard error and the form's out-of-sample error in quadrature), against the exact value "
+           f"{_exact_k_end():.6g}.", ""]
+    body = []
+    for label in dict.fromkeys(r["label"] for r in done):
+        mine = sorted((r for r in done if r["label"] == label and (r["meta"].get("exact_error") or {}).get("K_end_over_M")
+                       is not None), key=lambda r: r["n"])
+        if len(mine) < 3:
+            continue
+        lim = convergence.limit([1.0 / r["meta"]["L"] for r in mine],
+                                [r["meta"]["exact_error"]["K_end_over_M"] for r in mine], [r["n"] for r in mine])
+        if lim["value"] is None:
+            body.append([label, ", ".join(map(str, lim["sizes"])), "-", lim["why"], "-", "-"])
+            continue
+        sigma = abs(lim["value"] - _exact_k_end()) / lim["err"] if lim["err"] else math.inf
+        body.append([label, ", ".join(map(str, lim["sizes"])), lim["form"], plus_minus(lim["value"], lim["err"]),
+                     f"{sigma:.1f} sigma", "yes" if sigma <= 2 else "no"])
+    md += _md_table(["method", "sizes fitted", "form", "K/M limit", "off the exact by", "within 2 sigma"], body)
     md += ["", "## The shock against the Rankine-Hugoniot jump", "",
            "At each method's largest size, from its y-averaged profiles of rho and P along x > 0: the plateau behind "
            "the shock (the mean between the contact and the shock, each end h = 6 in for particles, two zones for a "
@@ -227,6 +247,12 @@ def _riemann_page(done: list[dict], root: Path, dest: Path, command: str, wall: 
         md += ["", f"![rho, u and P against x/L]({png.name})"]
     md += ["", f"Wall time of this invocation: {wall:.0f} s with {where} (reused rows count nothing)."]
     return atomic_write(dest / "RIEMANN.md", lambda f: f.write("\n".join(md) + "\n"))
+
+
+def _exact_k_end() -> float:
+    """The exact K/M at t = 0.2 L (the same for every L)."""
+    p = Problem(64, name="riemann")
+    return float(p.state.exact_K(0.2 * 64.0, 64.0) / p.mass("grid"))
 
 
 # -- the free expansion ----------------------------------------------------------------------
@@ -282,8 +308,13 @@ def _free_page(done: list[dict], root: Path, dest: Path, command: str, wall: flo
                                          "Free expansion: S/N(t) - S/N(0), each method's largest size")
         md += ["", f"![S/N against t/tau]({png.name})"]
     ok = [r for r in done if r["meta"].get("status") == "ok"]
-    md += ["", f"{len(ok)} of {len(done)} runs ok; the rise by 2 tau at least 0.7 ln 4 in "
-           f"{sum(1 for r in ok if (r['meta'].get('dS_2tau') or 0) >= 0.7 * ln4)} of them; energy drift at most 5e-3 in "
-           f"{sum(1 for r in ok if (r['meta'].get('energy_drift') or 1) <= 5e-3)}.",
+    def at_least(key, bound):
+        return sum(1 for r in ok if r["meta"].get(key) is not None and r["meta"][key] >= bound)
+
+    def at_most(key, bound):
+        return sum(1 for r in ok if r["meta"].get(key) is not None and r["meta"][key] <= bound)
+
+    md += ["", f"{len(ok)} of {len(done)} runs ok; the rise by 2 tau at least 0.7 ln 4 in {at_least('dS_2tau', 0.7 * ln4)} "
+           f"of them; energy drift at most 5e-3 in {at_most('energy_drift', 5e-3)}.",
            f"Wall time of this invocation: {wall:.0f} s with {where} (reused rows count nothing)."]
     return atomic_write(dest / "FREE_EXPANSION.md", lambda f: f.write("\n".join(md) + "\n"))

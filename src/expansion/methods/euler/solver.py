@@ -53,7 +53,7 @@ from expansion.methods.euler import kernels as compiled
 from expansion.methods.grid_driver import ConservedTotals, run_grid
 
 INTEGRATORS = ("rkl2", "rk4")
-POSITIVITY = ("cap", "off")
+POSITIVITY = ("auto", "cap", "off")
 RK4_REAL = 2.785   # RK4's stability interval on the negative real axis
 RK4_IMAG = 2.828   # ... and on the imaginary axis
 
@@ -71,9 +71,12 @@ class Params:
                                      low_open=True)
     rho_floor: float = option(1e-3, "density of the gas that stands in for vacuum (free expansion)",
                               low=0.0, low_open=True)
-    positivity: str = option("cap", "a node whose e falls below the floor gas's (rho_floor/2): cap, its kinetic energy "
-                             "gives the deficit (total energy kept, the kinetic energy turned into heat tallied as "
-                             "W_cap); off: the run stops as unstable", choices=POSITIVITY)
+    positivity: str = option("auto", "the floor gas's bounds during the run: cap, a zone's density is kept at least "
+                             "rho_floor (the mass tallied) and a node whose e falls below rho_floor/2 gets the deficit "
+                             "from its own kinetic energy (total energy kept, the heat tallied as W_cap); off: neither, "
+                             "a negative e or density stops the run as unstable; auto: cap for a state that holds "
+                             "vacuum (the free expansion), off otherwise (so an inviscid run of the sinusoid still "
+                             "says it is unstable)", choices=POSITIVITY)
     compiled: bool = option(True, "compiled (numba) right-hand side; off: the NumPy definition", run_only=True)
 
     def __post_init__(self):
@@ -133,6 +136,7 @@ class EulerSolver(ConservedTotals):
         self.problem, self.p = problem, params
         self.n = problem.n
         self.tallies = dict(mass_added=0.0, W_cap=0.0, capped=0)   # the floors' accounts (checkpointed)
+        self.floors = params.positivity == "cap" or (params.positivity == "auto" and problem.vacuum)
         self.eta, self.eta_v, self.kappa = params.eta, params.eta_v, params.kappa
         self.observers = dict(K=self._K, energy=self._energy, momentum=self._momentum, mass=self._mass,
                               entropy=self._entropy, health=self._checkerboard)
@@ -260,14 +264,16 @@ class EulerSolver(ConservedTotals):
         kinetic energy: |v| scaled so that E/rho_n - |v|^2/2 = rho_floor/2, E unchanged (the kinetic
         energy turned into heat tallied as W_cap; momentum changes at that node only, by symmetry
         not in total). A state above both bounds is returned untouched: the sinusoid never reaches
-        them (Table I unchanged)."""
+        them (Table I unchanged). Only with :attr:`floors` on (``positivity``)."""
+        if not self.floors:
+            return U
         floor = self.p.rho_floor
         if np.min(U[0]) < floor:
             low = U[0] < floor
             U = U.copy()
             self.tallies["mass_added"] += float(np.sum(floor - U[0][low]))
             U[0][low] = floor
-        if self.p.positivity == "off" or not np.all(np.isfinite(U)):
+        if not np.all(np.isfinite(U)):
             return U
         _, rho_n, vx, vy, e_n = self.primitives(U)
         e_min = 0.5 * floor
@@ -383,7 +389,7 @@ def run(problem, scene, params: Params, workdir=None, progress=None, checkpoint=
     if problem.vacuum or t["capped"] or t["mass_added"]:
         E0 = record.meta.get("E0") or 1.0
         record.meta["vacuum"] = dict(treatment=f"density floor {params.rho_floor:g} (e = rho/2 there); positivity "
-                                     f"{params.positivity}", mass_added=t["mass_added"],
+                                     f"{'cap' if solver.floors else 'off'}", mass_added=t["mass_added"],
                                      mass_added_over_M=t["mass_added"] / problem.mass("grid"), energy_added=0.0,
                                      W_cap=t["W_cap"], W_cap_over_E0=t["W_cap"] / E0, capped_node_steps=t["capped"])
     return record

@@ -10,6 +10,7 @@ holds the points, :func:`pareto_front` (the sweep's) gives the front, and ``expa
 """
 from __future__ import annotations
 
+import csv
 import math
 import time
 from pathlib import Path
@@ -18,6 +19,7 @@ import expansion.api as api
 from expansion.core import pool
 from expansion.core.record import write_csv
 from expansion.core.scene import Scene
+from expansion.studies.bench.sweep import cheapest, label_of, pareto_front
 
 METRICS = ("L1_rho", "L1_u", "L1_P", "K_end")
 SIZES = {"grid": (32, 64, 128, 256), "particles": (32, 64, 128)}
@@ -107,7 +109,6 @@ TARGETS = (0.05, 0.02, 0.01, 0.005)
 
 def read_rows(path: Path) -> list[dict]:
     """riemann.csv back as rows with numbers as numbers."""
-    import csv
     rows = []
     with open(path) as f:
         for r in csv.DictReader(f):
@@ -124,7 +125,6 @@ def front_md(rows: list[dict], metric: str = "L1_rho") -> list[str]:
     """The riemann section of BENCH.md: the cheapest measured run per method at each target of
     ``metric`` (against the exact solution: no reference uncertainty bounds the targets), and the
     Pareto front."""
-    from expansion.studies.bench.sweep import cheapest, label_of, pareto_front
     methods = list(dict.fromkeys(r["method"] for r in rows))
     md = ["## The double shock tube: run time against the exact error", "",
           f"Each point a run of the riemann scene to t = 0.2 L ({len(rows)} points, `expansion bench --part "
