@@ -2,7 +2,7 @@
 PY      := .venv/bin/python
 STAMP   := .venv/.installed
 
-.PHONY: setup run test test-slow bench table1 figures docs clean
+.PHONY: setup run test test-slow bench benchmarks table1 figures docs clean
 
 setup: $(STAMP)
 
@@ -12,7 +12,7 @@ setup: $(STAMP)
 $(STAMP): pyproject.toml setup.py
 	test -x $(PY) || python3 -m venv .venv
 	$(PY) -m pip install --quiet --no-compile --upgrade pip
-	$(PY) -m pip install --quiet --no-compile -e '.[test]'
+	$(PY) -m pip install --quiet --no-compile -e '.[test,bench]'
 	$(PY) -m compileall -q -j 0 src $$($(PY) -c "import sysconfig; print(sysconfig.get_paths()['purelib'])") >/dev/null
 	.venv/bin/expansion warmup           # compile the numba kernels once, into their on-disk cache
 	touch $(STAMP)
@@ -26,8 +26,15 @@ test: $(STAMP)            ## the fast suite (slow physics runs excluded)
 test-slow: $(STAMP)       ## only the slow physics checks
 	$(PY) -m pytest -q -m slow
 
-bench: $(STAMP)            ## run time against error, throughput -> results/bench/BENCH.md (reuses finished runs)
+bench: $(STAMP)           ## run time against error, every method -> results/bench/BENCH.md (reuses finished runs)
 	.venv/bin/expansion bench
+
+# The developers' timing suite (asv, benchmarks/): a step against plain lmp, the kernels, the trajectory,
+# the cluster; its results per commit in benchmarks/results/, docs/performance.md from them (about an hour).
+benchmarks: $(STAMP)      ## the timing suite on this commit -> benchmarks/results/, docs/performance.md
+	cd benchmarks && ../.venv/bin/asv machine --yes
+	cd benchmarks && ../.venv/bin/asv run --python=same --set-commit-hash $$(git rev-parse HEAD) $(ASV_ARGS)
+	$(PY) benchmarks/report.py
 
 table1: $(STAMP)          ## every Table I row (about 4 minutes on two cores from nothing; finished rows are reused)
 	.venv/bin/expansion table1

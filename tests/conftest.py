@@ -44,3 +44,11 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if "lammps" in item.keywords:
             item.add_marker(skip)
+
+
+@pytest.fixture
+def said(caplog):
+    """The package's log messages (INFO and up) so far, as a function: ``said()`` -> [text]."""
+    import logging
+    caplog.set_level(logging.INFO, logger="expansion")
+    return lambda: [r.getMessage() for r in caplog.records if r.name.startswith("expansion")]

@@ -216,7 +216,8 @@ def test_a_signal_during_the_compiled_kernels_is_an_interrupt_with_its_checkpoin
     # a grid run spends its time inside numba's kernels (the Lagrange ALE here, event after event); a
     # KeyboardInterrupt raised there came back as "SystemError: CPUDispatcher(<function remap>) returned a
     # result with an exception set", exit 1 (3 of 4 tries). Signals now wait for the end of the step.
-    p = subprocess.Popen([sys.executable, "-m", "expansion.cli", "run", "lagrange", "--n", "48", "--scene",
+    # (128^2: about 20 s of run, so the signal comes while it runs, whatever the machine)
+    p = subprocess.Popen([sys.executable, "-m", "expansion.cli", "run", "lagrange", "--n", "128", "--scene",
                           "free-expansion", "--checkpoint-every", "2", "--quiet", "--out", "r"], cwd=tmp_path,
                          stderr=subprocess.PIPE, text=True,
                          preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))   # not ignored if we were

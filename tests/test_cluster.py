@@ -1,6 +1,7 @@
 """Sweeps on a Dask cluster: a real scheduler and two workers on 127.0.0.1, every process ended by
 its PID; the rows against the local run digit for digit; a worker killed mid-sweep; a worker of other
 code refused; Ctrl-C on the client."""
+import csv
 import json
 import os
 import signal
@@ -14,10 +15,18 @@ import pytest
 from expansion.core import folders, pool, provenance
 from expansion.core.errors import InputError
 from expansion.studies import table1
-from expansion.studies.bench.cluster import localhost_cluster, table_rows
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+from benchmarks.cluster import localhost_cluster   # noqa: E402  (the timing suite's, shared with it)
 
 BIN = Path(sys.executable).parent
 pytestmark = pytest.mark.subprocess
+
+
+def table_rows(root: Path) -> list[dict]:
+    """table1.csv's rows without their wall times."""
+    with open(Path(root) / "table1.csv") as f:
+        return [{k: v for k, v in r.items() if k != "wall_s"} for r in csv.DictReader(f)]
 
 
 def _cli(*args, cwd):
@@ -89,7 +98,9 @@ def test_ctrl_c_on_the_client_cancels_the_sweep_and_exits_130_leaving_only_whole
     assert "interrupted" in stderr and "Traceback" not in stderr
     assert not (root / "table1.csv").exists()
     done = [p for p in (root / "table1").iterdir() if not p.name.startswith(".")]
-    assert 1 <= len(done) < len(table1.rows(quick=True))
+    # the reported row is in; others may be too (they can all finish while the client takes the
+    # signal, and still no table is written): every one whole
+    assert 1 <= len(done) <= len(table1.rows(quick=True))
     for p in done:                                       # each one complete and marked
         assert folders.read_marker(p) is not None and (p / "summary.json").exists()
     assert [p.name for p in (root / "table1").iterdir() if ".stage-" in p.name] == []

@@ -152,13 +152,13 @@ def test_a_plugin_has_table1_rows_and_bench_points(plugins, tmp_path, monkeypatc
     rows = table1.rows(quick=True, methods=("rusanov", "euler"))
     assert {r["method"] for r in rows} == {"rusanov", "euler"}
     assert [r["n"] for r in rows if r["method"] == "rusanov"] == [12, 24, 48]
-    done = table1.run_table(root=str(tmp_path), quick=True, jobs=1, methods=("rusanov",), out=lambda *a: None)
+    done = table1.run_table(root=str(tmp_path), quick=True, jobs=1, methods=("rusanov",))
     assert len(done) == 3 and all(r["meta"]["origin"] == "expansion-rusanov 0.1.0" for r in done)
     assert "| Rusanov | 48^2 |" in (tmp_path / "table1.md").read_text()
     pts = bench_sweep.sweep_points(quick=True, methods=("rusanov",))
     assert pts and {p["method"] for p in pts} == {"rusanov"} and max(p["n"] for p in pts) == 48
     assert bench_sweep.label_of("rusanov") == "Rusanov"
-    rows, _ = bench_sweep.run_sweep(tmp_path, points=pts[:2], out=lambda *a: None)
+    rows, _ = bench_sweep.run_sweep(tmp_path, points=pts[:2])
     assert [r["method"] for r in rows] == ["rusanov", "rusanov"] and all(r["status"] == "ok" for r in rows)
     assert "| Rusanov |" in "\n".join(bench_report.pareto_table(rows, "err_hist", 0.001))
 
@@ -172,5 +172,5 @@ def test_a_plugin_has_envelope_rows(plugins, tmp_path):
     small = [r for r in got if r["n"] <= 24]
     import unittest.mock as mock
     with mock.patch.object(envelope, "rows", lambda full=False, methods=(): [dict(r) for r in small]):
-        text = envelope.run_envelope(root=str(tmp_path), jobs=1, out=lambda *a: None, methods=("rusanov",)).read_text()
+        text = envelope.run_envelope(root=str(tmp_path), jobs=1, methods=("rusanov",)).read_text()
     assert "| rusanov | 24 | 10tau/ran | ok |" in text

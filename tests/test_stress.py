@@ -30,7 +30,7 @@ def test_bisection_brackets_the_stability_edge():
 @pytest.mark.slow
 @pytest.mark.lammps
 def test_stress_report(tmp_path):
-    path = stress.run_stress(root=str(tmp_path), out=lambda *a: None)
+    path = stress.run_stress(root=str(tmp_path))
     text = path.read_text()
     rows = [line for line in text.splitlines() if line.startswith("| (")]
     assert len(rows) >= 25
@@ -61,13 +61,12 @@ def test_envelope_rows_cover_the_sizes_and_the_quick_subset_is_a_subset():
             assert {r["n"] for r in quick if r["kind"] == kind and r["method"] == method} == {64}
 
 
-def test_envelope_writes_its_table_from_the_runs_and_reuses_finished_rows(tmp_path, monkeypatch):
+def test_envelope_writes_its_table_from_the_runs_and_reuses_finished_rows(tmp_path, monkeypatch, said):
     from expansion.studies import envelope
     small = [dict(method="lagrange", params={}, n=12, kind="first-min", layout="grid"),
              dict(method="euler", params={"eta": 0.05}, n=12, kind="10tau", layout="grid")]
     monkeypatch.setattr(envelope, "rows", lambda full=False, methods=(): [dict(r) for r in small])
-    lines = []
-    path = envelope.run_envelope(root=str(tmp_path), jobs=1, out=lines.append)
+    path = envelope.run_envelope(root=str(tmp_path), jobs=1)
     text = path.read_text()
     assert "2 of 2 rows ok" in text and "first minimum confirmed" in text and "end time reached" in text
     import csv
@@ -76,9 +75,9 @@ def test_envelope_writes_its_table_from_the_runs_and_reuses_finished_rows(tmp_pa
     summary = __import__("json").loads((tmp_path / "envelope" / "lagrange-n12" / "summary.json").read_text())
     assert float(lag["K_max/M"]) == summary["K_max"] / summary["M"] and float(lag["aspect_max"]) > 1
     assert abs(float(lag["mass_drift"])) < 1e-14 and float(lag["energy_drift"]) < 1e-14
-    lines.clear()
-    envelope.run_envelope(root=str(tmp_path), jobs=1, out=lines.append)
-    assert sum("reused" in line for line in lines) == 2
+    before = len(said())
+    envelope.run_envelope(root=str(tmp_path), jobs=1)
+    assert sum("reused" in line for line in said()[before:]) == 2
 
 
 def test_lagrange_failure_study_finds_the_hourglass_instability_in_a_seam_zone(tmp_path):
@@ -97,7 +96,7 @@ def test_lagrange_failure_study_finds_the_hourglass_instability_in_a_seam_zone(t
     assert abs(h["de_hg"][i, j]) > max(abs(pressure), abs(h["de_q"][i, j]))
     grow = [abs(x["de_hg"][i, j]) for x in hist[-6:]]
     assert grow[-1] > 10 * grow[0]
-    path = lf.run_failure(root=str(tmp_path), n=24, t_end_tau=5.0, out=lambda *a: None)
+    path = lf.run_failure(root=str(tmp_path), n=24, t_end_tau=5.0)
     text = path.read_text()
     assert f"zone {z['zone']} reached e =" in text and "default settings" in text and ": ok," in text
     assert (path.parent / "failure.png").stat().st_size > 10_000
@@ -138,7 +137,7 @@ def test_docs_publishes_the_generated_pages_with_their_pictures(tmp_path):
     (root / "stress" / "lagrange-failure" / "FAILURE.md").write_text("# Why\n\n![f](failure.png)\n")
     (root / "stress" / "lagrange-failure" / "failure.png").write_bytes(b"\x89PNG fake")
     (docs / "physics.md").write_text("mine\n")
-    publish.publish(str(root), str(docs), out=lambda *a: None)
+    publish.publish(str(root), str(docs))
     assert "## Table I" in (docs / "validation.md").read_text()
     rel = (docs / "reliability.md").read_text()
     assert "## The envelope" in rel and "](img/lagrange-failure-failure.png)" in rel

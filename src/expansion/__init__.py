@@ -9,8 +9,11 @@ the one entry point (:func:`expansion.api.run`).
 Importing the package changes nothing in the process: the settings its kernels and LAMMPS need
 (numba's threading layer, OMP_WAIT_POLICY, an LLVM option) are applied by :func:`configure`, which
 every run calls first; a program that calls the compiled kernels directly calls it once itself
-(:mod:`expansion.core.runtime`).
+(:mod:`expansion.core.runtime`). Nor does it print: the package's messages go through ``logging``
+and are silent unless the program configures it (:mod:`expansion.core.log`).
 """
+import logging
+
 from expansion.api import run
 from expansion.core.problem import Problem
 from expansion.core.provenance import package_version
@@ -18,5 +21,6 @@ from expansion.core.record import Record
 from expansion.core.runtime import configure
 from expansion.core.scene import Scene
 
+logging.getLogger("expansion").addHandler(logging.NullHandler())
 __version__ = package_version()
 __all__ = ["Problem", "Record", "Scene", "configure", "run", "__version__"]

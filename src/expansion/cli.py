@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import logging
 import signal
 import sys
 import traceback
@@ -20,7 +21,7 @@ from tqdm import tqdm
 
 import expansion.api as api
 from expansion.core import params as options
-from expansion.core import runtime
+from expansion.core import log, runtime
 from expansion.core import resources
 from expansion.core.errors import ExpansionWarning, InputError, PluginError
 from expansion.core.record import to_json
@@ -29,7 +30,7 @@ from expansion.core.scene import DUMP_FORMATS, SCENES, Scene
 from expansion.core.text import number
 from expansion.methods.lammps import decks
 from expansion.methods.lammps.runner import LammpsUnavailable, mpi_rank
-from expansion.studies.bench.main import run_bench
+from expansion.studies.bench.main import PARTS, run_bench
 from expansion.studies.table1 import run_table
 from expansion.studies.disorder import run_disorder
 from expansion.studies.envelope import run_envelope
@@ -120,6 +121,10 @@ def build_parser() -> _Parser:
     _add_reference(sub)
     _add_files(sub)
     for command in sub.choices.values():
+        talk = command.add_mutually_exclusive_group()
+        talk.add_argument("-v", "--verbose", action="store_true", help="more messages (the debug ones too)")
+        talk.add_argument("-q", "--quiet", action="store_true",
+                          help="only warnings and errors (and the command's result); no progress bar")
         command.add_argument("--traceback", action="store_true",
                              help="on an internal error (a bug, or a plugin's), print the whole traceback")
     return p
@@ -163,7 +168,6 @@ def _add_run(sub) -> None:
                    "expansion wrote it")
     r.add_argument("--json", action="store_true", help="print the summary as one JSON object on stdout")
     r.add_argument("--compare", action="store_true", help="print the extrema beside the paper's Table I")
-    r.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
 
@@ -265,9 +269,9 @@ def _add_docs(sub) -> None:
                    "register under the entry-point group expansion.methods (docs/writing-a-method.md), each with "
                    "its origin (built-in, or the plugin's distribution and version); plugins that cannot be "
                    "loaded are listed with the cause.")
-    dc = sub.add_parser("docs", help="copy the generated result pages into docs/ (validation, performance, reliability)",
-                        description="docs/validation.md from results/table1.md, docs/performance.md from "
-                        "results/bench/BENCH.md, docs/reliability.md from the pages of results/stress/ (their pictures "
+    dc = sub.add_parser("docs", help="copy the generated result pages into docs/ (validation, run time against error, reliability)",
+                        description="docs/validation.md from results/table1.md and results/verify/, "
+                        "docs/run-time-vs-error.md from results/bench/BENCH.md, docs/reliability.md from the pages of results/stress/ (their pictures "
                         "into docs/img/), and each method page's options table from its Params; each page keeps the "
                         "stamp its command wrote.")
     dc.add_argument("--root", default="results", help="results folder [results]")
@@ -276,27 +280,18 @@ def _add_docs(sub) -> None:
 
 def _add_bench(sub) -> None:
     """`bench`."""
-    bn = sub.add_parser("bench", help="run time against error, and throughput -> results/bench/BENCH.md",
-                        description="Sweep every method over resolution (and time step) on the sinusoidal problem, "
-                        "measure wall time and the error against the continuum reference (the fv ladder shipped "
-                        "with the package), and measure throughput against lmp and minimal numba baselines. "
-                        "Writes results/bench/bench.csv, throughput.json, pareto.png and BENCH.md. Finished points "
-                        "of the same code are reused.")
+    parts = "; ".join(f"{name}: {p.help}" + ("" if p.in_all else " (not in all)") for name, p in PARTS.items())
+    bn = sub.add_parser("bench", help="run time against error -> results/bench/BENCH.md",
+                        description="Sweep every method over resolution (and time step) on the sinusoidal problem and "
+                        "on the double shock tube, measuring wall time and the error against the continuum reference "
+                        "(the fv ladder shipped with the package) or the exact solution. Writes results/bench/bench.csv, "
+                        "riemann.csv, measurements.json, pareto.png and BENCH.md. Finished points of the same code are "
+                        "reused. The developers' timings (a step against plain lmp, the kernels, the trajectory, the "
+                        "cluster) are the timing suite in benchmarks/ (make benchmarks), not this command.")
     bn.add_argument("--root", default="results", help="results folder [results]")
-    bn.add_argument("--part", choices=("all", "sweep", "riemann", "throughput", "viscosity", "speed", "mdanalysis", "busy", "defaults", "cfl", "trajectory", "per-step", "step-parts", "cluster"),
-                    default="all",
-                    help="what to measure [all]; riemann: run time against the exact error (L1 of rho) on the double "
-                    "shock tube, every method's ladder; defaults: the particle time step and cadence; cfl: Lagrange's CFL number; "
-                    "trajectory: the text dump and the H5MD file against the in-situ K(t), at 16 384 and 65 536 atoms; "
-                    "per-step (also in speed): SPAM against plain lmp and SPAM_M against SPAM per step, start-up excluded, "
-                    "and step-parts; step-parts: where SPAM's step goes (LAMMPS, the hook, the energy tally, the samples, "
-                    "K), one process per wait policy, the sides taking turns; "
-                    "cluster (not in all): Table I (--quick: its quick rows) on the process pool, a Dask LocalCluster and two "
-                    "dask worker processes on 127.0.0.1, back to back")
+    bn.add_argument("--part", choices=("all",) + tuple(PARTS), default="all", help=f"what to measure [all]; {parts}")
     bn.add_argument("--quick", action="store_true",
-                    help="only the points that take seconds (N <= 32^2, V <= 48^2) and small throughput sizes")
-    bn.add_argument("--rounds", type=_at_least_one, default=3, metavar="K",
-                    help="per-step: alternating rounds, each a ratio; the page gives their median and range [3]")
+                    help="only the points that take seconds (N <= 32^2, V <= 48^2)")
     bn.add_argument("--force", action="store_true", help="rerun sweep points whose results exist")
     bn.add_argument("--rerun", default="", metavar="METHODS",
                     help="comma-separated methods whose sweep points run again (the others are reused), e.g. "
@@ -506,8 +501,7 @@ def cmd_reference(args) -> int:
         levels = tuple(int(v) for v in args.levels.split(","))
     except ValueError:
         raise InputError(f"--levels must be comma-separated integers, got {args.levels!r}") from None
-    reference_study.run_reference(args.root, levels, install=args.install, stale=args.reuse_stale, partial=args.partial,
-                                  out=lambda line: print(line, flush=True), scheduler=args.scheduler)   # a log that shows while hours pass
+    reference_study.run_reference(args.root, levels, install=args.install, stale=args.reuse_stale, partial=args.partial, scheduler=args.scheduler)
     return EXIT_OK
 
 
@@ -517,8 +511,7 @@ def cmd_bench(args) -> int:
         return EXIT_OK
     rerun = tuple(m for m in args.rerun.split(",") if m)
     report = run_bench(args.root, part=args.part, quick=args.quick, force=args.force, report_only=args.report_only,
-                       stale=args.reuse_stale, rerun=rerun, methods=_names(args.methods), scheduler=args.scheduler,
-                       rounds=args.rounds)
+                       stale=args.reuse_stale, rerun=rerun, methods=_names(args.methods), scheduler=args.scheduler)
     print(f"report: {report}")
     return EXIT_OK
 
@@ -537,23 +530,21 @@ def _dispatch(args, rest) -> int:
     if args.command == "table1":
         run_table(root=args.root, quick=args.quick, force=args.force, jobs=args.jobs, stale=args.reuse_stale,
                   extended=args.extended, paste_into=args.paste, methods=_names(args.methods),
-                  scheduler=args.scheduler, mpi_ranks=args.mpi_ranks, out=lambda line: print(line, flush=True))
+                  scheduler=args.scheduler, mpi_ranks=args.mpi_ranks)
     elif args.command == "stress":
         if args.part == "disorder":
-            run_disorder(root=args.root, full=args.full, jobs=args.jobs, stale=args.reuse_stale,
-                         out=lambda line: print(line, flush=True), scheduler=args.scheduler)
+            run_disorder(root=args.root, full=args.full, jobs=args.jobs, stale=args.reuse_stale, scheduler=args.scheduler)
         elif args.part == "lagrange-failure":
-            run_failure(root=args.root, n=args.n, out=lambda line: print(line, flush=True))
+            run_failure(root=args.root, n=args.n)
         elif args.part == "envelope":
-            run_envelope(root=args.root, full=args.full, jobs=args.jobs, force=args.force, stale=args.reuse_stale,
-                         out=lambda line: print(line, flush=True), methods=_names(args.methods),
+            run_envelope(root=args.root, full=args.full, jobs=args.jobs, force=args.force, stale=args.reuse_stale, methods=_names(args.methods),
                          scheduler=args.scheduler)
         else:
             run_stress(root=args.root, part=args.part)
     elif args.command == "bench":
         return cmd_bench(args)
     elif args.command == "verify":
-        print(f"report: {run_verify(root=args.root, scene=args.scene, quick=args.quick, jobs=args.jobs, force=args.force, stale=args.reuse_stale, methods=_names(args.methods), scheduler=args.scheduler, out=lambda line: print(line, flush=True))}")
+        print(f"report: {run_verify(root=args.root, scene=args.scene, quick=args.quick, jobs=args.jobs, force=args.force, stale=args.reuse_stale, methods=_names(args.methods), scheduler=args.scheduler)}")
     elif args.command == "figures":
         make_figures(root=args.root)
         print(f"report: {write_report(args.root)}")
@@ -598,6 +589,7 @@ def main(argv=None) -> int:
     runtime.configure()
     previous = signal.signal(signal.SIGTERM, _sigterm)
     old_show = warnings.showwarning
+    undo_log = None
     warnings.showwarning = _warn
     warnings.simplefilter("always", ExpansionWarning)
     try:
@@ -606,6 +598,8 @@ def main(argv=None) -> int:
             parser.print_help()
             return EXIT_OK
         args, rest = parser.parse_known_args(argv)
+        undo_log = log.to_terminal(logging.DEBUG if getattr(args, "verbose", False) else
+                                   logging.WARNING if getattr(args, "quiet", False) else logging.INFO)
         return _dispatch(args, rest)
     except InputError as exc:
         print(f"expansion: error: {exc}", file=sys.stderr)
@@ -641,6 +635,8 @@ def main(argv=None) -> int:
     finally:
         signal.signal(signal.SIGTERM, previous)
         warnings.showwarning = old_show
+        if undo_log is not None:
+            undo_log()
         api.mpi_finalize()     # under mpirun: every rank ends MPI before it exits
 
 

@@ -1,4 +1,4 @@
-"""`expansion bench` end to end on tiny sizes: sweep, reuse, report, throughput, bad input."""
+"""`expansion bench` end to end on tiny sizes: sweep, reuse, report, bad input."""
 import csv
 import json
 import subprocess
@@ -15,9 +15,7 @@ from expansion.core.scene import Scene
 from expansion.studies import reference_study
 from expansion.studies.bench import advise as advise_mod
 from expansion.studies.bench import report as bench_report
-from expansion.studies.bench import step_parts
 from expansion.studies.bench import sweep as bench_sweep
-from expansion.studies.bench import throughput
 
 
 @pytest.fixture(scope="module")
@@ -38,7 +36,7 @@ POINTS = [dict(method="euler", n=8, params={}, setting="eta 0.05 rkl2"),
 
 
 def test_sweep_writes_points_with_provenance_and_reuses_them(tmp_path, tiny_reference, monkeypatch):
-    rows, ref = bench_sweep.run_sweep(tmp_path, reference_data=tiny_reference, points=POINTS, out=lambda s: None)
+    rows, ref = bench_sweep.run_sweep(tmp_path, reference_data=tiny_reference, points=POINTS)
     assert [r["reused"] for r in rows] == [False] * 3
     assert 0 < rows[1]["err_hist"] < rows[0]["err_hist"]          # the finer Euler run is nearer the continuum
     with open(tmp_path / "bench" / "bench.csv") as f:
@@ -47,17 +45,17 @@ def test_sweep_writes_points_with_provenance_and_reuses_them(tmp_path, tiny_refe
     summary = json.loads((bench_sweep.point_folder(tmp_path, POINTS[0]) / "summary.json").read_text())
     assert bench_sweep.point_folder(tmp_path, POINTS[0]).name == "euler-0.05-n8"
     assert summary["machine"]["cores"] and summary["load1_at_start"] >= 0 and summary["quantities"] == ["K"]
-    again, _ = bench_sweep.run_sweep(tmp_path, reference_data=tiny_reference, points=POINTS, out=lambda s: None)
+    again, _ = bench_sweep.run_sweep(tmp_path, reference_data=tiny_reference, points=POINTS)
     assert [r["reused"] for r in again] == [True] * 3
     assert [r["err_hist"] for r in again] == [r["err_hist"] for r in rows]
-    one, _ = bench_sweep.run_sweep(tmp_path, reference_data=tiny_reference, points=POINTS, rerun=("fv",), out=lambda s: None)
+    one, _ = bench_sweep.run_sweep(tmp_path, reference_data=tiny_reference, points=POINTS, rerun=("fv",))
     assert [r["reused"] for r in one] == [True, True, False] and one[2]["err_hist"] == rows[2]["err_hist"]
     with pytest.raises(InputError, match="unknown method"):
-        bench_sweep.run_sweep(tmp_path, reference_data=tiny_reference, points=POINTS, rerun=("nope",), out=lambda s: None)
+        bench_sweep.run_sweep(tmp_path, reference_data=tiny_reference, points=POINTS, rerun=("nope",))
     # after a code change the points are stale: rerun by default, reused (and scored again) with stale
     monkeypatch.setattr(provenance, "code_hash", lambda: "another version")
     assert api.finished(bench_sweep.point_folder(tmp_path, POINTS[0]), "euler", bench_sweep.bench_scene()) is None
-    old, _ = bench_sweep.run_sweep(tmp_path, reference_data=tiny_reference, points=POINTS, stale=True, out=lambda s: None)
+    old, _ = bench_sweep.run_sweep(tmp_path, reference_data=tiny_reference, points=POINTS, stale=True)
     assert [r["reused"] for r in old] == [True] * 3 and all(r["commit"] for r in old)
     assert [r["err_hist"] for r in old] == [r["err_hist"] for r in rows]
     monkeypatch.undo()
@@ -65,66 +63,11 @@ def test_sweep_writes_points_with_provenance_and_reuses_them(tmp_path, tiny_refe
     text = bench_report.write_report(tmp_path).read_text()
     assert "Cheapest run at each target: history error" in text and "| winner |" in text
     assert "| reference's uncertainty |" in text and "| fv |" in text
-    assert "Throughput: not measured yet" in text and (tmp_path / "bench" / "pareto.png").stat().st_size > 1000
+    assert "`make benchmarks`" in text and (tmp_path / "bench" / "pareto.png").stat().st_size > 1000
     monkeypatch.setattr(advise_mod, "load_reference", lambda: tiny_reference)
     best = min((r for r in rows if r["err_hist"] <= 0.5), key=lambda r: r["wall_s"])
     assert f"--n {best['n']}" in advise_mod.advise(tmp_path, 0.5)
     assert "no measured run reached" in advise_mod.advise(tmp_path, 1e-9)
-
-
-@pytest.mark.lammps
-@pytest.mark.subprocess   # times plain lmp, a process of its own
-def test_throughput_measures_every_baseline(tmp_path):
-    tp = throughput.run_throughput(tmp_path, particle_sizes=(16,), grid_sizes=(16,), repeat=1, out=lambda s: None)
-    p = tp["particles"][0]
-    for k in ("lmp", "library", "numba_1thread", "numba_2threads", "spam", "spam_m"):
-        assert p[f"{k}_atom_steps_per_s"] > 0
-    assert 0 < p["lmp_pair_share"] < 1 and 0 < p["spam_m_fix_share"] < 1
-    assert {g["method"] for g in tp["grids"]} == {"euler-rk4", "euler-rkl2", "lagrange"}
-    assert all(g["cell_steps_per_s"] > 0 and np.isfinite(g["ratio"]) for g in tp["grids"])
-    assert tp["profiles"]["lagrange"][0]["share"] > 0 and tp["profiles"]["fv"][0]["share"] > 0
-    (f,) = tp["fv"]
-    assert f["n"] == 16 and f["fv_steps"] == f["fv_pyro_steps"] > 0 and f["fv_cell_steps_per_s"] > 0
-    assert f["fv_over_euler_rate"] == pytest.approx(f["fv_cell_steps_per_s"] / f["euler_cell_steps_per_s"])
-    text = bench_report.write_report(tmp_path).read_text()
-    assert "Throughput against baselines" in text and "lmp / SPAM" in text and "fv (pyro-hydro) against Euler" in text
-    assert "Sweep: not run yet" in text       # a throughput-only report is still a report
-
-
-def test_lammps_log_parser_reads_loop_time_and_sections():
-    log = ("Loop time of 1.5 on 1 procs for 400 steps with 4096 atoms\n\nMPI task timing breakdown:\n"
-           "Section |  min time  |  avg time  |  max time  |%varavg| %total\n"
-           "---------------------------------------------------------------\n"
-           "Pair    | 1.2        | 1.2        | 1.2        |   0.0 | 80.00\n"
-           "Neigh   | 0.1        | 0.1        | 0.1        |   0.0 |  6.67\n")
-    out = throughput.parse_lammps_log(log)
-    assert out["loop_s"] == 1.5 and out["steps"] == 400 and out["atoms"] == 4096
-    assert out["sections"] == {"Pair": 1.2, "Neigh": 0.1}
-    with pytest.raises(ValueError, match="Loop time"):
-        throughput.parse_lammps_log("nothing here")
-
-
-@pytest.mark.lammps
-def test_the_step_parts_sides_do_what_they_are_named_for_the_same_steps():
-    """Each policy's child ran every side to the same step; the hook was called at every sample step
-    except on LAMMPS alone's side, only the sampling sides sampled, and only the scene's side evaluated
-    K, at every k_every-th sample; the page shows a row per policy."""
-    rounds, steps = 1, 8
-    rows = step_parts.measure(sizes=(16,), rounds=rounds, steps=steps, out=lambda *a: None)
-    assert len({r["policy"] for r in rows}) == 2
-    for r in rows:
-        every, total = r["sample_every_steps"], (rounds + 1) * steps
-        assert set(r["ended_at_step"].values()) == {total}
-        c = r["sides"]
-        calls = total // every
-        assert c["lammps"]["calls"] == 0 and c["lammps"]["rate_over_lammps"] == 1.0
-        assert c["hook"]["calls"] == calls and c["hook"]["samples"] == 0
-        assert c["energy"]["samples"] == calls and c["energy"]["k"] == 0
-        assert c["samples"]["samples"] == calls and c["samples"]["k"] == 0
-        assert c["scene"]["samples"] == calls and c["scene"]["k"] == calls // r["k_every"] > 0
-        assert all(v["ms_per_step"] > 0 for v in c.values())
-    page = "\n".join(bench_report.step_parts_md(dict(step_parts=rows)))
-    assert all(f"| 16 | {r['policy']} | {steps} |" in page for r in rows)
 
 
 def test_cli_bench_report_without_results_is_one_line(tmp_path):
@@ -135,13 +78,13 @@ def test_cli_bench_report_without_results_is_one_line(tmp_path):
     out = subprocess.run([sys.executable, "-m", "expansion.cli", "bench", "--part", "nonsense"],
                          capture_output=True, text=True)
     assert out.returncode == 2 and out.stderr.count("\n") == 1
-    out = subprocess.run([sys.executable, "-m", "expansion.cli", "bench", "--part", "per-step", "--rounds", "0",
+    out = subprocess.run([sys.executable, "-m", "expansion.cli", "bench", "--part", "per-step",   # the suite's now
                           "--root", str(tmp_path)], capture_output=True, text=True)
-    assert out.returncode == 2 and out.stderr.count("\n") == 1 and "--rounds" in out.stderr
+    assert out.returncode == 2 and out.stderr.count("\n") == 1 and "per-step" in out.stderr
     assert not (tmp_path / "bench").exists()
 
 
-def test_an_interrupted_reference_level_continues_from_its_checkpoint(tmp_path):
+def test_an_interrupted_reference_level_continues_from_its_checkpoint(tmp_path, said):
     # a level stopped part-way (Ctrl-C here) must not start again, nor lose its checkpoint:
     # `expansion reference` resumes it, and the grid loop is deterministic, so the resumed
     # history is the uninterrupted one bit for bit
@@ -157,37 +100,35 @@ def test_an_interrupted_reference_level_continues_from_its_checkpoint(tmp_path):
             progress=stop_halfway)
     ck = checkpoint_file(folder)
     assert ck.exists() and not folder.exists()
-    said = []
     # --partial reads what the checkpoint holds and runs nothing: the first samples of the same history
-    (part,) = reference_study.run_ladder(tmp_path, levels=(n,), partial=True, out=said.append)
+    (part,) = reference_study.run_ladder(tmp_path, levels=(n,), partial=True)
     assert part.meta["status"] == "partial" and 0.3 * n < part.meta["t_end"] < n and ck.exists()
-    assert part.t[-1] == pytest.approx(part.meta["t_end"], rel=1e-9) and any("unfinished" in s for s in said)
-    (rec,) = reference_study.run_ladder(tmp_path, levels=(n,), out=said.append)
-    assert any("resuming fv n = 8 from its checkpoint" in s for s in said)
+    assert part.t[-1] == pytest.approx(part.meta["t_end"], rel=1e-9) and any("unfinished" in s for s in said())
+    (rec,) = reference_study.run_ladder(tmp_path, levels=(n,))
+    assert any("resuming fv n = 8 from its checkpoint" in s for s in said())
     whole = run("fv", n, scene=Scene.reference(), save=False)
     assert np.array_equal(rec.t, whole.t) and np.array_equal(rec["K"], whole["K"])
     m = len(part.t)
     assert np.array_equal(part.t, whole.t[:m]) and np.array_equal(part["K"], whole["K"][:m])
     assert not ck.exists()
-    assert reference_study.run_ladder(tmp_path, levels=(16,), partial=True, out=said.append) == []
-    assert "neither finished nor a checkpoint" in said[-1]
+    assert reference_study.run_ladder(tmp_path, levels=(16,), partial=True) == []
+    assert "neither finished nor a checkpoint" in said()[-1]
 
 
-def test_the_reference_ticker_logs_progress_at_its_interval_with_what_is_left():
+def test_the_reference_ticker_logs_progress_at_its_interval_with_what_is_left(said):
     """A long level logs a line per interval: where it is, and the wall time its rate leaves."""
     now = [0.0]
-    said = []
-    tick = reference_study.Ticker("reference: fv n = 8", said.append, every=600.0, clock=lambda: now[0])
+    tick = reference_study.Ticker("reference: fv n = 8", every=600.0, clock=lambda: now[0])
     tick(100.0, 1000.0)                    # the first call only starts the clock
     now[0] = 300.0
     tick(130.0, 1000.0)                    # inside the interval: quiet
-    assert said == []
+    assert said() == []
     now[0] = 3600.0
     tick(460.0, 1000.0)                    # 360 time units in an hour: 540 left is 1.5 h
-    assert said == ["reference: fv n = 8: t = 460 of 1000 (46.0%), about 1.5 h to go"]
+    assert said() == ["reference: fv n = 8: t = 460 of 1000 (46.0%), about 1.5 h to go"]
     now[0] = 3700.0
     tick(470.0, 1000.0)
-    assert len(said) == 1
+    assert len(said()) == 1
 
 
 @pytest.mark.lammps
@@ -196,7 +137,7 @@ def test_the_cadence_measurement_reads_runs_with_k_at_every_sample(tmp_path):
     # its coarser cadences from every sample, so it runs the Table I scene with k_every 1, in
     # folders of its own (never the Table I rows')
     from expansion.studies.bench import defaults
-    rows = defaults.particle_defaults(sizes=(16,), dts=(0.2, 0.3), seeds=(7,), root=tmp_path, out=lambda s: None)
+    rows = defaults.particle_defaults(sizes=(16,), dts=(0.2, 0.3), seeds=(7,), root=tmp_path)
     assert len(rows) == 2 * 2 * 3 and {r["cadence"] for r in rows} == {"tau/200", "tau/100", "tau/50"}
     assert not (tmp_path / "table1").exists()
     summaries = [json.loads(p.read_text()) for p in (tmp_path / "table1-every-sample").glob("*/summary.json")]

@@ -1,6 +1,7 @@
 """The MDAnalysis path: dumps of SPAM and SPAM_M runs give the in-situ K(t); bad dumps are one line."""
 import gzip
 import json
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -113,8 +114,8 @@ def test_plain_lmp_dump_gets_its_times_from_the_decks_info_file(tmp_path):
     # the script once assumed dt = 0.05 for a dump alone while in.spam steps at 0.2, so the
     # README's own plain-lmp command got times four times too short; now the deck says its dt
     DECKS = Path(__file__).resolve().parents[2] / "lammps_inputs"
-    from expansion.studies.bench.throughput import lmp_executable
-    r = subprocess.run([lmp_executable(), "-in", str(DECKS / "in.spam"), "-var", "decks", str(DECKS), "-var", "n", "16",
+    lmp = shutil.which("lmp", path=str(Path(sys.executable).parent))
+    r = subprocess.run([lmp, "-in", str(DECKS / "in.spam"), "-var", "decks", str(DECKS), "-var", "n", "16",
                         "-var", "t_end", "6", "-var", "dump_every", "2", "-var", "threads", "0", "-log", "none",
                         "-screen", "none"], cwd=tmp_path, capture_output=True, text=True)
     assert r.returncode == 0, r.stdout + r.stderr

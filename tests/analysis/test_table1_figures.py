@@ -206,7 +206,7 @@ def test_the_results_table_is_pasted_between_the_markers_only(tmp_path):
                          meta=_meta(n, L, M, L * (0.33 + 0.2 / L), M * (0.11 - 0.5 / L))))
     readme = tmp_path / "README.md"
     readme.write_text(f"# x\nbefore\n{table1.BEGIN}\nold table\n{table1.END}\nafter\n")
-    table1.paste(done, readme, out=lambda *a: None)
+    table1.paste(done, readme)
     text = readme.read_text()
     assert text.startswith("# x\nbefore\n") and text.endswith(f"{table1.END}\nafter\n") and "old table" not in text
     row48 = next(line for line in text.splitlines() if line.startswith("| Euler(0.05) | 48^2"))

@@ -27,7 +27,7 @@ def test_orders_are_the_slopes_between_and_over_the_sizes():
 def test_the_riemann_page_from_a_small_ladder(tmp_path, monkeypatch):
     small = [r for r in verify.rows("riemann", methods=("euler", "fv")) if r["n"] <= 64]
     monkeypatch.setattr(verify, "rows", lambda scene, quick=False, methods=(): [dict(r) for r in small])
-    path = verify.run_verify(root=str(tmp_path), scene="riemann", jobs=1, out=lambda *a: None)
+    path = verify.run_verify(root=str(tmp_path), scene="riemann", jobs=1)
     text = path.read_text()
     assert "| Euler(0.05) | 64^2 | ok |" in text and "| fv | L1_rho |" in text and "width / h" in text
     assert (tmp_path / "verify" / "riemann.png").exists()
@@ -38,7 +38,7 @@ def test_the_riemann_page_from_a_small_ladder(tmp_path, monkeypatch):
 def test_the_free_expansion_page_reports_each_vacuum_treatment(tmp_path, monkeypatch):
     small = [r for r in verify.rows("free-expansion", methods=("euler", "lagrange")) if r["n"] == 64]
     monkeypatch.setattr(verify, "rows", lambda scene, quick=False, methods=(): [dict(r) for r in small])
-    text = verify.run_verify(root=str(tmp_path), scene="free-expansion", jobs=2, out=lambda *a: None).read_text()
+    text = verify.run_verify(root=str(tmp_path), scene="free-expansion", jobs=2).read_text()
     assert "2 of 2 runs ok" in text and "at least 0.7 ln 4 in 2 of them" in text and "at most 5e-3 in 2" in text
     rows = {r["method"]: r for r in csv.DictReader(open(tmp_path / "verify" / "free_expansion.csv"))}
     assert float(rows["Euler(0.05)"]["floor_mass_over_M"]) == pytest.approx(0.003, rel=1e-9)   # 1e-3 over 3/4 of the box
@@ -48,7 +48,7 @@ def test_the_free_expansion_page_reports_each_vacuum_treatment(tmp_path, monkeyp
 
 
 def test_the_riemann_front_and_advise(tmp_path, capsys):
-    rows = riemann.run_riemann_front(root=str(tmp_path), quick=True, methods=("fv", "lagrange"), out=lambda *a: None)
+    rows = riemann.run_riemann_front(root=str(tmp_path), quick=True, methods=("fv", "lagrange"))
     assert {r["method"] for r in rows} == {"fv", "lagrange"} and all(r["status"] == "ok" for r in rows)
     assert all(math.isfinite(r["L1_rho"]) for r in rows)
     back = riemann.read_rows(tmp_path / "bench" / "riemann.csv")

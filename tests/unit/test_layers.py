@@ -1,6 +1,6 @@
 """The dependency rule, read from the package's own imports (module level and function level alike).
 
-    cli -> studies -> api -> {methods, analysis, plotting} -> core
+    cli -> studies -> api -> writer -> {methods, analysis, plotting} -> core
 
 Nothing imports upward or sideways between methods, analysis and plotting; no import circles; no
 function-local imports except those that defer a heavy or order-sensitive module, each named here
@@ -15,12 +15,8 @@ from pathlib import Path
 import pytest
 
 SRC = Path(__file__).resolve().parents[2] / "src"
-RANK = {"core": 0, "methods": 1, "analysis": 1, "plotting": 1, "api": 2, "studies": 3, "cli": 4}
+RANK = {"core": 0, "methods": 1, "analysis": 1, "plotting": 1, "writer": 1.5, "api": 2, "studies": 3, "cli": 4}
 DOWN_TO_METHODS = {  # studies that measure the methods' own kernels and LAMMPS sessions, below the API on purpose
-    "expansion.studies.bench.speed": "times plain lmp on the package's own deck (its path)",
-    "expansion.studies.bench.throughput": "times the compiled kernels alone and the LAMMPS session against lmp",
-    "expansion.studies.bench.defaults": "drives LAMMPS sessions directly to time pair styles",
-    "expansion.studies.bench.step_parts": "runs SPAM's LAMMPS sessions and samplers side by side, one part added at a time",
     "expansion.studies.lagrange_failure": "steps the Lagrange solver by hand to read each step's per-zone heating",
     "expansion.studies.warmup": "compiles the Lagrange ALE's kernels alone, apart from the force kernels another "
     "process compiles",
@@ -36,11 +32,6 @@ LOCAL_OK = {  # (module, imported) -> why the import waits for its function
     ("expansion.core.runtime", "numba"): "importing expansion leaves numba's configuration alone: configure() sets it",
     ("expansion.core.runtime", "llvmlite.binding"): "the same, for the LLVM option",
     ("expansion.core.runtime", "numba.np.arraymath"): "loaded with scipy held back, inside configure() on purpose",
-    ("expansion.studies.bench.speed", "expansion.analysis.dumps"): "MDAnalysis takes a second to import; the CLI "
-    "loads this module for every command",
-    ("expansion.studies.bench.trajectory", "expansion.analysis.dumps"): "MDAnalysis takes a second to import; the CLI "
-    "loads this module for every command",
-    ("expansion.studies.bench.trajectory", "h5py"): "the same (the CLI's other commands need no HDF5)",
     ("expansion.methods.lammps.trajectory", "MDAnalysis"): "a second to import; only a run writing H5MD needs it",
     ("expansion.methods.lammps.trajectory", "MDAnalysis.coordinates.H5MD"): "the same",
     ("expansion.methods.lammps.trajectory", "h5py"): "the same",
@@ -137,6 +128,18 @@ def test_each_allowed_local_import_still_exists(mod, why):
     path, is_pkg = _modules()[module]
     assert any(local and (name == imported or name.startswith(imported + "."))
                for name, _, local in _imports(module, path, is_pkg, _modules())), (module, imported, why)
+
+
+@pytest.mark.parametrize("mod", sorted(DOWN_TO_METHODS))
+def test_each_waiver_to_skip_the_api_is_still_needed(mod):
+    known = _modules()
+    path, is_pkg = known[mod]
+    assert any(_layer(_own(name, known) or "") == "methods" for name, _, _ in _imports(mod, path, is_pkg, known)), \
+        f"{mod} no longer imports a method's module: remove its waiver"
+
+
+def test_every_module_has_a_layer():
+    assert [m for m in _modules() if m != "expansion" and _layer(m) is None] == []
 
 
 def test_the_cli_and_the_methods_do_not_import_pyro_or_matplotlib():

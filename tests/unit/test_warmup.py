@@ -14,8 +14,8 @@ def test_the_groups_share_no_method_and_the_variants_wait_for_all():
         assert {c[0] for c in both} - {c[0] for c in default} <= {"entropy"}
 
 
-def test_warmup_compiles_every_group_in_two_processes():
-    lines = []
-    seconds = warmup.warmup(out=lines.append, jobs=2)
+def test_warmup_compiles_every_group_in_two_processes(said):
+    seconds = warmup.warmup(jobs=2)
+    lines = said()
     assert seconds > 0 and len(lines) == sum(len(g) for g in warmup.groups())
     assert any(line.startswith("warmup: lagrange") for line in lines)

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import functools
 import json
+import logging
 import os
 import shutil
 import socket
@@ -31,6 +32,8 @@ from typing import Callable
 from expansion.core import folders, provenance
 from expansion.core.errors import InputError, PluginError
 from expansion.core.record import Record
+
+log = logging.getLogger(__name__)
 
 CONNECT_S = 20          # seconds to reach a scheduler before giving up
 MPI_RANKS = 2           # the ranks of a particle row too large for one (Table I's 512^2, the disorder study's)
@@ -67,7 +70,7 @@ def threads_of(row: dict, jobs: int) -> int | None:
 
 
 def run_rows(pending: list[dict], rows: Rows, root: str | Path, report, jobs: int = 2,
-             scheduler: str | None = None, out=print, failed=None, ordered: bool = False) -> list[tuple[dict, PluginError]]:
+             scheduler: str | None = None, failed=None, ordered: bool = False) -> list[tuple[dict, PluginError]]:
     """Run ``pending`` and call ``report(row, result)`` here as each finishes.
 
     Here: rows that run on several MPI ranks (``row["mpi"]``) first, one at a time (they use every
@@ -89,13 +92,13 @@ def run_rows(pending: list[dict], rows: Rows, root: str | Path, report, jobs: in
             if failed is None:
                 raise
             failures.append((r, exc))
-            out(f"failed: {r.get('label', r['method'])} n = {r['n']}: {exc}")
+            log.warning(f"failed: {r.get('label', r['method'])} n = {r['n']}: {exc}")
             failed(r, exc)
             return
         report(r, result)
 
     if scheduler:
-        _on_cluster(pending, rows, str(root), take, jobs, scheduler, out)
+        _on_cluster(pending, rows, str(root), take, jobs, scheduler)
         return failures
     run = functools.partial(rows.run, root=str(root))
     for r in [r for r in pending if r.get("mpi")]:
@@ -235,7 +238,7 @@ def connect(scheduler: str, jobs: int):
     return client
 
 
-def _on_cluster(pending, rows: Rows, root: str, take, jobs: int, scheduler: str, out) -> None:
+def _on_cluster(pending, rows: Rows, root: str, take, jobs: int, scheduler: str) -> None:
     """Every row on the cluster; ``take(row, result_of)`` here as each finishes."""
     import distributed   # deferred, as in connect()
     if not pending:
@@ -245,7 +248,7 @@ def _on_cluster(pending, rows: Rows, root: str, take, jobs: int, scheduler: str,
     futures = {}
     try:
         workers = len(client.scheduler_info().get("workers", {}))
-        out(f"cluster {scheduler}: {workers} worker(s), {len(pending)} run(s)")
+        log.info(f"cluster {scheduler}: {workers} worker(s), {len(pending)} run(s)")
         for r in sorted(pending, key=cost, reverse=True):
             f = client.submit(on_worker, rows.run, rows.folder, r, threads_of(r, jobs=2), source,   # rows side by side
                               pure=False, priority=int(cost(r) // 1000))

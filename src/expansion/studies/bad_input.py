@@ -8,12 +8,15 @@ folders is touched.
 """
 from __future__ import annotations
 
+import logging
 import signal
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
+
+log = logging.getLogger(__name__)
 
 
 # (label, arguments, expected exit code); "@" in an argument is the case's own temporary folder
@@ -126,14 +129,14 @@ def damaged_dump_case() -> dict:
                     left=_summarise(left), user_files_intact=True, clean="Traceback" not in r.stderr)
 
 
-def run_all(out=print) -> list[dict]:
+def run_all() -> list[dict]:
     rows = []
     for label, args, expect in CASES:
         rows.append(run_case(label, args, expect))
-        out(f"input: {label}: exit {rows[-1]['exit']} (expected {expect}); left {rows[-1]['left']}")
+        log.info(f"input: {label}: exit {rows[-1]['exit']} (expected {expect}); left {rows[-1]['left']}")
     for extra in (signal_case, damaged_dump_case):
         rows.append(extra())
-        out(f"input: {rows[-1]['case']}: exit {rows[-1]['exit']}; left {rows[-1]['left']}")
+        log.info(f"input: {rows[-1]['case']}: exit {rows[-1]['exit']}; left {rows[-1]['left']}")
     return rows
 
 

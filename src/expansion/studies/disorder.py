@@ -19,6 +19,7 @@ Output: results/stress/DISORDER.md, disorder.csv, disorder.png (onset t/L agains
 """
 from __future__ import annotations
 
+import logging
 import math
 import time
 from pathlib import Path
@@ -33,6 +34,8 @@ from expansion.core.provenance import git, machine
 from expansion.core.record import Record, atomic_write, write_csv
 from expansion.core.scene import Scene
 from expansion.core.text import number
+
+log = logging.getLogger(__name__)
 
 ONSET = 0.03          # f = (K_particles - K) / K_particles crossing this marks the onset
 GROWN = 0.10          # ... and this, the end of the growth window
@@ -125,7 +128,7 @@ def _summary(rec) -> dict:
 ROWS = pool.Rows(run=_run, folder=_folder, read=_read)
 
 
-def run_disorder(root: str = "results", full: bool = False, jobs: int = 2, stale: bool = False, out=print,
+def run_disorder(root: str = "results", full: bool = False, jobs: int = 2, stale: bool = False,
                  scheduler: str | None = None) -> Path:
     """Run (or reuse) the rows; write results/stress/DISORDER.md, disorder.csv, disorder.png."""
     root_p = Path(root)
@@ -136,8 +139,8 @@ def run_disorder(root: str = "results", full: bool = False, jobs: int = 2, stale
     def report(row, summary, reused=False):
         row.update(summary, run="reused" if reused else "ran")
         done.append(row)
-        out(f"[{len(done)}/{len(todo)}] {row['variant']} n = {row['n']}: onset t/L "
-            f"{number(row.get('s_onset'))}, e-folding {number(row.get('efold'))} ({row['run']})")
+        log.info(f"[{len(done)}/{len(todo)}] {row['variant']} n = {row['n']}: onset t/L "
+                 f"{number(row.get('s_onset'))}, e-folding {number(row.get('efold'))} ({row['run']})")
 
     pending = []
     for r in todo:
@@ -148,13 +151,13 @@ def run_disorder(root: str = "results", full: bool = False, jobs: int = 2, stale
             report(r, _summary(rec), True)
         else:
             pending.append(r)
-    pool.run_rows(pending, ROWS, root, report, jobs=max(1, jobs), scheduler=scheduler, out=out)
+    pool.run_rows(pending, ROWS, root, report, jobs=max(1, jobs), scheduler=scheduler)
     order = {id(r): i for i, r in enumerate(todo)}
     done.sort(key=lambda r: order[id(r)])
-    return _write(done, root_p / "stress", time.perf_counter() - start, full, out)
+    return _write(done, root_p / "stress", time.perf_counter() - start, full)
 
 
-def _write(done, folder: Path, wall: float, full: bool, out) -> Path:
+def _write(done, folder: Path, wall: float, full: bool) -> Path:
     folder.mkdir(parents=True, exist_ok=True)
     fields = ["variant", "method", "n", "L", "status", "f_smooth", "f_max", "level", "t_onset", "s_onset", "t_grown", "efold",
               "efold_L", "energy_drift", "wall_s", "run"]
@@ -184,7 +187,7 @@ def _write(done, folder: Path, wall: float, full: bool, out) -> Path:
     md += ["", "![onset t/L against L](disorder.png)", ""] + _findings(done) + \
           ["", f"Wall time of this invocation: {wall:.0f} s (reused rows count nothing)."]
     path = atomic_write(folder / "DISORDER.md", lambda f: f.write("\n".join(md) + "\n"))
-    out(f"wrote {path}, {folder / 'disorder.csv'} and {png}")
+    log.info(f"wrote {path}, {folder / 'disorder.csv'} and {png}")
     return path
 
 

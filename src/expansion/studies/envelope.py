@@ -17,6 +17,7 @@ reused, as Table I's rows are.
 """
 from __future__ import annotations
 
+import logging
 import time
 from pathlib import Path
 
@@ -28,6 +29,8 @@ from expansion.core.provenance import git, machine
 from expansion.core.record import Record, atomic_write, write_csv
 from expansion.core.scene import Scene
 from expansion.core.text import cell
+
+log = logging.getLogger(__name__)
 
 QUANTITIES = ("K", "K_particles", "energy", "momentum", "mass", "health", "dissipation")
 GRID_SIZES = (12, 24, 48, 96, 192, 384)
@@ -128,7 +131,7 @@ ROWS = pool.Rows(run=_run_row, folder=folder, read=_read_row)
 
 
 def run_envelope(root: str = "results", full: bool = False, jobs: int = 2, force: bool = False,
-                 stale: bool = False, out=print, methods: tuple = (), scheduler: str | None = None) -> Path:
+                 stale: bool = False, methods: tuple = (), scheduler: str | None = None) -> Path:
     """Run (or reuse) the rows, write results/stress/ENVELOPE.md and envelope.csv."""
     root_p = Path(root)
     todo = rows(full, methods)
@@ -138,8 +141,8 @@ def run_envelope(root: str = "results", full: bool = False, jobs: int = 2, force
     def report(row, summary, reused=False):
         row.update(summary, run="reused" if reused else "ran", folder=str(folder(root_p, row)))
         done.append(row)
-        out(f"[{len(done)}/{len(todo)}] {row['method']} n = {row['n']} {row['kind']}: {row['status']}, "
-            f"{row['steps']} steps, {'reused' if reused else cell(row['wall_s']) + ' s'}; {row['stopped']}")
+        log.info(f"[{len(done)}/{len(todo)}] {row['method']} n = {row['n']} {row['kind']}: {row['status']}, "
+                 f"{row['steps']} steps, {'reused' if reused else cell(row['wall_s']) + ' s'}; {row['stopped']}")
 
     pending = []
     for r in todo:
@@ -149,12 +152,12 @@ def run_envelope(root: str = "results", full: bool = False, jobs: int = 2, force
             report(r, summarize(rec), True)
         else:
             pending.append(r)
-    failures = pool.run_rows(pending, ROWS, root, report, jobs=max(1, jobs), scheduler=scheduler, out=out,
+    failures = pool.run_rows(pending, ROWS, root, report, jobs=max(1, jobs), scheduler=scheduler,
                              failed=lambda row, exc: report(row, _failed(row, exc)))
     order = {(r["method"], r["n"], r["kind"]): i for i, r in enumerate(todo)}
     done.sort(key=lambda r: order[(r["method"], r["n"], r["kind"])])
     wall = time.perf_counter() - start
-    path = _write(done, root_p / "stress", wall, full, f"--scheduler {scheduler}" if scheduler else f"--jobs {jobs}", out)
+    path = _write(done, root_p / "stress", wall, full, f"--scheduler {scheduler}" if scheduler else f"--jobs {jobs}")
     pool.raise_failures(failures, len(todo))
     return path
 
@@ -165,7 +168,7 @@ def _failed(row: dict, exc) -> dict:
                 status="failed", stopped=f"failed: {exc}")
 
 
-def _write(done: list[dict], folder: Path, wall: float, full: bool, where: str, out) -> Path:
+def _write(done: list[dict], folder: Path, wall: float, full: bool, where: str) -> Path:
     folder.mkdir(parents=True, exist_ok=True)
     table = [dict({k: r.get(k) for k in FIELDS}, params=api.get(r["method"]).tag(api.make_params(r["method"],
                                                                                              **r["params"])),
@@ -195,5 +198,5 @@ def _write(done: list[dict], folder: Path, wall: float, full: bool, where: str, 
            + (": stopped " + "; ".join(f"{r['params']} n = {r['n']} {r['run']}" for r in bad) if bad else "") + ".",
            f"Wall time of this invocation: {wall:.0f} s with {where} (reused rows count nothing)."]
     path = atomic_write(folder / "ENVELOPE.md", lambda f: f.write("\n".join(md) + "\n"))
-    out(f"wrote {path} and {folder / 'envelope.csv'} ({wall:.0f} s)")
+    log.info(f"wrote {path} and {folder / 'envelope.csv'} ({wall:.0f} s)")
     return path

@@ -11,6 +11,7 @@ The runs live in ``results/figures/runs/<tag>-n<N>`` and are reused when finishe
 """
 from __future__ import annotations
 
+import logging
 import math
 from pathlib import Path
 
@@ -24,6 +25,8 @@ from expansion.core.record import Record
 from expansion.core.reference import continuum_extrema
 from expansion.core.scene import Scene
 from expansion.studies import table1, verify
+
+log = logging.getLogger(__name__)
 
 SNAP_TAU = (0.125, 0.25, 0.5, 1.0, 2.0)
 
@@ -135,7 +138,7 @@ def convergence(root: Path, figs: Path, reference=None) -> dict:
     return dict(convergence=plotting.convergence_png(series, ref, figs / "convergence.png"))
 
 
-def make_figures(root: str = "results", out=print) -> dict[str, Path]:
+def make_figures(root: str = "results") -> dict[str, Path]:
     """Every figure of the paper we regenerate, and the convergence plot, into root/figures."""
     root = Path(root)
     figs = root / "figures"
@@ -144,5 +147,5 @@ def make_figures(root: str = "results", out=print) -> dict[str, Path]:
                  lambda: particle_figures(root, figs), lambda: fig7_grids(root, figs), lambda: convergence(root, figs)):
         for key, path in part().items():
             made[key] = path
-            out(f"{key}: {path}")
+            log.info(f"{key}: {path}")
     return made

@@ -12,6 +12,7 @@ Output: results/stress/lagrange-failure/FAILURE.md, failure.png.
 """
 from __future__ import annotations
 
+import logging
 import time
 from collections import deque
 from pathlib import Path
@@ -27,6 +28,8 @@ from expansion.core.record import atomic_write
 from expansion.core.scene import Scene
 from expansion.methods.lagrange import solver as lagrange
 from expansion.methods.lagrange.reference import NumpyLagrange
+
+log = logging.getLogger(__name__)
 
 KEEP = 400   # steps of per-zone history kept before the failure
 
@@ -66,7 +69,7 @@ def zone_report(s, frame) -> dict:
                 aspect=float(max(edges) ** 2 / abs(A[i, j])), edges=edges)
 
 
-def run_failure(root: str = "results", n: int = 48, t_end_tau: float = 10.0, out=print) -> Path:
+def run_failure(root: str = "results", n: int = 48, t_end_tau: float = 10.0) -> Path:
     """The study (module docstring) -> results/stress/lagrange-failure/FAILURE.md and failure.png."""
     start = time.perf_counter()
     res = trace(n, t_end_tau)
@@ -107,7 +110,7 @@ def run_failure(root: str = "results", n: int = 48, t_end_tau: float = 10.0, out
           f"{default['energy_drift']:.2g}.", "",
           f"Wall time: {time.perf_counter() - start:.0f} s."]
     path = atomic_write(folder / "FAILURE.md", lambda f: f.write("\n".join(md) + "\n"))
-    out(f"zone {z['zone']} e = {z['e']:.4g} at t = {res['t']:.5g}; aspect {z['aspect']:.3g}, kappa {z['kappa']:.3g}, "
-        f"jac {z['jac']:.3g}; hourglass heating sign changes {flips}/{len(hg) - 1}")
-    out(f"wrote {path} and {png}")
+    log.info(f"zone {z['zone']} e = {z['e']:.4g} at t = {res['t']:.5g}; aspect {z['aspect']:.3g}, kappa {z['kappa']:.3g}, "
+             f"jac {z['jac']:.3g}; hourglass heating sign changes {flips}/{len(hg) - 1}")
+    log.info(f"wrote {path} and {png}")
     return path

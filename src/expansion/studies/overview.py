@@ -8,6 +8,7 @@ directly comparable.
 """
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 
 import expansion.api as api
@@ -15,6 +16,8 @@ import expansion.plotting as plotting
 from expansion.core import reference
 from expansion.core.reference import comparison_lines
 from expansion.core.scene import Scene
+
+log = logging.getLogger(__name__)
 
 CASES = [  # (method, n, params): a couple of minutes in all on 2 cores from nothing
     ("spam", 64, {}),
@@ -26,7 +29,7 @@ CASES = [  # (method, n, params): a couple of minutes in all on 2 cores from not
 ]
 
 
-def run_overview(root: str = "results", progress_factory=None, out=print) -> list:
+def run_overview(root: str = "results", progress_factory=None) -> list:
     records = []
     for method, n, params in CASES:
         folder = api.default_out(method, n, Scene.table1(), root, **params)
@@ -35,13 +38,13 @@ def run_overview(root: str = "results", progress_factory=None, out=print) -> lis
         if rec is None:
             rec = api.run(method, n, out=folder, progress=progress_factory() if progress_factory else None, **params)
         records.append(rec)
-        out("\n".join(comparison_lines(rec.meta, api.reference_key(method, **params))))
-        out(f"  ({rec.meta['steps']} steps, {rec.meta['wall_s']:.1f} s{', reused' if reused else ''}, "
-            f"status {rec.meta['status']}) -> {folder}\n")
+        log.info("\n".join(comparison_lines(rec.meta, api.reference_key(method, **params))))
+        log.info(f"  ({rec.meta['steps']} steps, {rec.meta['wall_s']:.1f} s{', reused' if reused else ''}, "
+                 f"status {rec.meta['status']}) -> {folder}\n")
     curves = [(f"{r.meta['label']}, n = {r.meta['n']}", r.t, r["K"], r.meta["L"], r.meta["M"]) for r in records]
     c = reference.continuum()
     path = plotting.histories(curves, "Sinusoidal expansion: the first maximum and minimum of K",
                               Path(root) / "overview.png", per_mass=True, x_over_L=True,
                               reference=(c["s"], c["k"], c["k_err"]))
-    out(f"K(t)/M against t/L for all methods: {path}")
+    log.info(f"K(t)/M against t/L for all methods: {path}")
     return records

@@ -1,24 +1,28 @@
 """`expansion docs`: copy the pages the commands generated into the documentation.
 
 docs/validation.md is `results/table1.md` (Table I, the continuum limits) followed by the pages of
-`expansion verify` (`results/verify/RIEMANN.md`, `FREE_EXPANSION.md`); docs/performance.md is
-`results/bench/BENCH.md` (run time against error, throughput) with its pictures; docs/reliability.md
+`expansion verify` (`results/verify/RIEMANN.md`, `FREE_EXPANSION.md`); docs/run-time-vs-error.md is
+`results/bench/BENCH.md` (run time against error, the defaults' rules) with its pictures; docs/reliability.md
 gathers `results/stress/`: STRESS.md, ENVELOPE.md, lagrange-failure/FAILURE.md, DISORDER.md and
 INPUT.md, whichever exist, their pictures copied beside into docs/img/. Each page keeps the stamp
 its command wrote (command, commit, date, machine); nothing is edited by hand. Each method page
 (docs/methods/<method>.md) gets its options table from the method's Params, between its two
 option markers (a page without them is left alone; a missing page is created with the table).
+(docs/performance.md is the timing suite's, written by ``make benchmarks``, not by this command.)
 Only the pages and the pictures named here are written, each by a rename.
 """
 from __future__ import annotations
 
 import dataclasses
+import logging
 import re
 from pathlib import Path
 
 import expansion.api as api
 from expansion.core.errors import InputError
 from expansion.core.record import atomic_write
+
+log = logging.getLogger(__name__)
 
 OPTIONS_BEGIN, OPTIONS_END = "<!-- options:begin (expansion docs) -->", "<!-- options:end -->"
 RELIABILITY = ("STRESS.md", "ENVELOPE.md", "lagrange-failure/FAILURE.md", "DISORDER.md", "INPUT.md")
@@ -81,7 +85,7 @@ def _pictures(page: Path, docs_p: Path, written: list) -> str:
     return text
 
 
-def publish(root: str = "results", docs: str = "docs", out=print) -> list[Path]:
+def publish(root: str = "results", docs: str = "docs") -> list[Path]:
     root_p, docs_p = Path(root), Path(docs)
     if not docs_p.is_dir():
         raise InputError(f"{docs} is not a folder (the documentation folder to publish into)")
@@ -98,8 +102,8 @@ def publish(root: str = "results", docs: str = "docs", out=print) -> list[Path]:
     bench = root_p / "bench" / "BENCH.md"
     if bench.exists():
         text = _pictures(bench, docs_p, written)
-        body = "# Performance: run time against error\n\nCopied by `expansion docs` from `results/bench/BENCH.md`.\n\n"
-        written.append(atomic_write(docs_p / "performance.md", lambda f: f.write(body + _shift(text))))
+        body = "# Run time against error\n\nCopied by `expansion docs` from `results/bench/BENCH.md`.\n\n"
+        written.append(atomic_write(docs_p / "run-time-vs-error.md", lambda f: f.write(body + _shift(text))))
     parts = []
     for name in RELIABILITY:
         page = root_p / "stress" / name
@@ -114,5 +118,5 @@ def publish(root: str = "results", docs: str = "docs", out=print) -> list[Path]:
         raise InputError(f"nothing to publish: no table1.md or stress pages under {root}")
     written += method_pages(docs_p)
     for p in written:
-        out(f"wrote {p}")
+        log.info(f"wrote {p}")
     return written

@@ -47,6 +47,7 @@ import csv
 import io
 import itertools
 import json
+import logging
 import math
 import time
 from pathlib import Path
@@ -65,6 +66,8 @@ from expansion.core import reference
 from expansion.core.reference import DATA, DS, EARLY, FIT_DEGREE, FIT_WINDOW, KEYS_L, S_END, WINDOW
 from expansion.core.scene import Scene
 
+log = logging.getLogger(__name__)
+
 LADDER = (64, 128, 256, 512, 1024)
 
 
@@ -81,8 +84,8 @@ class Ticker:
     this process started on it, and the wall time that rate leaves to the expected stop.
     ``clock``: seconds (time.monotonic; a test passes its own)."""
 
-    def __init__(self, label: str, out=print, every: float = 600.0, clock=time.monotonic):
-        self.label, self.out, self.every, self.clock = label, out, every, clock
+    def __init__(self, label: str, every: float = 600.0, clock=time.monotonic):
+        self.label, self.every, self.clock = label, every, clock
         self.start = self.last = None
 
     def __call__(self, t: float, t_total: float) -> None:
@@ -95,10 +98,10 @@ class Ticker:
         self.last = now
         rate = (t - self.start[1]) / max(now - self.start[0], 1e-9)       # time units per second
         left = f"about {(t_total - t) / rate / 3600:.1f} h to go" if rate > 0 else "no progress yet"
-        self.out(f"{self.label}: t = {t:.6g} of {t_total:.6g} ({t / t_total:.1%}), {left}")
+        log.info(f"{self.label}: t = {t:.6g} of {t_total:.6g} ({t / t_total:.1%}), {left}")
 
 
-def run_ladder(root: Path, levels=LADDER, stale: bool = False, partial: bool = False, out=print,
+def run_ladder(root: Path, levels=LADDER, stale: bool = False, partial: bool = False,
                scheduler: str | None = None) -> list:
     """The ladder's Records, run where missing (finest last: the costliest), reused where finished.
     A level interrupted earlier (by this command or by ``expansion run fv --scene reference``)
@@ -115,10 +118,10 @@ def run_ladder(root: Path, levels=LADDER, stale: bool = False, partial: bool = F
         if rec is None and partial:
             rec = api.checkpointed(folder, "fv", n, Scene.reference())
             if rec is None:
-                out(f"reference: fv n = {n} has neither finished nor a checkpoint; left out")
+                log.warning(f"reference: fv n = {n} has neither finished nor a checkpoint; left out")
                 continue
-            out(f"reference: fv n = {n} unfinished: its checkpoint's history to t/L = "
-                f"{rec.meta['t_end'] / rec.meta['L']:.4f} ({rec.meta['steps']} steps) gives the extrema it covers")
+            log.info(f"reference: fv n = {n} unfinished: its checkpoint's history to t/L = "
+                     f"{rec.meta['t_end'] / rec.meta['L']:.4f} ({rec.meta['steps']} steps) gives the extrema it covers")
             recs[n] = rec
             continue
         if rec is None and scheduler:
@@ -126,17 +129,17 @@ def run_ladder(root: Path, levels=LADDER, stale: bool = False, partial: bool = F
             continue
         if rec is None:
             resume = api.checkpoint_file(folder).exists()
-            out(f"reference: {'resuming' if resume else 'running'} fv n = {n}"
-                f"{' from its checkpoint' if resume else ''} (the largest level takes hours here)")
+            log.info(f"reference: {'resuming' if resume else 'running'} fv n = {n}"
+                     f"{' from its checkpoint' if resume else ''} (the largest level takes hours here)")
             rec = api.run("fv", n, scene=_scene(n), out=folder, resume=resume,
-                          progress=Ticker(f"reference: fv n = {n}", out))
+                          progress=Ticker(f"reference: fv n = {n}"))
         recs[n] = rec
-        out(f"reference: fv n = {n}: {rec.meta['steps']} steps, {rec.meta['wall_s']:.0f} s")
+        log.info(f"reference: fv n = {n}: {rec.meta['steps']} steps, {rec.meta['wall_s']:.0f} s")
 
     def report(row, rec):
         recs[row["n"]] = rec
-        out(f"reference: fv n = {row['n']} (on the cluster): {rec.meta['steps']} steps, {rec.meta['wall_s']:.0f} s")
-    pool.run_rows(remote, LEVELS, root, report, scheduler=scheduler, out=out)
+        log.info(f"reference: fv n = {row['n']} (on the cluster): {rec.meta['steps']} steps, {rec.meta['wall_s']:.0f} s")
+    pool.run_rows(remote, LEVELS, root, report, scheduler=scheduler)
     return [recs[n] for n in sorted(recs)]
 
 
@@ -295,24 +298,24 @@ def _clean(obj):
 
 
 def run_reference(root: str = "results", levels=LADDER, install: bool = False, stale: bool = False,
-                  partial: bool = False, out=print, scheduler: str | None = None) -> dict:
+                  partial: bool = False, scheduler: str | None = None) -> dict:
     """Run (or reuse) the ladder, build the continuum, write it (and, with ``install``, ship it);
     ``partial``: unfinished levels give what their checkpoints hold instead of being run."""
     root = Path(root)
-    recs = run_ladder(root, levels, stale=stale, partial=partial, out=out, scheduler=scheduler)
+    recs = run_ladder(root, levels, stale=stale, partial=partial, scheduler=scheduler)
     ref = build(recs)
     meta = provenance_of(ref, recs)
     paths = write(ref, meta, root / "reference")
-    out(f"reference: {paths[0]} and {paths[1]}")
+    log.info(f"reference: {paths[0]} and {paths[1]}")
     if install:
         paths = write(ref, meta, DATA)
-        out(f"reference: installed as {paths[0]} and {paths[1]}")
+        log.info(f"reference: installed as {paths[0]} and {paths[1]}")
     for key, e in ref["extrema"].items():
         if e["value"] is not None:
-            out(f"  {key} = {e['value']:.6g} +- {e['err']:.2g} ({e['err'] / abs(e['value']):.2%}), observed order "
-                f"{e['order']:.2f} (levels {', '.join(map(str, e['sizes']))})")
-    out(f"  history to t/L = {WINDOW}: observed order {ref['history_order']:.2f}, uncertainty {ref['history_err']:.3%} "
-        f"of max K/M; to t/L = {EARLY}: order {ref['early_order']:.2f}, {ref['early_err']:.3%}")
+            log.info(f"  {key} = {e['value']:.6g} +- {e['err']:.2g} ({e['err'] / abs(e['value']):.2%}), observed order "
+                     f"{e['order']:.2f} (levels {', '.join(map(str, e['sizes']))})")
+    log.info(f"  history to t/L = {WINDOW}: observed order {ref['history_order']:.2f}, uncertainty {ref['history_err']:.3%} "
+             f"of max K/M; to t/L = {EARLY}: order {ref['early_order']:.2f}, {ref['early_err']:.3%}")
     return ref
 
 

@@ -16,6 +16,7 @@ compare.
 from __future__ import annotations
 
 import json
+import logging
 import math
 import time
 from pathlib import Path
@@ -29,6 +30,8 @@ from expansion.core.text import number, plus_minus
 from expansion.core.record import atomic_write, write_csv
 from expansion.core.reference import KEYS, paper_row
 from expansion.core.scene import Scene
+
+log = logging.getLogger(__name__)
 
 PARTICLE_SIZES = (32, 64, 128, 256)
 GRID_SIZES = (12, 24, 48, 96, 192)
@@ -99,7 +102,7 @@ ROWS = pool.Rows(run=_run_row, folder=folder, read=_read_row)
 
 
 def run_table(root: str = "results", quick: bool = False, force: bool = False, jobs: int = 2, stale: bool = False,
-              out=print, extended: bool = False, paste_into: str | None = None, methods: tuple = (),
+              extended: bool = False, paste_into: str | None = None, methods: tuple = (),
               scheduler: str | None = None, mpi_ranks: int | None = None) -> list[dict]:
     """Run (or reuse) the rows, write table1.md and table1.csv; return the rows with results.
     ``scheduler``: a Dask scheduler's address (or ``local``) to run the rows on
@@ -116,7 +119,7 @@ def run_table(root: str = "results", quick: bool = False, force: bool = False, j
         done.append(row)
         tag = "reused" if reused else f"{number(meta['wall_s'], '{:.1f}')} s"
         ext = ", ".join(f"{k} {meta[k]:.4g}" if meta.get(k) is not None else f"{k} -" for k in KEYS)
-        out(f"[{len(done)}/{len(todo)}] {row['label']} n = {row['n']}: {ext}  ({tag}, {meta['status']})")
+        log.info(f"[{len(done)}/{len(todo)}] {row['label']} n = {row['n']}: {ext}  ({tag}, {meta['status']})")
 
     pending = []
     for r in todo:
@@ -126,16 +129,16 @@ def run_table(root: str = "results", quick: bool = False, force: bool = False, j
             report(r, rec.meta, True)
         else:
             pending.append(r)
-    failures = pool.run_rows(pending, ROWS, root, report, jobs=max(1, jobs), scheduler=scheduler, out=out,
+    failures = pool.run_rows(pending, ROWS, root, report, jobs=max(1, jobs), scheduler=scheduler,
                              failed=lambda row, exc: report(row, pool.failed_meta(row, exc)))
     order = {(r["label"], r["n"]): i for i, r in enumerate(todo)}
     done.sort(key=lambda r: order[(r["label"], r["n"])])
     wall = time.perf_counter() - start
     where = f"--scheduler {scheduler}" if scheduler else f"--jobs {jobs}"
     write_outputs(done, root_p, wall, quick, where=where, extended=extended)
-    out(f"wrote {root_p / 'table1.md'} and {root_p / 'table1.csv'} ({wall:.0f} s, {where})")
+    log.info(f"wrote {root_p / 'table1.md'} and {root_p / 'table1.csv'} ({wall:.0f} s, {where})")
     if paste_into is not None:
-        paste(done, Path(paste_into), out)
+        paste(done, Path(paste_into))
     pool.raise_failures(failures, len(todo))
     return done
 
@@ -357,7 +360,7 @@ def _pasteable(target: Path) -> str:
     return text
 
 
-def paste(done: list[dict], target: Path, out=print) -> Path:
+def paste(done: list[dict], target: Path) -> Path:
     """Replace the text between BEGIN and END in ``target`` (a README) by :func:`summary_lines`;
     refuses a file without both markers (nothing else of it is touched)."""
     target = Path(target)
@@ -366,5 +369,5 @@ def paste(done: list[dict], target: Path, out=print) -> Path:
     _, tail = rest.split(END, 1)
     body = "\n".join([BEGIN, _stamp("expansion table1"), "", *summary_lines(done), END])
     path = atomic_write(target, lambda f: f.write(head + body + tail))
-    out(f"pasted the results table into {target}")
+    log.info(f"pasted the results table into {target}")
     return path

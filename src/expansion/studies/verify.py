@@ -20,6 +20,7 @@ seconds. Every number on the pages is read from the runs' summaries and fields; 
 from __future__ import annotations
 
 import json
+import logging
 import math
 import time
 from pathlib import Path
@@ -35,6 +36,8 @@ from expansion.core.provenance import git, machine
 from expansion.core.record import Record, atomic_write, write_csv
 from expansion.core.scene import Scene
 from expansion.core.text import cell, number, plus_minus
+
+log = logging.getLogger(__name__)
 
 SERIES = (("SPAM", "spam", {}), ("SPAM_M", "spam_m", {}), ("Euler(0.05)", "euler", {"eta": 0.05}),
           ("Lagrange", "lagrange", {}), ("fv", "fv", {}))
@@ -85,7 +88,7 @@ ROWS = pool.Rows(run=_run_row, folder=folder, read=_read_row)
 
 
 def run_verify(root: str = "results", scene: str = "riemann", quick: bool = False, jobs: int = 2,
-               force: bool = False, stale: bool = False, out=print, methods: tuple = (),
+               force: bool = False, stale: bool = False, methods: tuple = (),
                scheduler: str | None = None) -> Path:
     """Run (or reuse) the scene's rows and write its page (module docstring); the page's path."""
     sc = scene_of(scene)
@@ -97,8 +100,8 @@ def run_verify(root: str = "results", scene: str = "riemann", quick: bool = Fals
     def report(row, meta, reused=False):
         row["meta"] = meta
         done.append(row)
-        out(f"[{len(done)}/{len(todo)}] {row['label']} n = {row['n']}: {meta['status']}, "
-            f"{'reused' if reused else number(meta.get('wall_s'), '{:.1f}') + ' s'}")
+        log.info(f"[{len(done)}/{len(todo)}] {row['label']} n = {row['n']}: {meta['status']}, "
+                 f"{'reused' if reused else number(meta.get('wall_s'), '{:.1f}') + ' s'}")
 
     pending = []
     for r in todo:
@@ -107,7 +110,7 @@ def run_verify(root: str = "results", scene: str = "riemann", quick: bool = Fals
             report(r, rec.meta, True)
         else:
             pending.append(r)
-    failures = pool.run_rows(pending, ROWS, root, report, jobs=max(1, jobs), scheduler=scheduler, out=out,
+    failures = pool.run_rows(pending, ROWS, root, report, jobs=max(1, jobs), scheduler=scheduler,
                              failed=lambda row, exc: report(row, pool.failed_meta(row, exc)))
     order = {(r["label"], r["n"]): i for i, r in enumerate(todo)}
     done.sort(key=lambda r: order[(r["label"], r["n"])])
@@ -116,7 +119,7 @@ def run_verify(root: str = "results", scene: str = "riemann", quick: bool = Fals
     command = f"expansion verify --scene {scene}" + (" --quick" if quick else "")
     writer = _riemann_page if scene == "riemann" else _free_page
     path = writer(done, root_p, root_p / "verify", command, wall, where)
-    out(f"wrote {path}")
+    log.info(f"wrote {path}")
     pool.raise_failures(failures, len(todo))
     return path
 

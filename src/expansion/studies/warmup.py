@@ -18,6 +18,7 @@ Two choices make a fresh clone's first run quicker (docs/decisions.md, "A quicke
 """
 from __future__ import annotations
 
+import logging
 import multiprocessing
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -28,6 +29,8 @@ import expansion.api as api
 from expansion.core import diagnostics, runtime
 from expansion.core.scene import Scene
 from expansion.methods.lagrange import ale
+
+log = logging.getLogger(__name__)
 
 # groups of (method, n, params) that share no compiled kernel, costliest first (a fresh clone here:
 # the particle methods and the K deposit about 22 s, Lagrange's forces 21 s, its ALE 13 s, Euler and
@@ -85,7 +88,7 @@ def groups(all_variants: bool = False) -> list[list]:
     return [list(g) + list(v) for g, v in zip(GROUPS, VARIANTS)]
 
 
-def warmup(out=print, jobs: int = 2, all_variants: bool = False) -> float:
+def warmup(jobs: int = 2, all_variants: bool = False) -> float:
     """Compile every group's cases, ``jobs`` groups at once (each in a fresh process: one, in this
     one); the seconds it took."""
     runtime.configure()
@@ -94,10 +97,10 @@ def warmup(out=print, jobs: int = 2, all_variants: bool = False) -> float:
     if jobs <= 1:
         for g in todo:
             for line in _group(g):
-                out(line)
+                log.info(line)
     else:
         with ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
             for lines in pool.map(_group, todo):
                 for line in lines:
-                    out(line)
+                    log.info(line)
     return time.perf_counter() - start

@@ -14,6 +14,7 @@ reached E, the one that came closest. From measurements, not a rule of thumb: it
 from __future__ import annotations
 
 import json
+import logging
 import math
 import os
 import time
@@ -27,6 +28,8 @@ from expansion.core.scene import Scene
 from expansion.studies.bench import riemann
 from expansion.studies.bench.sweep import (CSV_FIELDS, label_of, METRICS, cheapest, load_reference, read_csv,
                                            uncertainty)
+
+log = logging.getLogger(__name__)
 
 QUANTITY = {v: k for k, v in METRICS.items()}    # early, history -> err_hist, K_max -> err_kmax, ...
 DATA = Path(__file__).resolve().parents[2] / "core" / "data"
@@ -74,7 +77,7 @@ def local_calibration() -> dict:
     return seconds
 
 
-def ship(root: str | Path, out=print) -> Path:
+def ship(root: str | Path) -> Path:
     """Copy ``root``'s bench csvs (the sinusoid's front, and the double shock tube's if measured) into
     the package as the shipped fronts, with the machine and this machine's calibration (``expansion
     bench --ship``)."""
@@ -93,7 +96,7 @@ def ship(root: str | Path, out=print) -> Path:
         keep = [k for k in fields if k != "folder"]   # where the points lay on the measuring machine: not shipped
         write_csv(DATA / f"{shipped}.csv", [{k: r.get(k) for k in keep} for r in rows], keep)
         path = atomic_write(DATA / f"{shipped}.json", lambda f, meta=meta: f.write(json.dumps(meta, indent=2) + "\n"))
-        out(f"wrote {DATA / (shipped + '.csv')} ({len(rows)} points) and {path}")
+        log.info(f"wrote {DATA / (shipped + '.csv')} ({len(rows)} points) and {path}")
     return path
 
 

@@ -2,11 +2,12 @@
 
 ``expansion bench --part defaults`` runs :func:`particle_defaults` (the time step and the sampling
 cadence against the resolution error), ``--part cfl`` :func:`grid_defaults` (the same rule for
-Lagrange's cfl), both into results/bench/speed.json. (The pair-style, per-step cost and Euler
+Lagrange's cfl), both into results/bench/measurements.json. (The pair-style, per-step cost and Euler
 integrator measurements of docs/decisions.md were functions here until commit 788c44a.)
 """
 from __future__ import annotations
 
+import logging
 import math
 
 from expansion.core.scene import Scene
@@ -14,6 +15,8 @@ from expansion.core.diagnostics import first_extrema
 from expansion.core import reference
 from expansion.core.reference import KEYS
 import expansion.api as api
+
+log = logging.getLogger(__name__)
 
 
 def _resolution_error(method: str, n: int, ext: dict, L: float, M: float) -> dict:
@@ -27,7 +30,7 @@ def _resolution_error(method: str, n: int, ext: dict, L: float, M: float) -> dic
 
 
 def particle_defaults(sizes=(64, 128, 256), dts=(0.05, 0.1, 0.2, 0.3), cadences=(1, 2, 4), root="results",
-                      seeds=(7, 8, 9), out=print) -> list[dict]:
+                      seeds=(7, 8, 9)) -> list[dict]:
     """The particle time step and the sampling cadence, by the rule in docs/decisions.md: each extremum's
     time-step error (against dt = 0.05) and cadence error (against every sample at tau/200) at most
     a tenth of its resolution error (the dt = 0.05 run's distance from the continuum), or at most the
@@ -65,13 +68,13 @@ def particle_defaults(sizes=(64, 128, 256), dts=(0.05, 0.1, 0.2, 0.3), cadences=
                     row["worst_ratio"] = max(shift[k] / max(0.1 * res[k], floor[k]) for k in KEYS)
                     rows.append(row)
                 first = [r for r in rows if r["method"] == method and r["n"] == n and r["dt"] == dt][0]
-                out(f"defaults: {method} n = {n} dt = {dt}: {m['steps']} steps, {m['wall_s']:.1f} s, drift "
-                    f"{m['energy_drift']:.2g}; worst dt error / allowed at tau/200: {first['worst_ratio']:.3f}")
+                log.info(f"defaults: {method} n = {n} dt = {dt}: {m['steps']} steps, {m['wall_s']:.1f} s, drift "
+                         f"{m['energy_drift']:.2g}; worst dt error / allowed at tau/200: {first['worst_ratio']:.3f}")
     return rows
 
 
 def grid_defaults(method: str = "lagrange", sizes=(48, 96, 192), cfls=(0.15, 0.3, 0.45, 0.6, 0.8, 1.2),
-                  root="results", out=print) -> list[dict]:
+                  root="results") -> list[dict]:
     """A grid method's CFL number by the particle time step's rule: each extremum's shift from the
     smallest ``cfls`` run at most a tenth of that run's distance from the continuum. The grid runs
     are deterministic, so there is no chaos floor; one Table I run per size and cfl (reused like the
@@ -95,8 +98,8 @@ def grid_defaults(method: str = "lagrange", sizes=(48, 96, 192), cfls=(0.15, 0.3
             ratios = [shift[k] / (0.1 * res[k]) for k in KEYS if math.isfinite(shift[k]) and res[k] > 0]
             row["worst_ratio"] = max(ratios) if ratios and m["status"] == "ok" else math.inf
             rows.append(row)
-            out(f"defaults: {method} n = {n} cfl = {cfl}: {m['steps']} steps, {m['wall_s']:.1f} s, {m['status']}; "
-                f"worst shift / allowed: {row['worst_ratio']:.3g}")
+            log.info(f"defaults: {method} n = {n} cfl = {cfl}: {m['steps']} steps, {m['wall_s']:.1f} s, {m['status']}; "
+                     f"worst shift / allowed: {row['worst_ratio']:.3g}")
     return rows
 
 

@@ -1,71 +1,81 @@
-"""`expansion bench`: the parts in order, then BENCH.md from whatever has been measured."""
+"""`expansion bench`: what a user compares the methods with, part by part, then BENCH.md from whatever
+has been measured.
+
+One table, :data:`PARTS`: a part's name -> how it measures (the figures are stored as they come, a
+later failure keeps them) and whether ``all`` runs it. The page is rendered from the stored files
+alone (:func:`expansion.studies.bench.report.write_report`; ``--report-only`` redraws it). The
+developers' timings (a step against plain ``lmp``, the kernels, the trajectory, the cluster's
+overhead) are the timing suite's, outside the package: ``benchmarks/`` (asv), ``make benchmarks``.
+"""
 from __future__ import annotations
 
 import json
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
 from expansion.core.provenance import git, machine, versions
 from expansion.core.record import atomic_write, to_json
-from expansion.studies.bench import cluster, defaults, speed, step_parts, trajectory
+from expansion.studies.bench import defaults
 from expansion.studies.bench.report import write_report
 from expansion.studies.bench.riemann import run_riemann_front
 from expansion.studies.bench.sweep import run_sweep
-from expansion.studies.bench.throughput import run_throughput
 from expansion.studies.bench.viscosity import run_viscosity
+
+
+@dataclass(frozen=True)
+class Part:
+    """A part of the bench: ``measure(root, opts)`` runs it and stores what it found; ``in_all``:
+    whether ``--part all`` runs it; ``help``: one line for ``--help``."""
+
+    measure: Callable
+    help: str
+    in_all: bool = True
+
+
+def _defaults(root, opts):
+    rows = defaults.particle_defaults(root=root)
+    save_measurements(root, dict(defaults=rows, defaults_chosen=defaults.chosen(rows)))
+
+
+def _cfl(root, opts):
+    rows = defaults.grid_defaults(root=root)
+    save_measurements(root, dict(cfl=rows, cfl_chosen=defaults.chosen_cfl(rows)))
+
+
+PARTS = {
+    "sweep": Part(lambda root, o: run_sweep(root=root, quick=o["quick"], force=o["force"], stale=o["stale"],
+                                            rerun=o["rerun"], methods=o["methods"], scheduler=o["scheduler"]),
+                  "run time against the error from the continuum, every method and setting (the Pareto front)"),
+    "riemann": Part(lambda root, o: run_riemann_front(root=root, quick=o["quick"], force=o["force"], stale=o["stale"],
+                                                      methods=o["methods"]),
+                    "run time against the exact error (L1 of rho) on the double shock tube"),
+    "defaults": Part(_defaults, "the particle time step and K's cadence, by the dt rule"),
+    "cfl": Part(_cfl, "Lagrange's CFL number, by the same rule"),
+    "viscosity": Part(lambda root, o: run_viscosity(root), "Lagrange's viscosity settings against the continuum"),
+}
 
 
 def run_bench(root: str = "results", part: str = "all", quick: bool = False, force: bool = False,
               report_only: bool = False, stale: bool = False, rerun: tuple = (), methods: tuple = (),
-              scheduler: str | None = None, rounds: int = 3):
-    """Run the requested parts (``sweep``, ``throughput``, ``viscosity``, ``speed``, ``mdanalysis`` (the
-    last of speed's measurements alone), ``busy``, ``defaults`` (the particle time step and cadence), ``cfl`` (Lagrange's CFL number), ``step-parts`` (where SPAM's step goes, inside one process;
-    also in ``per-step``), ``trajectory`` (the dump and H5MD
-    paths against the in-situ history), ``cluster`` (Table I on
-    the process pool against Dask; not part of ``all``) or ``all``)
-    and write BENCH.md; its path. ``rounds``: the per-step measurement's alternating rounds."""
+              scheduler: str | None = None) -> Path:
+    """Run the requested part (a name of :data:`PARTS`, or ``all``: every part marked so) and write
+    BENCH.md; its path."""
     if not report_only:
-        if part in ("all", "speed"):   # each measurement saved as it finishes: a later failure keeps it
-            for key, measure in (("per_step", lambda: speed.per_step(repeat=rounds)), ("spam_vs_lmp", speed.spam_vs_lmp),
-                                 ("spam_m_vs_spam", speed.spam_m_vs_spam),
-                                 ("cold_start", speed.cold_start), ("skin", speed.skin_scan)):
-                save_speed(root, {key: measure()})
-        if part == "per-step":
-            save_speed(root, dict(per_step=speed.per_step(repeat=rounds)))
-        if part in ("all", "speed", "per-step", "step-parts"):
-            save_speed(root, dict(step_parts=step_parts.measure()))
-        if part in ("all", "speed", "mdanalysis"):
-            save_speed(root, dict(mdanalysis=speed.mdanalysis_rates()))
-        if part in ("all", "trajectory"):
-            save_speed(root, dict(trajectory=trajectory.measure()))
-        if part in ("all", "busy"):
-            save_speed(root, dict(busy=speed.busy()))
-        if part in ("all", "defaults"):
-            rows = defaults.particle_defaults(root=root)
-            save_speed(root, dict(defaults=rows, defaults_chosen=defaults.chosen(rows)))
-        if part in ("all", "cfl"):
-            rows = defaults.grid_defaults(root=root)
-            save_speed(root, dict(cfl=rows, cfl_chosen=defaults.chosen_cfl(rows)))
-        if part == "cluster":   # not in "all": it runs Table I three times over
-            save_speed(root, dict(cluster=cluster.measure(quick=quick)))
-        if part in ("all", "sweep"):
-            run_sweep(root=root, quick=quick, force=force, stale=stale, rerun=rerun, methods=methods, scheduler=scheduler)
-        if part in ("all", "riemann"):
-            run_riemann_front(root=root, quick=quick, force=force, stale=stale, methods=methods)
-        if part in ("all", "throughput"):
-            sizes = dict(particle_sizes=(32,), grid_sizes=(48,)) if quick else {}
-            run_throughput(root=root, **sizes)
-        if part in ("all", "viscosity"):
-            print(f"viscosity: {run_viscosity(root)}")
+        opts = dict(quick=quick, force=force, stale=stale, rerun=rerun, methods=methods, scheduler=scheduler)
+        for name, p in PARTS.items():
+            if part == name or (part == "all" and p.in_all):
+                p.measure(root, opts)
     return write_report(root)
 
 
-def save_speed(root, parts: dict) -> Path:
-    """Merge ``parts`` into results/bench/speed.json (with the machine and versions), each part with
-    what measured it (``measured``: the command, the commit and whether the run sources differed
+def save_measurements(root, parts: dict) -> Path:
+    """Merge ``parts`` into results/bench/measurements.json (with the machine and versions), each part
+    with what measured it (``measured``: the command, the commit and whether the run sources differed
     from it, the date)."""
-    path = Path(root) / "bench" / "speed.json"
+    path = Path(root) / "bench" / "measurements.json"
     path.parent.mkdir(parents=True, exist_ok=True)
     data = json.loads(path.read_text()) if path.exists() else {}
     stamp = dict(command=" ".join(["expansion"] + sys.argv[1:]), **git(), date=time.strftime("%Y-%m-%d %H:%M"))

@@ -1,4 +1,5 @@
-"""results/bench/BENCH.md and pareto.png from bench.csv, the continuum reference and throughput.json.
+"""results/bench/BENCH.md and pareto.png from bench.csv, riemann.csv, the continuum reference and
+measurements.json (the defaults' and the CFL's measurements).
 
 Nothing here runs a method: ``expansion bench --report-only`` redraws the
 report from the files a previous ``expansion bench`` wrote.
@@ -17,7 +18,6 @@ from expansion.core.errors import InputError
 
 from expansion.core.record import atomic_write
 from expansion.studies.bench import riemann
-from expansion.studies.bench.speed import pair_text
 from expansion.core.text import number
 from expansion.studies.bench.sweep import (EARLY, label_of, METRICS, RESOLVES, TARGETS, WINDOW, cheapest, load_reference,
                                            pareto_front, read_csv, uncertainty)
@@ -118,108 +118,24 @@ def plot(rows: list[dict], bands: dict, path: Path, metrics=("err_early", "err_h
                            "Run time against error, sinusoidal expansion (expansion bench)")
 
 
-def _rate(v):
-    return f"{v:.3g}"
-
-
-def throughput_md(tp: dict) -> list[str]:
-    md = ["## Throughput against baselines in the same run", "",
-          f"Measured in {tp['wall_s']:.0f} s, each figure the best of {tp.get('repeat', 1)} repeats (grid loops {max(1, tp.get('repeat', 1) - 1)}); LAMMPS with 2 OpenMP threads (table pair style), numba "
-          f"{tp['numba_threads']} threads, NumPy one thread; load average {tp['load1_at_end']:.2f} at the end.", "",
-          "### Particles: atom-steps per second (from t = 0, 400 steps of dt = 0.05)", "",
-          "| n | N | lmp binary | its Pair share | Python module, one run | numba 1 thread | numba 2 threads "
-          "| SPAM run | SPAM_M run | SPAM_M fix share | lmp / SPAM | best / SPAM | best / SPAM_M |",
-          "|---" * 13 + "|"]
-    for r in tp["particles"]:
-        md.append(f"| {r['n']} | {r['N']} | {_rate(r['lmp_atom_steps_per_s'])} | {r['lmp_pair_share']:.0%} | "
-                  f"{_rate(r['library_atom_steps_per_s'])} | {_rate(r['numba_1thread_atom_steps_per_s'])} | "
-                  f"{_rate(r['numba_2threads_atom_steps_per_s'])} | {_rate(r['spam_atom_steps_per_s'])} | "
-                  f"{_rate(r['spam_m_atom_steps_per_s'])} | {r['spam_m_fix_share']:.0%} | {r['spam_vs_lmp']:.2f} | "
-                  f"{r['spam_vs_best']:.2f} ({r['best_baseline']}) | {r['spam_m_vs_best']:.2f} |")
-    md += ["", "SPAM_M's time inside the fix per step (ms):", "",
-           "| n | " + " | ".join(tp["particles"][0]["spam_m_split"]) + " | whole step |",
-           "|---" * (len(tp["particles"][0]["spam_m_split"]) + 2) + "|"]
-    for r in tp["particles"]:
-        k = r["steps"]
-        md.append(f"| {r['n']} | " + " | ".join(f"{1e3 * v / k:.2f}" for v in r["spam_m_split"].values())
-                  + f" | {1e3 * r['spam_m_loop_s'] / k:.2f} |")
-    md += ["", "### Grids: cell-steps per second (a quarter tau of the Table I problem)", "",
-           "Whole loop with the compiled kernels (the default) and with their NumPy forms; the kernels alone "
-           "(evaluations x the time of one call) are the baseline.", "",
-           "| method | n | steps | evaluations | NumPy loop | compiled loop | kernels alone | compiled / NumPy "
-           "| kernels' share | loop / kernels | one evaluation, NumPy / compiled ms |", "|---" * 11 + "|"]
-    for r in tp["grids"]:
-        md.append(f"| {r['method']} | {r['n']} | {r['steps']} | {r['evaluations']} | {_rate(r['numpy_cell_steps_per_s'])} | "
-                  f"{_rate(r['cell_steps_per_s'])} | {_rate(r['kernel_cell_steps_per_s'])} | "
-                  f"{r['speedup_vs_numpy']:.1f}x | {r['kernel_share']:.0%} | {r['ratio']:.2f} | "
-                  f"{r['numpy_eval_ms']:.3g} / {r['eval_ms']:.3g} |")
-    if tp.get("fv"):
-        md += ["", "### fv (pyro-hydro) against Euler(0.05), the same n, the same run", "",
-               "Whole loop to a quarter tau of the Table I scene. Cell-steps per second compare the work per "
-               "step; each method takes its own steps (fv's CFL 0.8, Euler's RK4 limit with RKL2 for the "
-               "viscous terms, both shortened to land on the sample times), so the wall time per unit of "
-               "simulated time is the cost a run sees.", "",
-               "| n | fv steps | fv cell-steps/s | with pyro's own tracing | Euler steps | Euler cell-steps/s | "
-               "fv / Euler, cell-steps/s | fv / Euler, wall per unit time | compiled tracing speed-up |",
-               "|---" * 9 + "|"]
-        md += [f"| {r['n']} | {r['fv_steps']} | {_rate(r['fv_cell_steps_per_s'])} | {_rate(r['fv_pyro_cell_steps_per_s'])} | "
-               f"{r['euler_steps']} | {_rate(r['euler_cell_steps_per_s'])} | {r['fv_over_euler_rate']:.2f} | "
-               f"{r['fv_over_euler_time']:.2f} | {r['tracing_speedup']:.1f}x |" for r in tp["fv"]]
-    md += ["", "### More than 2x from the best baseline", ""] + gaps(tp)
-    md += ["", "### Where the time goes (cProfile, own time; the largest grid, the largest particle size)", ""]
-    for name, rows in tp["profiles"].items():
-        md += [f"{name}:", "", "| function | calls | own s | share |", "|---|---|---|---|"]
-        md += [f"| `{r['function']}` | {r['calls']} | {r['own_s']:.3f} | {r['share']:.0%} |" for r in rows]
-        md.append("")
-    return md
-
-
-def gaps(tp: dict) -> list[str]:
-    """One line per case where the project is more than 2x from its best baseline: where the time goes."""
-    out = []
-    for r in tp["particles"]:
-        k = r["steps"]
-        split = r["spam_m_split"]
-        if r["spam_vs_best"] > 2:
-            out.append(f"- SPAM at n = {r['n']}: {r['spam_vs_best']:.1f}x from {r['best_baseline']}. The Python "
-                       f"module alone runs at {r['library_atom_steps_per_s'] / r['lmp_atom_steps_per_s']:.2f} of lmp's "
-                       "rate, so the gap is the samples (the hydrodynamic K every tau/200); fewer samples close it.")
-        if r["spam_m_vs_best"] > 2:
-            out.append(
-                f"- SPAM_M at n = {r['n']}: {r['spam_m_vs_best']:.1f}x from {r['best_baseline']}. "
-                f"{r['spam_m_fix_share']:.0%} of its step is the Python fix: per step {1e3 * split['density'] / k:.2f} ms "
-                f"density pass, {1e3 * split['rates'] / k:.2f} ms rates pass (forces, viscosity, XSPH, de/dt), "
-                f"{1e3 * split['moves'] / k:.2f} ms moving arrays between LAMMPS and NumPy, {1e3 * split['list'] / k:.2f} ms "
-                "neighbour lists. It does two pair passes where SPAM does one, each with more arithmetic per pair, "
-                "so about 2x is inherent; the rest would close by doing the passes in C++ inside LAMMPS (a pair style "
-                "with Monaghan's viscosity and an XSPH fix, which the SPH package does not have) or by fusing the two "
-                "passes over a cell-sorted particle order in the numba code.")
-    for r in tp["grids"]:
-        if r["ratio"] > 2:
-            out.append(f"- {r['method']} at n = {r['n']}: its loop takes {r['ratio']:.1f}x the kernels alone; the "
-                       "rest is NumPy work between kernel calls (see the profile below).")
-    return out or ["None: every figure is within 2x of its best baseline."]
-
-
 def write_report(root="results") -> Path:
     """BENCH.md (and pareto.png) from whatever parts have been measured; an error if none has."""
     bench = Path(root) / "bench"
-    csv_path, tp_path, sp_path = bench / "bench.csv", bench / "throughput.json", bench / "speed.json"
+    csv_path, sp_path = bench / "bench.csv", bench / "measurements.json"
     visc = bench / "VISCOSITY.md"
-    if not any(p.exists() for p in (csv_path, tp_path, sp_path, visc, bench / "riemann.csv")):
+    if not any(p.exists() for p in (csv_path, sp_path, visc, bench / "riemann.csv")):
         raise InputError(f"{csv_path} is missing: run `expansion bench` first")
-    md = ["# Benchmarks: run time against error, and throughput", ""]
+    md = ["# Run time against error", ""]
     md += sweep_md(bench, csv_path) if csv_path.exists() else ["Sweep: not run yet (`expansion bench --part sweep`).", ""]
     if (bench / "riemann.csv").exists():
         md += riemann.front_md(riemann.read_rows(bench / "riemann.csv"))
-    speed = json.loads(sp_path.read_text()) if sp_path.exists() else {}
-    if "defaults" in speed:
-        md += defaults_md(speed)
-    if "cfl" in speed:
-        md += cfl_md(speed)
-    md += throughput_md(json.loads(tp_path.read_text())) if tp_path.exists() else \
-        ["Throughput: not measured yet (`expansion bench --part throughput`).", ""]
-    md += speed_md(speed)
+    measured_parts = json.loads(sp_path.read_text()) if sp_path.exists() else {}
+    if "defaults" in measured_parts:
+        md += defaults_md(measured_parts)
+    if "cfl" in measured_parts:
+        md += cfl_md(measured_parts)
+    md += ["", "The developers' timings (a step against plain `lmp`, the kernels, the trajectory, the cluster) are "
+           "the timing suite's, outside the package: `benchmarks/`, `make benchmarks`, docs/performance.md.", ""]
     if visc.exists():
         md += ["", "Lagrange's viscosity settings: [VISCOSITY.md](VISCOSITY.md)."]
     atomic_write(bench / "BENCH.md", lambda f: f.write("\n".join(md) + "\n"))
@@ -268,139 +184,12 @@ def cfl_md(speed: dict) -> list[str]:
 
 
 def measured(speed: dict, key: str) -> str:
-    """What measured a part of speed.json: its command, commit and date (blank line if unknown)."""
+    """What measured a part of measurements.json: its command, commit and date (blank line if unknown)."""
     m = (speed.get("measured") or {}).get(key)
     if not m:
-        return "Measured before speed.json recorded its commits."
+        return "Measured before measurements.json recorded its commits."
     dirty = " with uncommitted changes" if m.get("dirty") else ""
     return f"Measured by `{m.get('command')}` at commit {m.get('commit')}{dirty}, {m.get('date')}."
-
-
-def step_parts_md(speed: dict) -> list[str]:
-    """The in-process decomposition of SPAM's step (``--part step-parts``)."""
-    rows = speed["step_parts"]
-    md = ["## Where SPAM's step goes, inside one process", "", measured(speed, "step_parts"),
-          "One process per wait policy holds a LAMMPS session per side on the same lattice and runs them in turn, "
-          f"{rows[0]['rounds']} rounds; each side adds one thing to the one before, and each cell is its rate against "
-          "LAMMPS alone in the same round: median (quartiles). *LAMMPS alone*: the deck as plain lmp runs it. "
-          "*Hook*: the in-run hook at every sample step, doing nothing. *Energy*: the pair style's energy tally on the "
-          "sample steps, read there. *Samples*: SPAM's samples without K. *K*: K at every k-th sample, the Table I "
-          "scene's samples (without the extra ones around K's turns).", "",
-          "| n | idle OpenMP threads | steps a run | LAMMPS alone ms/step | + hook | + energy | + samples | + K (the scene) "
-          "| K evaluated |", "|---" * 9 + "|"]
-
-    def cell(v):
-        return f"{v['rate_over_lammps']:.3f} ({v['rate_quartiles'][0]:.3f}-{v['rate_quartiles'][1]:.3f})"
-
-    for r in rows:
-        s_ = r["sides"]
-        md.append(f"| {r['n']} | {r['policy']} | {r['steps_per_run']} | {s_['lammps']['ms_per_step']:.2f} | "
-                  + " | ".join(cell(s_[k]) for k in ("hook", "energy", "samples", "scene"))
-                  + f" | every {r['k_every']} samples of {r['sample_every_steps']} steps |")
-    return md + [""]
-
-
-def speed_md(speed: dict) -> list[str]:
-    """Whole-process speed (``--part speed``) and the busy-machine table (``--part busy``)."""
-    md = []
-    if "per_step" in speed:
-        spin, rounds = speed["per_step"][0].get("spin_count"), speed["per_step"][0].get("rounds")
-        md += ["## Per step, start-up excluded", "", measured(speed, "per_step"),
-               "Each side a whole process at two run lengths; a step is the difference over the steps between them; "
-               f"a ratio per alternating round{f' ({rounds} rounds)' if rounds else ''}: median (range).", "",
-               "Three sides say where SPAM's gap to lmp comes from. *Without K samples*: the same run for a scene of "
-               "the energy alone (the guard's energy, and the pair style's energy tally at every sample step, stay). "
-               "*lmp, energy tallied*: plain lmp with its thermo output at SPAM's sample steps, where the pair style "
-               "tallies the energy, as SPAM's run must at every sample: the best rate a run that records the energy "
-               "there can reach. *Threads spinning*: SPAM with LAMMPS's idle OpenMP threads spinning "
-               f"(GOMP_SPINCOUNT{'=' + str(spin) if spin else ''}) before they sleep, instead of sleeping at once "
-               "(the package's default, chosen for a busy machine: docs/decisions.md, Threads).", "",
-               "| n | steps | lmp ms/step | SPAM ms/step | SPAM_M ms/step | SPAM / lmp rate | SPAM without K samples / lmp "
-               "rate | lmp, energy tallied / lmp rate | SPAM, threads spinning / lmp rate | SPAM_M / SPAM | "
-               "whole process lmp / SPAM | imports s | numba s | set-up s | K samples s |",
-               "|---" * 15 + "|"]
-
-        def ratio(r, key, range_key):
-            return f"{r[key]:.2f} ({r[range_key][0]:.2f}-{r[range_key][1]:.2f})" if key in r else "-"
-
-        for r in speed["per_step"]:
-            s_ = r["startup"]
-            md.append(f"| {r['n']} | {r['steps']} | {r['step_ms']['lmp']:.2f} | {r['step_ms']['spam']:.2f} | "
-                      f"{r['step_ms']['spam_m']:.2f} | {ratio(r, 'spam_rate_over_lmp', 'spam_rate_range')} | "
-                      f"{ratio(r, 'spam_no_k_rate_over_lmp', 'spam_no_k_rate_range')} | "
-                      f"{ratio(r, 'lmp_tally_rate_over_lmp', 'lmp_tally_rate_range')} | "
-                      f"{ratio(r, 'spam_spin_rate_over_lmp', 'spam_spin_rate_range')} | "
-                      f"{ratio(r, 'spam_m_over_spam', 'spam_m_range')} | {r['whole_process_lmp_over_spam']:.2f} | "
-                      f"{s_['imports_s']:.2f} | {s_['numba_s']:.2f} | {s_['run_s'] - s_['loop_s']:.2f} | "
-                      f"{s_['sample_s']:.2f} |")
-        md.append("")
-    if "step_parts" in speed:
-        md += step_parts_md(speed)
-    if "spam_vs_lmp" in speed:
-        md += ["## SPAM against plain lmp, whole process", "",
-               "| n | steps | lmp s | expansion run spam s | lmp atom-steps/s | ours | ours / lmp | pairs: median (range) |",
-               "|---" * 8 + "|"]
-        md += [f"| {r['n']} | {r['steps']} | {r['lmp_s']:.2f} | {r['expansion_s']:.2f} | {r['lmp_atom_steps_per_s']:.3g} | "
-               f"{r['expansion_atom_steps_per_s']:.3g} | {r['ratio']:.2f} | {pair_text(r)} |" for r in speed["spam_vs_lmp"]]
-        md.append("")
-    if "spam_m_vs_spam" in speed:
-        md += ["## SPAM_M against SPAM, whole process, warm, the same dt", "",
-               "| n | dt | steps | SPAM s | SPAM_M s | SPAM ms/step | SPAM_M ms/step | SPAM_M / SPAM | pairs: median (range) |",
-               "|---" * 9 + "|"]
-        md += [f"| {r['n']} | {r['dt']} | {r['steps']} | {r['spam_s']:.2f} | {r['spam_m_s']:.2f} | "
-               f"{r['spam_ms_per_step']:.2f} | {r['spam_m_ms_per_step']:.2f} | {r['ratio']:.2f} | {pair_text(r)} |"
-               for r in speed["spam_m_vs_spam"] if "steps" in r]
-        md.append("")
-    if "cold_start" in speed:
-        md += ["## A cold start (numba's cache empty) against a warm one", "",
-               "| method | n | t_end | cold s | warm s | compilation |", "|---" * 6 + "|"]
-        md += [f"| {r['method']} | {r['n']} | {r['t_end']:.4g} | {r['cold_s']:.2f} | {r['warm_s']:.2f} | "
-               f"{r['compile_s']:.2f} s |" for r in speed["cold_start"]]
-        md.append("")
-    if "skin" in speed:
-        md += ["## The neighbour skin", "", "| n | dt | skin | SPAM (lmp) s | SPAM_M s |", "|---" * 5 + "|"]
-        md += [f"| {r['n']} | {r['dt']} | {r['skin']} | {r['spam_lmp_s']:.2f} | {r['spam_m_s']:.2f} |"
-               for r in speed["skin"]]
-        md.append("")
-    if "mdanalysis" in speed:
-        md += ["## The MDAnalysis path", "", "| N | workers | frames | wall s | frames/s |", "|---" * 5 + "|"]
-        md += [f"| {r['N']} | {r['workers']} | {r['frames']} | {r['wall_s']:.1f} | {r['frames_per_s']:.2f} |"
-               for r in speed["mdanalysis"]]
-        md.append("")
-    if "trajectory" in speed:
-        md += ["## The trajectory path: run with a trajectory, then ke_history", "", measured(speed, "trajectory"),
-               "A frame every 1.2 time units; ke_history in-process; bare: MDAnalysis reading the same frames' "
-               "positions, velocities and double columns; pipeline: the run plus `analysis/ke_history.py` as a process.", "",
-               "| N | t_end | format | frames | run s (in-situ s) | ke_history s/frame | bare s/frame | ratio | kB/frame | "
-               "read MB/s | pipeline s | / in-situ |", "|---" * 12 + "|"]
-        md += [f"| {r['N']} | {r['t_end']:g} | {r['format']} | {r['frames']} | {r['run_s']:.1f} ({r['insitu_s']:.1f}) | "
-               f"{r['ke_history_s_per_frame']:.3f} | {r['bare_s_per_frame']:.3f} | {r['over_bare']:.2f} | "
-               f"{r['bytes_per_frame'] / 1e3:.0f} | {r['read_bytes_per_s'] / 1e6:.0f} | {r['pipeline_s']:.1f} | "
-               f"{r['pipeline_over_insitu']:.2f} |" for r in speed["trajectory"]]
-        md.append("")
-    if "cluster" in speed:
-        c = speed["cluster"]
-        md += [f"## Table I's sweep on a process pool and on Dask ({c['table']} table, {c['rows']} rows)", "",
-               measured(speed, "cluster"),
-               f"Each way {c['repeat']} time(s) in turn, each from nothing; ratio: median against the process pool's.", "",
-               "| way | wall s | median s | ratio | rows identical to the process pool's |", "|---" * 5 + "|"]
-        md += [f"| {w['way']} | {', '.join(f'{v:.1f}' for v in w['walls'])} | {w['median_s']:.1f} | {w['ratio']:.2f} | "
-               f"{'yes' if w['rows_identical'] else 'NO'} |" for w in c["ways"]]
-        md.append("")
-    if "busy" in speed:
-        md += ["## A busy machine", "", "Median of three whole-process runs at n = 64, alone and beside a busy loop.", "",
-               "| method | threads | OMP_WAIT_POLICY | numba layer | alone s | beside a busy loop s | slowdown |",
-               "|---" * 7 + "|"]
-        rows = speed["busy"]
-        for r in rows:
-            if r["competing_process"]:
-                continue
-            twin = next(b for b in rows if b["competing_process"] and all(b[k] == r[k] for k in
-                        ("method", "threads", "wait_policy", "threading_layer")))
-            md.append(f"| {r['method']} | {r['threads']} | {r['wait_policy']} | {r['threading_layer']} | {r['median_s']:.2f} | "
-                      f"{twin['median_s']:.2f} | {twin['median_s'] / r['median_s']:.2f}x |")
-        md.append("")
-    return md
 
 
 def sweep_md(bench: Path, csv_path: Path) -> list[str]:

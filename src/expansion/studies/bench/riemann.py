@@ -11,6 +11,7 @@ holds the points, :func:`pareto_front` (the sweep's) gives the front, and ``expa
 from __future__ import annotations
 
 import csv
+import logging
 import math
 import time
 from pathlib import Path
@@ -20,6 +21,8 @@ from expansion.core import pool
 from expansion.core.record import write_csv
 from expansion.core.scene import Scene
 from expansion.studies.bench.sweep import cheapest, label_of, pareto_front
+
+log = logging.getLogger(__name__)
 
 METRICS = ("L1_rho", "L1_u", "L1_P", "K_end")
 SIZES = {"grid": (32, 64, 128, 256), "particles": (32, 64, 128)}
@@ -71,7 +74,7 @@ def row(pt: dict, meta: dict, reused: bool, root: Path) -> dict:
 
 
 def run_riemann_front(root: str = "results", quick: bool = False, force: bool = False, stale: bool = False,
-                      methods: tuple = (), out=print) -> list[dict]:
+                      methods: tuple = ()) -> list[dict]:
     """Run (or reuse) the points one at a time; write results/bench/riemann.csv; return its rows."""
     root = Path(root)
     pts = points(quick, methods)
@@ -80,8 +83,8 @@ def run_riemann_front(root: str = "results", quick: bool = False, force: bool = 
 
     def report(pt, rec, reused=False):
         r = done[id(pt)] = row(pt, rec.meta, reused, root)
-        out(f"[{len(done)}/{len(pts)}] {pt['method']} {pt['setting']} n = {pt['n']}: L1_rho {r['L1_rho']:.3g}, "
-            f"{r['wall_s']:.2f} s{' (reused)' if reused else ''}")
+        log.info(f"[{len(done)}/{len(pts)}] {pt['method']} {pt['setting']} n = {pt['n']}: L1_rho {r['L1_rho']:.3g}, "
+                 f"{r['wall_s']:.2f} s{' (reused)' if reused else ''}")
 
     pending = []
     for pt in pts:
@@ -95,11 +98,11 @@ def run_riemann_front(root: str = "results", quick: bool = False, force: bool = 
         done[id(pt)] = dict({k: None for k in CSV_FIELDS}, **{k: math.nan for k in METRICS}, method=pt["method"],
                             setting=pt["setting"], n=pt["n"], wall_s=math.nan, status="failed")
 
-    failures = pool.run_rows(pending, POINTS, root, report, jobs=1, out=out, failed=fail, ordered=True)
+    failures = pool.run_rows(pending, POINTS, root, report, jobs=1, failed=fail, ordered=True)
     rows = [done[id(pt)] for pt in pts]
     (root / "bench").mkdir(parents=True, exist_ok=True)
     write_csv(root / "bench" / "riemann.csv", rows, CSV_FIELDS)
-    out(f"riemann front: {len(rows)} points in {time.perf_counter() - start:.0f} s -> {root / 'bench' / 'riemann.csv'}")
+    log.info(f"riemann front: {len(rows)} points in {time.perf_counter() - start:.0f} s -> {root / 'bench' / 'riemann.csv'}")
     pool.raise_failures(failures, len(pts))
     return rows
 

@@ -29,6 +29,7 @@ point's summary records the machine, versions, threads and the load average when
 from __future__ import annotations
 
 import csv
+import logging
 import math
 import os
 import time
@@ -44,6 +45,8 @@ from expansion.core.reference import EARLY, FIT_DEGREE, FIT_WINDOW, WINDOW
 from expansion.core.errors import InputError
 from expansion.core.record import write_csv
 from expansion.core.scene import Scene
+
+log = logging.getLogger(__name__)
 
 END = 0.95               # the bench runs to t = END L (the minimum's fit window needs it)
 TARGETS = (0.05, 0.03, 0.02, 0.01, 0.005)
@@ -206,7 +209,7 @@ def _row(pt: dict, rec, reused: bool, ref: dict, root: Path) -> dict:
 
 def run_sweep(root: str | os.PathLike = "results", quick: bool = False, force: bool = False,
               reference_data: dict | None = None, points: list[dict] | None = None, stale: bool = False,
-              rerun: tuple = (), out=print, methods: tuple = (), scheduler: str | None = None) -> tuple[list[dict], dict]:
+              rerun: tuple = (), methods: tuple = (), scheduler: str | None = None) -> tuple[list[dict], dict]:
     """Run (or reuse) the sweep; write bench.csv; return (rows, reference). Every row's errors are
     computed here, against the reference of now, reused runs included; ``stale``: reuse finished points of other code too (each row names the commit that ran it);
     ``rerun``: methods whose points run again (``force`` for them alone); ``scheduler``: run the
@@ -217,9 +220,9 @@ def run_sweep(root: str | os.PathLike = "results", quick: bool = False, force: b
         raise InputError(f"unknown method(s) to rerun: {', '.join(sorted(unknown))}; choose from {', '.join(api.methods())}")
     root = Path(root)
     ref = reference_data if reference_data is not None else load_reference()
-    out(f"reference: the continuum from fv levels {ref['levels']}; its uncertainty: history "
-        f"{ref['history_err']:.3%} of max K/M, K_max/M {uncertainty(ref, 'err_kmax'):.3%}, "
-        f"t_max/L {uncertainty(ref, 'err_tmax'):.3%}")
+    log.info(f"reference: the continuum from fv levels {ref['levels']}; its uncertainty: history "
+             f"{ref['history_err']:.3%} of max K/M, K_max/M {uncertainty(ref, 'err_kmax'):.3%}, "
+             f"t_max/L {uncertainty(ref, 'err_tmax'):.3%}")
     for name in methods:
         api.get(name)                  # an unknown or broken method: one line, before any run
     pts = [dict(pt, layout=api.layout(pt["method"]), weight=api.weight(pt["method"])) for pt in
@@ -229,9 +232,9 @@ def run_sweep(root: str | os.PathLike = "results", quick: bool = False, force: b
 
     def report(pt, rec, reused=False):
         row = done[id(pt)] = _row(pt, rec, reused, ref, root)
-        out(f"[{len(done)}/{len(pts)}] {label_of(pt['method'])} {pt['setting']} n = {pt['n']}: "
-            f"history {row['err_hist']:.2%}, K_max {row['err_kmax']:.2%}, t_max {row['err_tmax']:.2%}, "
-            f"{row['wall_s']:.1f} s{' (reused)' if reused else ''}")
+        log.info(f"[{len(done)}/{len(pts)}] {label_of(pt['method'])} {pt['setting']} n = {pt['n']}: "
+                 f"history {row['err_hist']:.2%}, K_max {row['err_kmax']:.2%}, t_max {row['err_tmax']:.2%}, "
+                 f"{row['wall_s']:.1f} s{' (reused)' if reused else ''}")
 
     pending = []
     for pt in pts:
@@ -247,13 +250,13 @@ def run_sweep(root: str | os.PathLike = "results", quick: bool = False, force: b
                             folder=str(point_folder(root, pt)))
 
     # here: one at a time, in order, each timed alone
-    failures = pool.run_rows(pending, POINTS, root, report, jobs=1, scheduler=scheduler, out=out, failed=fail,
+    failures = pool.run_rows(pending, POINTS, root, report, jobs=1, scheduler=scheduler, failed=fail,
                              ordered=True)
     rows = [done[id(pt)] for pt in pts]
     bench = root / "bench"
     bench.mkdir(parents=True, exist_ok=True)
     write_csv(bench / "bench.csv", rows, CSV_FIELDS)
-    out(f"sweep: {len(rows)} points in {time.perf_counter() - start:.0f} s -> {bench / 'bench.csv'}")
+    log.info(f"sweep: {len(rows)} points in {time.perf_counter() - start:.0f} s -> {bench / 'bench.csv'}")
     pool.raise_failures(failures, len(pts))
     return rows, ref
 

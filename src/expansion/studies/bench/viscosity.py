@@ -9,6 +9,7 @@ own folder (``results/table1/lagrange-...``), reused when finished with the same
 """
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 
 import numpy as np
@@ -18,6 +19,8 @@ from expansion.core import reference
 from expansion.core.record import atomic_write, write_csv
 from expansion.core.scene import Scene
 from expansion.core.text import number
+
+log = logging.getLogger(__name__)
 
 SIZES = (12, 24, 48, 96, 192)
 SETTINGS = [("edge, limiter", dict(viscosity="edge", limiter="christensen")),
@@ -32,7 +35,7 @@ def _at(rec, t: float, col: str) -> float | None:
     return float(np.interp(t, rec.t, rec[col]))
 
 
-def measure(root: Path, sizes=SIZES, settings=SETTINGS, out=print) -> list[dict]:
+def measure(root: Path, sizes=SIZES, settings=SETTINGS) -> list[dict]:
     """Run (or reuse) every setting at every size; one row each."""
     ext = reference.continuum_extrema()
     K_inf = ext["K_max_M"]["value"] if ext is not None else None
@@ -54,9 +57,9 @@ def measure(root: Path, sizes=SIZES, settings=SETTINGS, out=print) -> list[dict]
                        inverted_max=m.get("inverted_max"), aspect_max=m.get("aspect_max"), wall_s=m["wall_s"],
                        message=m.get("message", ""))
             rows.append(row)
-            out(f"{label:18s} n = {n:3d}: K_max/M {number(k)}, error {number(row['err_K_max'], '{:+.2%}')}, "
-                f"W_q(t_max)/M {number(row['W_q_tmax_M'])}, inverted {row['inverted_max']}, aspect {number(row['aspect_max'])}, "
-                f"{row['wall_s']:.1f} s, {m['status']}")
+            log.info(f"{label:18s} n = {n:3d}: K_max/M {number(k)}, error {number(row['err_K_max'], '{:+.2%}')}, "
+                     f"W_q(t_max)/M {number(row['W_q_tmax_M'])}, inverted {row['inverted_max']}, aspect {number(row['aspect_max'])}, "
+                     f"{row['wall_s']:.1f} s, {m['status']}")
     return rows
 
 
@@ -78,5 +81,5 @@ def write(rows: list[dict], root: Path) -> Path:
     return atomic_write(bench / "VISCOSITY.md", lambda f: f.write("\n".join(md) + "\n"))
 
 
-def run_viscosity(root: str = "results", out=print) -> Path:
-    return write(measure(Path(root), out=out), root)
+def run_viscosity(root: str = "results") -> Path:
+    return write(measure(Path(root)), root)

@@ -1,9 +1,7 @@
-"""The throughput baselines do the project's arithmetic (else their speed says nothing)."""
+"""The compiled kernels do their NumPy definitions' arithmetic (else their speed says nothing)."""
 import numpy as np
 import pytest
 
-from expansion.core import kernels
-from expansion.studies.bench import baselines
 from expansion.methods.euler import solver as euler
 from expansion.methods.lagrange import solver as lagrange
 from expansion.methods.lagrange.reference import NumpyLagrange
@@ -11,50 +9,6 @@ from expansion.core import mesh as lagrange_mesh
 from expansion.methods.euler import kernels as euler_kernels
 from expansion.methods.lagrange import kernels as lagrange_kernels
 from expansion.core.problem import Problem
-
-
-def _direct_forces(x, L, h):
-    d = x[:, None, :] - x[None, :, :]
-    d -= L * np.rint(d / L)
-    r = np.sqrt(np.sum(d * d, axis=-1))
-    np.fill_diagonal(r, 1.0)
-    g = -kernels.lucy_dwdr(r, h) / r
-    np.fill_diagonal(g, 0.0)
-    return np.sum(g[..., None] * d, axis=1), int(np.count_nonzero(np.triu(r < h, 1)))
-
-
-@pytest.mark.parametrize("n", [12, 20])
-def test_lucy_cell_list_forces_equal_the_direct_sum(n):
-    problem = Problem(n, jitter=0.3, seed=2)
-    x, L = problem.lattice()
-    ref, pairs = _direct_forces(x, L, problem.h)
-    f = np.zeros_like(x)
-    assert baselines.lucy_forces(x, L, problem.h, f) == pairs
-    assert np.max(np.abs(f - ref)) < 1e-12 * np.max(np.abs(ref))
-    g = np.zeros_like(x)
-    baselines.lucy_forces_parallel(x, L, problem.h, g)
-    assert np.max(np.abs(g - ref)) < 1e-12 * np.max(np.abs(ref))
-
-
-def test_lucy_baseline_refuses_a_box_its_half_stencil_cannot_cover():
-    x, L = Problem(8).lattice()          # L = 15.2 < 3 h
-    with pytest.raises(ValueError, match="3 h"):
-        baselines.lucy_md(x, np.zeros_like(x), L, 6.0, 0.05, 1)
-
-
-def test_lucy_md_conserves_energy_and_momentum():
-    problem = Problem(16)
-    x0, L = problem.lattice()
-    x, v = baselines.lucy_md(x0, np.zeros_like(x0), L, problem.h, 0.05, 200)
-    def energy(x, v):
-        d = x[:, None, :] - x[None, :, :]
-        d -= L * np.rint(d / L)
-        r = np.sqrt(np.sum(d * d, axis=-1))
-        return 0.5 * np.sum(v * v) + 0.5 * (np.sum(kernels.lucy_w(r, problem.h)) - len(x) * kernels.lucy_w(0.0, problem.h))
-    E0, E1 = energy(x0, np.zeros_like(x0)), energy(x, v)
-    assert 0.5 * np.sum(v * v) > 1e-3 * abs(E0)        # the lattice has started to move
-    assert abs(E1 - E0) < 1e-5 * abs(E0)
-    assert np.max(np.abs(v.sum(axis=0))) < 1e-10
 
 
 def _euler_state(n=16, steps=10):
