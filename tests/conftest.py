@@ -52,3 +52,18 @@ def said(caplog):
     import logging
     caplog.set_level(logging.INFO, logger="expansion")
     return lambda: [r.getMessage() for r in caplog.records if r.name.startswith("expansion")]
+
+
+@pytest.fixture
+def figures(monkeypatch):
+    """The figures the package saves, caught on their way to ``plotting.save_png``: a list of
+    matplotlib Figures (their axes, lines and collections are what was drawn)."""
+    from expansion import plotting
+    caught = []
+    real = plotting.save_png
+
+    def catch(fig, path):
+        caught.append(fig)
+        return real(fig, path)
+    monkeypatch.setattr(plotting, "save_png", catch)
+    return caught

@@ -96,7 +96,7 @@ def _sampler(side: str, session, obs, k_every: int, count: dict):
             session.internal_energy()
             return False
         coarse = side == "scene" and count["samples"] % k_every == 0
-        values, _E, _held = obs.sample(hold=not coarse)
+        values, _E, _held = obs.observe(hold=not coarse)
         count["k"] += "K" in values
         return False
     return on_step

@@ -28,6 +28,7 @@ import numpy as np
 from expansion import writer
 from expansion.core import folders, provenance, runtime
 from expansion.core import params as options
+from expansion.core import checkpoint as checkpoint_mod
 from expansion.core.checkpoint import Checkpoint
 from expansion.core.errors import ExpansionWarning, InputError
 from expansion.core.problem import Problem
@@ -46,8 +47,7 @@ def dump_file(scene: Scene) -> str | None:
 
 def checkpoint_file(out: str | os.PathLike) -> Path:
     """The checkpoint of the run whose results folder is ``out``: ``.<name>.checkpoint.npz`` beside it."""
-    out = Path(out)
-    return out.parent / f".{out.name}.checkpoint.npz"
+    return checkpoint_mod.beside(out)
 
 
 def default_out(method: str, n: int, scene: Scene, root: str | os.PathLike = "results", problem: dict | None = None,
@@ -85,10 +85,12 @@ class Plan:
     shown: str | None         # ``out`` as the user wrote it, for messages
     resume: bool
     writer: bool              # this process writes (rank 0 under mpirun)
+    checkpoint_key: dict      # what a checkpoint must match to be continued (method, n, parameters, scene)
+    checkpoint_path: Path | None   # beside ``out``; None: an unsaved run's, in its working folder
 
-    def checkpoint_path(self, workdir: Path) -> Path:
-        """Beside the results folder; an unsaved run keeps its checkpoints in its working folder."""
-        return checkpoint_file(self.out) if self.out is not None else workdir / ".run.checkpoint.npz"
+    def checkpoint_in(self, workdir: Path) -> Path:
+        """Where this run's checkpoint is, given the working folder of an unsaved run."""
+        return self.checkpoint_path if self.checkpoint_path is not None else workdir / checkpoint_mod.UNSAVED
 
 
 def plan(method: str, n: int, scene: Scene | None = None, out: str | os.PathLike | None = None,
@@ -118,10 +120,12 @@ def plan(method: str, n: int, scene: Scene | None = None, out: str | os.PathLike
         target = Path(shown).absolute()
         if writer:
             folders.check_out(target, shown, dump=dump_file(scene))
-        if resume and not checkpoint_file(target).exists():
-            raise InputError(f"--resume: no checkpoint at {checkpoint_file(target)} (the run had no "
-                             "--checkpoint-every, or it finished); run without --resume to start from t = 0")
-    return Plan(m, p, prob, scene, target, shown, resume, writer)
+    ck_path = checkpoint_mod.beside(target) if target is not None else None
+    if resume and not ck_path.exists():
+        raise InputError(f"--resume: no checkpoint at {ck_path} (the run had no "
+                         "--checkpoint-every, or it finished); run without --resume to start from t = 0")
+    key = dict(method=m.name, n=prob.n, params=_params_key(p), scene=_scene_key(scene))
+    return Plan(m, p, prob, scene, target, shown, resume, writer, key, ck_path)
 
 
 def _check_scene(m: Method, scene: Scene) -> None:
@@ -204,15 +208,10 @@ def execute(pl: Plan, progress=None) -> Record:
     return record
 
 
-def _checkpoint_key(pl: Plan) -> dict:
-    """What a checkpoint must match to be continued: the method, n, parameters and scene."""
-    return dict(method=pl.method.name, n=pl.problem.n, params=_params_key(pl.params), scene=_scene_key(pl.scene))
-
-
 def _checkpoint(pl: Plan, workdir: Path) -> Checkpoint | None:
     if pl.scene.checkpoint_every is None and not pl.resume:
         return None
-    ck = Checkpoint(pl.checkpoint_path(workdir), _checkpoint_key(pl), writer=pl.writer)
+    ck = Checkpoint(pl.checkpoint_in(workdir), pl.checkpoint_key, writer=pl.writer)
     if not pl.resume:
         ck.clear()
     return ck
@@ -308,7 +307,7 @@ def checkpointed(folder: str | os.PathLike, method: str, n: int, scene: Scene, p
     alone and a resumed run repeats the uninterrupted one step for step (tests), so these samples
     are the ones the finished run will hold."""
     pl = plan(method, n, scene, save=False, problem=problem, **params)
-    ck = Checkpoint(checkpoint_file(folder), _checkpoint_key(pl), writer=False)
+    ck = Checkpoint(checkpoint_mod.beside(folder), pl.checkpoint_key, writer=False)
     got = ck.load()
     if got is None:
         return None
@@ -341,6 +340,29 @@ def threads(method: str, threads: int | None) -> dict:
     if threads is None or "threads" not in {f.name for f in dataclasses.fields(get(method).Params)}:
         return {}
     return {"threads": threads}
+
+
+def series(methods: tuple = (), main_only: bool = False) -> list[tuple[str, str, dict]]:
+    """(label, method, params) of every run a study compares side by side: each built-in method's
+    :attr:`Method.series` (``main_only``: its first setting alone) in the registry's order, then each
+    plugin named in ``methods`` with its defaults; ``methods``: only these methods' runs."""
+    out = []
+    for name, m in methods_by_name(methods).items():
+        settings = m.series[:1] if main_only else m.series
+        out += [(m.display(make_params(name, **p)), name, dict(p)) for p in settings]
+    return out
+
+
+def methods_by_name(names: tuple = ()) -> dict[str, Method]:
+    """The built-in methods, then the plugins of ``names``; only ``names`` if any is given (each must exist)."""
+    chosen = {k: m for k, m in all_methods().items() if m.built_in}
+    chosen.update({n: get(n) for n in names if n not in chosen})
+    return {k: m for k, m in chosen.items() if not names or k in names}
+
+
+def converges(method: str) -> bool:
+    """Whether ``method`` converges to the inviscid continuum as n grows (:attr:`Method.converges`)."""
+    return get(method).converges
 
 
 def label(method: str, **params) -> str:

@@ -2,7 +2,7 @@
 
 Imports only the core layer (and matplotlib, loaded on first use: it is heavy and a run that draws
 nothing never pays for it). Each function builds one figure, saves it, closes it and returns the
-path; tests read the figure's data back through :func:`last_figure_data`.
+path (tests look at the figure itself, caught on its way to :func:`save_png`).
 """
 from __future__ import annotations
 
@@ -15,19 +15,11 @@ from expansion.core.kernels import grid_fields
 from expansion.core.mesh import Mesh
 from expansion.core.record import atomic_write, nearest
 
-_LAST = {}   # what the last figure drew, per kind (for tests)
-
-
 def _pyplot():
     import matplotlib   # deferred: heavy, and only drawing needs it
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     return plt
-
-
-def last_figure_data(kind: str) -> dict:
-    """The arrays the last ``kind`` figure drew (``histories``, ``mesh``, ``snapshots``, ``pareto``)."""
-    return _LAST[kind]
 
 
 def save_png(fig, path: Path) -> Path:
@@ -81,9 +73,8 @@ def mesh_png(X: np.ndarray, L: float, path: Path, title: str) -> Path:
     only to tell neighbours apart (the paper's Figs. 1 and 3, left)."""
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(6, 6))
-    polys = _draw_mesh(ax, X, L)
+    _draw_mesh(ax, X, L)
     _square(ax, L, title)
-    _LAST["mesh"] = dict(xlim=ax.get_xlim(), ylim=ax.get_ylim(), polygons=len(polys))
     return save_png(fig, path)
 
 
@@ -113,7 +104,6 @@ def snapshot_panels(snaps: dict, L: float, taus, title: str, path: Path) -> Path
         _square(ax, L, f"t/tau = {k / L:.3g}", ylabel=(i == 0))
     fig.suptitle(title)
     fig.tight_layout()
-    _LAST["snapshots"] = dict(times=list(keys))
     return save_png(fig, path)
 
 
@@ -124,7 +114,6 @@ def histories(curves, title: str, path: Path, per_mass: bool = False, x_over_L: 
     compare). ``reference``: optional (s, k, k_err) of the continuum K/M against t/L, drawn as a band."""
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(7.5, 4.8))
-    drawn = []
     if reference is not None:
         s, k, err = reference
         ax.fill_between(s, k - err, k + err, color="0.75", lw=0)
@@ -133,14 +122,12 @@ def histories(curves, title: str, path: Path, per_mass: bool = False, x_over_L: 
         x = np.asarray(t) / L if x_over_L else np.asarray(t)
         y = np.asarray(K) / M if per_mass else np.asarray(K)
         ax.plot(x, y, label=label)
-        drawn.append((x, y))
     ax.set_xlabel("t / L  (t / tau)" if x_over_L else "t")
     ax.set_ylabel("K / M  (hydrodynamic kinetic energy per unit mass)" if per_mass
                   else "K  (hydrodynamic kinetic energy)")
     ax.set_title(title)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    _LAST["histories"] = dict(lines=drawn)
     return save_png(fig, path)
 
 
@@ -162,7 +149,6 @@ def riemann_profiles(series, exact_profile, path: Path, title: str) -> Path:
     axes[0].legend(fontsize=7)
     fig.suptitle(title)
     fig.tight_layout()
-    _LAST["riemann"] = dict(series=[label for label, _, _ in series])
     return save_png(fig, path)
 
 
@@ -179,7 +165,6 @@ def entropy_histories(curves, expected: float, path: Path, title: str) -> Path:
     ax.set_title(title)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    _LAST["entropy"] = dict(labels=[c[0] for c in curves])
     return save_png(fig, path)
 
 
@@ -235,7 +220,6 @@ def pareto(series, front, targets, band, path: Path, title: str) -> Path:
     axes[0][0].legend(fontsize=6, ncol=2, loc="lower left")
     fig.suptitle(title)
     fig.tight_layout()
-    _LAST["pareto"] = dict(metrics=metrics, points=sum(len(e) for m in metrics for _, _, e, _ in series[m]))
     return save_png(fig, path)
 
 
@@ -313,7 +297,6 @@ def onset_png(series: dict, path: Path) -> Path:
     ax.set_ylabel("onset of disorder, t / L (t / tau)")
     ax.set_title("K_particles - K above 3% of K_particles")
     ax.legend(fontsize=8)
-    _LAST["onset"] = dict(series=series)
     return save_png(fig, path)
 
 
@@ -337,5 +320,4 @@ def convergence_png(series: dict, reference: dict | None, path: Path) -> Path:
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=7)
     fig.suptitle("The first maximum against 1/L: each method's approach to the continuum")
-    _LAST["convergence"] = dict(series=series)
     return save_png(fig, path)

@@ -23,7 +23,7 @@ def test_extrapolation_recovers_a_linear_law():
     for n in (24, 48, 96, 192):
         L = float(n)
         M = n * n / 3.61
-        done.append(dict(label="X", n=n, key="x", meta=_meta(n, L, M, L * (0.33 + 0.2 / L), M * (0.11 - 0.5 / L))))
+        done.append(dict(label="X", method="euler", n=n, key="x", meta=_meta(n, L, M, L * (0.33 + 0.2 / L), M * (0.11 - 0.5 / L))))
     (e,) = table1.extrapolate(done)
     assert e["sizes"] == [48, 96, 192]
     assert e["K_max/M"][0] == pytest.approx(0.11, abs=1e-12) and e["K_max/M"][1] < 1e-12
@@ -70,20 +70,23 @@ def test_lagrange_clock_verdict_is_computed_from_the_rows():
     assert "0 of 2" in early[-1] and "Euler clock" not in early[-1]
 
 
-def test_figure_writers_draw_the_data_they_are_given(tmp_path):
+def test_figure_writers_draw_the_data_they_are_given(tmp_path, figures):
     x, L = Problem(16).lattice()
     snaps = {t * L: x for t in (0.125, 0.25, 0.5, 1.0, 2.0)}
     t, K = np.linspace(0, 60, 30), np.linspace(0, 1, 30)
     plotting.snapshot_panels(snaps, L, (0.125, 1.0), "t", tmp_path / "a.png")
-    assert plotting.last_figure_data("snapshots")["times"] == pytest.approx([0.125 * L, L])
+    titles = [ax.get_title() for ax in figures[-1].axes]
+    assert titles == [f"t/tau = {0.125:.3g}", f"t/tau = {1.0:.3g}"]
     plotting.histories([("a", t, K, L, 256.0)], "t", tmp_path / "b.png", per_mass=True, x_over_L=True)
-    (xs, ys), = plotting.last_figure_data("histories")["lines"]
-    np.testing.assert_allclose(xs, t / L) and np.testing.assert_allclose(ys, K / 256.0)
+    (line,) = figures[-1].axes[0].get_lines()
+    np.testing.assert_allclose(line.get_xdata(), t / L)
+    np.testing.assert_allclose(line.get_ydata(), K / 256.0)
     nodes, Lg = Problem(12).mapped_mesh()
     X = np.stack(np.meshgrid(nodes, nodes, indexing="ij"), axis=-1)
     plotting.mesh_png(X, Lg, tmp_path / "m.png", "mesh")
-    mesh = plotting.last_figure_data("mesh")
-    assert mesh["xlim"] == (-Lg / 2, Lg / 2) and mesh["polygons"] >= 144       # the box, not past it
+    ax = figures[-1].axes[0]
+    assert ax.get_xlim() == (-Lg / 2, Lg / 2) and ax.get_ylim() == (-Lg / 2, Lg / 2)   # the box, not past it
+    assert sum(len(c.get_paths()) for c in ax.collections) >= 144                     # every zone drawn
     plotting.density_surfaces(snaps, L, [("max", 0.5 * L), ("min", L)], tmp_path / "c.png", Problem(16).h)
     plotting.lattice_png(x, L, tmp_path / "d.png", "t")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.png", "b.png", "c.png", "d.png", "m.png"]  # no temp files
@@ -202,7 +205,7 @@ def test_the_results_table_is_pasted_between_the_markers_only(tmp_path):
     done = []
     for n in (12, 24, 48, 96):
         L, M = float(n), n * n / 3.61
-        done.append(dict(label="Euler(0.05)", n=n, key="euler-0.05",
+        done.append(dict(label="Euler(0.05)", method="euler", n=n, key="euler-0.05",
                          meta=_meta(n, L, M, L * (0.33 + 0.2 / L), M * (0.11 - 0.5 / L))))
     readme = tmp_path / "README.md"
     readme.write_text(f"# x\nbefore\n{table1.BEGIN}\nold table\n{table1.END}\nafter\n")
@@ -219,11 +222,15 @@ def test_the_results_table_is_pasted_between_the_markers_only(tmp_path):
     assert bare.read_text() == "no markers\n"
 
 
-def test_the_convergence_plot_shows_the_maximum_against_one_over_L(tmp_path):
+def test_the_convergence_plot_shows_the_maximum_against_one_over_L(tmp_path, figures):
     # convergence.png was once a near-copy of the overview; it now draws K_max/M and t_max/L
     # against 1/L with the continuum band
     series = {"Euler(0.05)": [(1 / 48, 0.100, 0.3356), (1 / 96, 0.106, 0.3373), (1 / 24, 0.0915, 0.3345)]}
     ref = {"K_max_M": dict(value=0.1135, err=6e-5), "t_max_L": dict(value=0.3382, err=3e-4)}
     path = plotting.convergence_png(series, ref, tmp_path / "convergence.png")
     assert path.stat().st_size > 10_000
-    assert plotting.last_figure_data("convergence")["series"] == series
+    for k, ax in enumerate(figures[-1].axes):                # K_max/M, then t_max/L, against 1/L, sorted
+        (line,) = [ln for ln in ax.get_lines() if ln.get_label() == "Euler(0.05)"]
+        pts = sorted(series["Euler(0.05)"])
+        np.testing.assert_allclose(line.get_xdata(), [p[0] for p in pts])
+        np.testing.assert_allclose(line.get_ydata(), [p[1 + k] for p in pts])

@@ -29,6 +29,16 @@ from expansion.core.errors import ContractError, InputError
 from expansion.core.record import atomic_write, snapshot_arrays, snapshots_of
 
 
+UNSAVED = ".run.checkpoint.npz"   # an unsaved run's, in its working folder
+
+
+def beside(out: str | os.PathLike) -> Path:
+    """The checkpoint of the run whose results folder is ``out``: ``.<name>.checkpoint.npz`` beside it
+    (the one place that names it; the LAMMPS restarts and the trajectory take its stem)."""
+    out = Path(out)
+    return out.parent / f".{out.name}.checkpoint.npz"
+
+
 class Checkpoint:
     """The checkpoint at ``path`` of the run described by ``key``. Under mpirun every rank holds one
     (they share the LAMMPS restart, which LAMMPS writes collectively); only the ``writer`` writes or

@@ -23,10 +23,6 @@ def option(default, help: str, choices: tuple | None = None, low: float | None =
                                                             low_open=low_open, run_only=run_only))
 
 
-def fields(cls) -> list[dataclasses.Field]:
-    return list(dataclasses.fields(cls))
-
-
 def kinds(cls) -> dict[str, type]:
     """Field name -> its declared type (bool, int, float or str)."""
     return typing.get_type_hints(cls)

@@ -1,4 +1,4 @@
-"""Numbers in tables and terminal lines: one formatter."""
+"""Numbers in tables and terminal lines, and the tables themselves: one formatter, one table."""
 from __future__ import annotations
 
 import math
@@ -31,3 +31,14 @@ def setting(v) -> str:
 def cell(v) -> str:
     """A table cell: numbers by :func:`number`, anything else as text."""
     return number(v) if v is None or isinstance(v, float) else str(v)
+
+
+def table(header: list[str], rows, fmt=str) -> list[str]:
+    """A markdown table: the header line, its rule, a line per row (each cell as ``fmt`` gives it;
+    :func:`cell` formats numbers). Every page the package writes builds its tables here."""
+    return [row_line(header), "|" + "---|" * len(header)] + [row_line([fmt(c) for c in r]) for r in rows]
+
+
+def row_line(cells) -> str:
+    """One table line: ``| a | b |`` (an empty cell ``| |``)."""
+    return "|" + "|".join(f" {c} " if str(c) else " " for c in cells) + "|"

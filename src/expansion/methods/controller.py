@@ -109,13 +109,27 @@ class CheckpointClock:
 
     def __init__(self, every: float | None, t: float = 0.0):
         self.every = every
-        self.next = (math.floor(t / every + 1e-9) + 1) * every if every else math.inf
+        self.next = (math.floor(t / every * (1 + TOL)) + 1) * every if every else math.inf
 
     def due(self, t: float) -> bool:
         return t >= self.next * (1 - TOL)
 
     def advance(self) -> None:
         self.next += self.every
+
+
+def same_time(a: float, b: float) -> bool:
+    """Whether ``a`` and ``b`` are the same time (within TOL of the larger of 1 and ``b``)."""
+    return abs(a - b) <= TOL * max(1.0, abs(b))
+
+
+def scheduled(taus, L: float, t_end: float, dt: float | None = None) -> list[float]:
+    """The times ``x * L`` of the fractions ``taus`` of the traversal time that fall within the run
+    (up to ``t_end``, to TOL), sorted; with ``dt``, each on the driver's clock (the nearest multiple
+    of ``dt``: a LAMMPS run stands still only between steps). Every scheduled time (snapshots,
+    fields) comes from here."""
+    times = [x * L for x in taus if x * L <= t_end * (1 + TOL)]
+    return sorted({round(t / dt) * dt for t in times} if dt else set(times))
 
 
 def stamp(t: float) -> float:
@@ -140,10 +154,10 @@ class Controller:
         self.every = scene.sample_interval(L) if every is ... else every
         self.t_end = scene.end_time(L) if t_end is None else t_end
         if snapshot_times is None:
-            snapshot_times = [x * L for x in scene.snapshots_tau if x * L <= self.t_end]
+            snapshot_times = scheduled(scene.snapshots_tau, L, self.t_end)
         self.snap_times, self.keep_ends = sorted(snapshot_times), keep_ends
         if field_times is None:
-            field_times = [x * L for x in scene.fields_tau if x * L <= self.t_end * (1 + TOL)]
+            field_times = scheduled(scene.fields_tau, L, self.t_end)
         self.field_times = sorted(field_times)
         self.fields: dict[float, dict] = {}
         self.guard = EnergyGuard(max_drift)
@@ -213,9 +227,9 @@ class Controller:
 
     def pause(self, t: float) -> None:
         """The driver stands still at ``t``: the snapshot, the sample and the checkpoint due there."""
-        if any(abs(t - ts) <= 1e-9 * max(1.0, ts) for ts in self.snap_times):
+        if any(same_time(t, ts) for ts in self.snap_times):
             self.snaps[stamp(t)] = self.driver.snapshot()
-        if any(abs(t - ts) <= 1e-9 * max(1.0, ts) for ts in self.field_times):
+        if any(same_time(t, ts) for ts in self.field_times):
             got = self.driver.fields()
             if got is not None:
                 self.fields[stamp(t)] = got

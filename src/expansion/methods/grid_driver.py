@@ -21,6 +21,7 @@ from expansion.core.record import Record
 from expansion.core.scene import COLUMNS, FIXED_COLUMNS, QUANTITIES
 from expansion.methods.controller import Controller, DeferredInterrupt, NonFinite, TOL
 from expansion.core.errors import ContractError
+from expansion.methods.protocols import LoopOwningSolver, OffersFields, OffersSnapshots, solver_protocol
 
 
 def check_observers(solver) -> None:
@@ -100,7 +101,7 @@ class GridDriver:
         solver that owns its loop (``advance_to``) is asked to go to t_next itself. Returns None, or
         the reason the run went unstable."""
         solver = self.solver
-        if hasattr(solver, "advance_to"):
+        if solver_protocol(solver) is LoopOwningSolver:
             t0 = self.t
             self.state, steps, n_eval = solver.advance_to(self.state, t0, t_next)
             self.t, self.steps, self.evals = t_next, self.steps + steps, self.evals + n_eval
@@ -152,7 +153,7 @@ class GridDriver:
 
     def fields(self):
         """The solver's ``fields(state)`` (optional: None if it has none)."""
-        return self.solver.fields(self.state) if hasattr(self.solver, "fields") else None
+        return self.solver.fields(self.state) if isinstance(self.solver, OffersFields) else None
 
     def checkpoint_state(self):
         """The state and the loop's counters, and a solver's running ``tallies`` (a dict of numbers it
@@ -172,7 +173,7 @@ def run_grid(solver, scene, L: float, progress=None, max_steps: int = 50_000_000
     """Advance ``solver`` through ``scene``, the energy guarded by ``scene.max_drift``, K taken at
     every sample. With a ``checkpoint`` (:class:`expansion.core.checkpoint.Checkpoint`), the run
     resumes from it if one is there and saves one every ``scene.checkpoint_every``."""
-    snapshots = hasattr(solver, "snapshot")
+    snapshots = isinstance(solver, OffersSnapshots)
     ctl = Controller(scene, L, snapshot_times=None if snapshots else (), keep_ends=snapshots and "mesh" in scene.images,
                      max_drift=scene.max_drift, checkpoint=checkpoint, progress=progress)
     with DeferredInterrupt(insist=True) as interrupt:

@@ -35,6 +35,12 @@ class Method:
     origin: str = "built-in"               # or the plugin's "distribution version"
     source_hash: str | None = None         # a plugin's: sha256 of its own module files (reuse key)
     cost: float = 1.0                      # relative price of a zone-step or particle-step (row order)
+    series: tuple = ({},)      # the settings the studies show side by side (Euler's two eta), the first the main one
+    converges: bool = True     # to the inviscid continuum as n grows (conventional SPAM does not: docs/physics.md 7)
+    paper: bool = False        # one of the paper's four methods (the stress tests probe these)
+    stress_step: tuple | None = None   # (setting, lo, hi): the largest stable step is bisected over it
+    inviscid: tuple | None = None      # (n, settings) that switch its dissipation off, for the stress tests
+    jitters: bool = True       # its initial lattice or mesh can be jittered (a fixed grid cannot)
 
     def tag(self, params) -> str:
         """The run's folder name (without ``-n<N>``): the method, its identity settings, then every

@@ -60,6 +60,22 @@ class LoopOwningSolver(Solver, Protocol):
 
 
 @runtime_checkable
+class OffersSnapshots(Protocol):
+    """A solver that can show where its points are (particles, mesh nodes): snapshots, mesh pictures."""
+
+    def snapshot(self, state) -> np.ndarray:
+        """The positions to keep at a snapshot time."""
+
+
+@runtime_checkable
+class OffersFields(Protocol):
+    """A solver that offers its fields for scoring against an exact answer (:meth:`Driver.fields`)."""
+
+    def fields(self, state) -> dict:
+        """{name: (x, y, values, dA)} of rho, u, v, P at its own points."""
+
+
+@runtime_checkable
 class Driver(Protocol):
     """What the controller drives (one per method kind): see :mod:`expansion.methods.controller`."""
 

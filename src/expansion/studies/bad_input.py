@@ -16,6 +16,9 @@ import tempfile
 import time
 from pathlib import Path
 
+import expansion.api as api
+from expansion.core.text import table
+
 log = logging.getLogger(__name__)
 
 
@@ -102,7 +105,7 @@ def signal_case() -> dict:
         p = subprocess.Popen(_exe() + ["run", "spam_m", "--n", "48", "--checkpoint-every", "10", "--quiet", "--out", "r"],
                              cwd=work, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         deadline = time.time() + 120
-        while not (work / ".r.checkpoint.npz").exists() and p.poll() is None and time.time() < deadline:
+        while not api.checkpoint_file(work / "r").exists() and p.poll() is None and time.time() < deadline:
             time.sleep(0.05)
         p.send_signal(signal.SIGINT)
         _, err = p.communicate(timeout=120)
@@ -141,10 +144,7 @@ def run_all() -> list[dict]:
 
 
 def markdown(rows: list[dict]) -> list[str]:
-    md = ["| case | command | exit | as expected | first line of the message | left behind | user's files |",
-          "|---|---|---|---|---|---|---|"]
-    for r in rows:
-        msg = r["message"].replace("|", "/")
-        md.append(f"| {r['case']} | `{r['command']}` | {r['exit']} | {'yes' if r['exit'] == r['expected'] and r['clean'] else 'NO'} | "
-                  f"{msg} | {r['left']} | {'intact' if r['user_files_intact'] else 'CHANGED'} |")
-    return md
+    return table(["case", "command", "exit", "as expected", "first line of the message", "left behind", "user's files"],
+                 [[r["case"], f"`{r['command']}`", r["exit"], "yes" if r["exit"] == r["expected"] and r["clean"] else "NO",
+                   r["message"].replace("|", "/"), r["left"], "intact" if r["user_files_intact"] else "CHANGED"]
+                  for r in rows])

@@ -33,7 +33,7 @@ from expansion.core.problem import Problem
 from expansion.core.provenance import git, machine
 from expansion.core.record import Record, atomic_write, write_csv
 from expansion.core.scene import Scene
-from expansion.core.text import number
+from expansion.core.text import number, table
 
 log = logging.getLogger(__name__)
 
@@ -176,14 +176,13 @@ def _write(done, folder: Path, wall: float, full: bool) -> Path:
           f"f = (K_particles - K) / K_particles; f_smooth its median over t/L in [0.05, 0.15] (the smoothing's "
           f"share in an ordered flow); onset: f crosses the level, the larger of {ONSET:g} and 2 f_smooth; "
           f"e-folding: of f - f_smooth from the level to the larger of {GROWN:g} and three times it. "
-          f"Runs to t = {T_END_TAU:g} L.", "",
-          "| variant | n | L | status | f_smooth | largest f | level | onset t | onset t/L | e-folding time "
-          "| e-folding / L |", "|---|---|---|---|---|---|---|---|---|---|---|"]
-    for r in done:
-        md.append(f"| {r['variant']} | {r['n']} | {number(r.get('L'))} | {r['status']} | {number(r.get('f_smooth'), '{:.3g}')} "
-                  f"| {number(r.get('f_max'), '{:.3g}')} | {number(r.get('level'), '{:.3g}')} "
-                  f"| {number(r.get('t_onset'))} | {number(r.get('s_onset'), '{:.3f}')} | {number(r.get('efold'))} "
-                  f"| {number(r.get('efold_L'), '{:.3f}')} |")
+          f"Runs to t = {T_END_TAU:g} L.", ""]
+    md += table(["variant", "n", "L", "status", "f_smooth", "largest f", "level", "onset t", "onset t/L", "e-folding time",
+                 "e-folding / L"],
+                [[r["variant"], r["n"], number(r.get("L")), r["status"], number(r.get("f_smooth"), "{:.3g}"),
+                  number(r.get("f_max"), "{:.3g}"), number(r.get("level"), "{:.3g}"), number(r.get("t_onset")),
+                  number(r.get("s_onset"), "{:.3f}"), number(r.get("efold")), number(r.get("efold_L"), "{:.3f}")]
+                 for r in done])
     md += ["", "![onset t/L against L](disorder.png)", ""] + _findings(done) + \
           ["", f"Wall time of this invocation: {wall:.0f} s (reused rows count nothing)."]
     path = atomic_write(folder / "DISORDER.md", lambda f: f.write("\n".join(md) + "\n"))

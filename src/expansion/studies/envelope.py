@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 import expansion.api as api
-from expansion.core import pool
+from expansion.core import pool, text
 from expansion.core.provenance import git, machine
 from expansion.core.record import Record, atomic_write, write_csv
 from expansion.core.scene import Scene
@@ -39,7 +39,6 @@ LONG = {"grid": (24, 48, 96), "particles": (32, 64)}
 QUICK = {"first-min": {"grid": 96, "particles": 32}, "10tau": {"grid": 24, "particles": 32}, "5tau": {"grid": 96},
          "riemann": {"grid": 64, "particles": 64}, "free-expansion": {"grid": 64, "particles": 64}}
 DISCONTINUOUS = {"riemann": (64, 128), "free-expansion": (64, 128)}   # the scenes of discontinuities, their sizes
-SERIES = (("spam", {}), ("spam_m", {}), ("euler", {"eta": 0.05}), ("lagrange", {}), ("fv", {}))
 FIELDS = ("method", "params", "n", "run", "status", "stopped", "steps", "wall_s", "energy_drift", "mass_drift",
           "momentum_max", "K_max/M", "t_max/L", "jac_min", "aspect_max", "e_min", "ale_events", "ale_mass",
           "W_ale", "folder")
@@ -63,10 +62,7 @@ def rows(full: bool = False, methods: tuple = ()) -> list[dict]:
     """Every row of the envelope (``full``) or its quick subset; ``methods``: only these methods' rows,
     a plugin's (with its defaults) among them."""
     out = []
-    series = list(SERIES) + [(m, {}) for m in methods if m not in {s[0] for s in SERIES}]
-    if methods:
-        series = [s for s in series if s[0] in methods]
-    for method, params in series:
+    for _, method, params in api.series(methods, main_only=True):
         layout = api.layout(method)
         sizes = PARTICLE_SIZES if layout == "particles" else GRID_SIZES
         kinds = [("first-min", n) for n in sizes] + [("10tau", n) for n in LONG[layout]]
@@ -184,15 +180,15 @@ def _write(done: list[dict], folder: Path, wall: float, full: bool, where: str) 
           "jac_min: the smallest corner Jacobian over its zone's area, over the run (1 for a parallelogram, <= 0 at a "
           "re-entrant corner); "
           "aspect_max: the largest zone aspect ratio (longest edge^2 / area); ale_mass: mass moved by the "
-          "remap; W_ale: kinetic energy the remap turned into internal energy.", "",
-          "| method | n | run | status | where and why it stopped | steps | wall s | energy drift | mass drift "
-          "| max abs momentum | K_max/M | t_max/L | jac_min | aspect_max | e_min | ALE events | ALE mass | W_ale |",
-          "|" + "---|" * 18]
-    for r in table:
-        cells = [r["params"], r["n"], r["run"], r["status"], r["stopped"], r["steps"], r["wall_s"], r["energy_drift"],
-                 r["mass_drift"], r["momentum_max"], r["K_max/M"], r["t_max/L"], r["jac_min"], r["aspect_max"],
-                 r["e_min"], r["ale_events"], r["ale_mass"], r["W_ale"]]
-        md.append("| " + " | ".join(cell(c).replace("|", "/") for c in cells) + " |")
+          "remap; W_ale: kinetic energy the remap turned into internal energy.", ""]
+    md += text.table(["method", "n", "run", "status", "where and why it stopped", "steps", "wall s", "energy drift",
+                      "mass drift", "max abs momentum", "K_max/M", "t_max/L", "jac_min", "aspect_max", "e_min", "ALE events",
+                      "ALE mass", "W_ale"],
+                     [[cell(r[k]).replace("|", "/") for k in ("params", "n", "run", "status", "stopped", "steps", "wall_s",
+                                                              "energy_drift", "mass_drift", "momentum_max", "K_max/M",
+                                                              "t_max/L", "jac_min", "aspect_max", "e_min", "ale_events",
+                                                              "ale_mass", "W_ale")]
+                      for r in table])
     bad = [r for r in table if r["status"] != "ok"]
     md += ["", f"{len(table) - len(bad)} of {len(table)} rows ok"
            + (": stopped " + "; ".join(f"{r['params']} n = {r['n']} {r['run']}" for r in bad) if bad else "") + ".",

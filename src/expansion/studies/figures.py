@@ -58,7 +58,7 @@ def fig2_runs(root: Path) -> dict:
     """The free-expansion runs of Fig. 2, label -> Record (in verify's folders: one run serves both)."""
     scene = verify.scene_of("free-expansion")
     runs = {}
-    for label, method, params in verify.SERIES:
+    for label, method, params in api.series(main_only=True):
         n = FIG2_SIZES.get(method, 64)
         folder = api.default_out(method, n, scene, root, **params)
         runs[label] = api.finished(folder, method, scene, **params) or api.run(method, n, scene=scene, out=folder,

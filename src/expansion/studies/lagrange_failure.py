@@ -26,6 +26,7 @@ from expansion.core.problem import Problem
 from expansion.core.provenance import git, machine
 from expansion.core.record import atomic_write
 from expansion.core.scene import Scene
+from expansion.core.text import table
 from expansion.methods.lagrange import solver as lagrange
 from expansion.methods.lagrange.reference import NumpyLagrange
 
@@ -80,8 +81,9 @@ def run_failure(root: str = "results", n: int = 48, t_end_tau: float = 10.0) -> 
     i, j = z["zone"]
     png = plotting.failure_png(hist, z, s.L, folder / "failure.png")
     last = hist[-12:]
-    rows = [f"| {h['t']:.5g} | {h['e'][i, j]:.4g} | {h['de'][i, j] - h['de_q'][i, j] - h['de_hg'][i, j]:.3g} "
-            f"| {h['de_q'][i, j]:.3g} | {h['de_hg'][i, j]:.3g} |" for h in last]
+    rows = table(["t", "e", "pressure work", "viscous heating", "hourglass heating"],
+                 [[f"{h['t']:.5g}", f"{h['e'][i, j]:.4g}", f"{h['de'][i, j] - h['de_q'][i, j] - h['de_hg'][i, j]:.3g}",
+                   f"{h['de_q'][i, j]:.3g}", f"{h['de_hg'][i, j]:.3g}"] for h in last])
     hg = np.array([h["de_hg"][i, j] for h in hist[-40:]])
     flips = int(np.sum(np.sign(hg[1:]) != np.sign(hg[:-1])))
     default = api.run("lagrange", n, scene=Scene.table1().with_(t_end=t_end_tau * s.L), save=False).meta
@@ -102,7 +104,7 @@ def run_failure(root: str = "results", n: int = 48, t_end_tau: float = 10.0) -> 
           f"* corner quality: largest corner condition number {z['kappa']:.3g} (1 for a square; infinite at a "
           f"re-entrant corner), smallest corner Jacobian over the area {z['jac']:.3g} (<= 0: re-entrant).", "",
           f"Its last steps (the hourglass heating changed sign {flips} times in the last {len(hg)} steps):", "",
-          "| t | e | pressure work | viscous heating | hourglass heating |", "|---|---|---|---|---|", *rows, "",
+          *rows, "",
           "![the failing zone, its e(t) and what changes it](failure.png)", "",
           f"The default settings (hourglass step limit and ALE) on the same problem to {t_end_tau:g} tau: "
           f"{default['status']}, {default['steps']} steps, {default.get('ale_events')} ALE events, "

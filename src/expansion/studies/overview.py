@@ -19,19 +19,17 @@ from expansion.core.scene import Scene
 
 log = logging.getLogger(__name__)
 
-CASES = [  # (method, n, params): a couple of minutes in all on 2 cores from nothing
-    ("spam", 64, {}),
-    ("spam_m", 64, {}),
-    ("euler", 48, {"eta": 0.05}),
-    ("euler", 48, {"eta": 0.10}),
-    ("lagrange", 48, {}),
-    ("fv", 48, {}),
-]
+SIZES = {"particles": 64, "grid": 48}   # every built-in method's series here: a couple of minutes on 2 cores
+
+
+def cases() -> list[tuple[str, int, dict]]:
+    """(method, n, params) of every run the overview shows: each built-in method's series."""
+    return [(method, SIZES[api.layout(method)], params) for _, method, params in api.series()]
 
 
 def run_overview(root: str = "results", progress_factory=None) -> list:
     records = []
-    for method, n, params in CASES:
+    for method, n, params in cases():
         folder = api.default_out(method, n, Scene.table1(), root, **params)
         rec = api.finished(folder, method, Scene.table1(), **params)
         reused = rec is not None

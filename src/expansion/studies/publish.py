@@ -21,6 +21,7 @@ from pathlib import Path
 import expansion.api as api
 from expansion.core.errors import InputError
 from expansion.core.record import atomic_write
+from expansion.core.text import table
 
 log = logging.getLogger(__name__)
 
@@ -36,7 +37,7 @@ def _shift(text: str) -> str:
 
 def options_table(method) -> str:
     """The markdown table of a method's options: flag, default, choices, meaning (from its Params)."""
-    rows = ["| option | default | choices | meaning |", "|---|---|---|---|"]
+    rows = []
     for f in dataclasses.fields(method.Params):
         m = f.metadata
         boolean = isinstance(f.default, bool)
@@ -44,8 +45,8 @@ def options_table(method) -> str:
         default = ("on" if f.default else "off") if boolean else f"{f.default:g}" if isinstance(f.default, float) \
             else str(f.default)
         choices = ", ".join(m["choices"]) if m.get("choices") else ""
-        rows.append(f"| `{flag}` | {default} | {choices} | {m.get('help', '').replace('|', '/')} |")
-    return "\n".join(rows)
+        rows.append([f"`{flag}`", default, choices, m.get("help", "").replace("|", "/")])
+    return "\n".join(table(["option", "default", "choices", "meaning"], rows))
 
 
 def method_pages(docs_p: Path) -> list[Path]:

@@ -132,7 +132,7 @@ def write_report(root: str = "results") -> Path:
             fig(name, f"Fig. 1: 12 x 12 Lagrangian mesh at t = tau, {ctl} controls", fig1_text(off, on))
     scene = verify.scene_of("free-expansion")
     free = {label: _load_from(api.default_out(method, figures.FIG2_SIZES.get(method, 64), scene, root, **params))
-            for label, method, params in verify.SERIES}
+            for label, method, params in api.series(main_only=True)}
     if free.get("SPAM") is not None:
         fig("fig2_free_expansion_spam.png", "Fig. 2: the free expansion, SPAM, t/tau = 1/8, 1/4, 1/2, 1, 2",
             fig2_text(free["SPAM"]))

@@ -26,7 +26,7 @@ import numpy as np
 import expansion.api as api
 from expansion.core import convergence, pool, provenance, reference
 from expansion.core.errors import InputError
-from expansion.core.text import number, plus_minus
+from expansion.core.text import number, plus_minus, table
 from expansion.core.record import atomic_write, write_csv
 from expansion.core.reference import KEYS, paper_row
 from expansion.core.scene import Scene
@@ -38,12 +38,6 @@ GRID_SIZES = (12, 24, 48, 96, 192)
 EXTENDED = {"particles": (512,), "grid": (384,)}   # ``--extended``: beyond the paper's sizes
 MPI_RANKS = pool.MPI_RANKS   # an extended particle row runs on this many MPI ranks (LAMMPS's own MPI), one thread each
 QUICK = {"particles": 64, "grid": 48}
-SERIES = [  # (label, method, params)
-    ("SPAM", "spam", {}), ("SPAM_M", "spam_m", {}),
-    ("Euler(0.05)", "euler", {"eta": 0.05}), ("Euler(0.10)", "euler", {"eta": 0.10}),
-    ("Lagrange", "lagrange", {}), ("fv", "fv", {}),
-]
-CONVERGING = ("SPAM_M", "Euler(0.05)", "Euler(0.10)", "Lagrange", "fv")   # to the inviscid limit (docs/physics.md 7)
 
 
 def rows(quick: bool = False, extended: bool = False, methods: tuple = (), mpi_ranks: int | None = None) -> list[dict]:
@@ -54,10 +48,7 @@ def rows(quick: bool = False, extended: bool = False, methods: tuple = (), mpi_r
     if mpi_ranks is not None and (isinstance(mpi_ranks, bool) or not isinstance(mpi_ranks, int) or mpi_ranks < 1):
         raise InputError(f"--mpi-ranks must be a whole number >= 1, got {mpi_ranks!r}")
     out = []
-    series = list(SERIES) + [(api.get(m).label, m, {}) for m in methods if m not in {s[1] for s in SERIES}]
-    if methods:
-        series = [s for s in series if s[1] in methods]
-    for label, method, params in series:
+    for label, method, params in api.series(methods):
         layout = api.layout(method)
         sizes = (PARTICLE_SIZES if layout == "particles" else GRID_SIZES) + (EXTENDED[layout] if extended else ())
         for n in sizes:
@@ -153,7 +144,7 @@ def extrapolate(done: list[dict]) -> list[dict]:
         if len(pts) < 2:
             continue
         x = np.array([1.0 / m["L"] for m in pts])
-        res = dict(label=label, sizes=[m["n"] for m in pts])
+        res = dict(label=label, sizes=[m["n"] for m in pts], converges=_converges(done, label))
         for name, y in (("K_max/M", [m["K_max"] / m["M"] for m in pts]), ("t_max/L", [m["t_max"] / m["L"] for m in pts])):
             res[name] = convergence.linear_fit(x, np.array(y))
         out.append(res)
@@ -182,8 +173,13 @@ def limits(done: list[dict]) -> list[dict]:
         pts = _points(done, label)
         if len(pts) >= 3:
             out.append(dict(label=label, sizes=[m["n"] for m in pts], K=continuum_limit(pts, "K_max/M"),
-                            t=continuum_limit(pts, "t_max/L")))
+                            t=continuum_limit(pts, "t_max/L"), converges=_converges(done, label)))
     return out
+
+
+def _converges(done, label) -> bool:
+    """Whether the method of ``label``'s rows converges to the inviscid continuum (docs/physics.md 7)."""
+    return api.converges(next(r["method"] for r in done if r["label"] == label))
 
 
 def limit_lines(done: list[dict]) -> list[str]:
@@ -204,9 +200,8 @@ def limit_lines(done: list[dict]) -> list[str]:
            "'off by' is the distance from the reference in units of the combined uncertainty (the limit's and the "
            "reference's in quadrature); 'within 2 sigma' says whether a method that converges to the continuum "
            "(all but conventional SPAM, docs/physics.md 7) agrees with it.", "",
-           "| method | sizes fitted | form | K_max/M limit | vs continuum | off by | within 2 sigma "
-           "| sizes fitted | form | t_max/L limit | vs continuum | off by | within 2 sigma |",
-           "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+           ]
+    rows = []
     for lim in limits(done):
         cells = []
         for key, rk in (("K", "K_max_M"), ("t", "t_max_L")):
@@ -219,18 +214,18 @@ def limit_lines(done: list[dict]) -> list[str]:
             if r and r.get("value") is not None:
                 d = (c["value"] - r["value"]) / r["value"]
                 sigma = abs(c["value"] - r["value"]) / math.hypot(c["err"], r["err"] or 0.0)
-                agrees = ("yes" if sigma <= 2 else "no") if lim["label"] in CONVERGING else "(not expected to)"
+                agrees = ("yes" if sigma <= 2 else "no") if lim["converges"] else "(not expected to)"
                 cells += [c["form"], plus_minus(c["value"], c["err"]), f"{d:+.2%}", f"{sigma:.1f} sigma", agrees]
             else:
                 cells += [c["form"], plus_minus(c["value"], c["err"]), "-", "-", "-"]
-        md.append(f"| {lim['label']} | " + " | ".join(cells) + " |")
-    md += ["", "Prediction residuals of each form (its fit without the largest size, minus the largest size's value):", "",
-           "| method | quantity | linear | quadratic | order |", "|---|---|---|---|---|"]
-    for lim in limits(done):
-        for key, name in (("K", "K_max/M"), ("t", "t_max/L")):
-            f = lim[key]["forms"]
-            md.append(f"| {lim['label']} | {name} | " + " | ".join(number(f.get(k, {}).get("residual"), "{:+.2e}")
-                                                              for k in convergence.FORMS) + " |")
+        rows.append([lim["label"]] + cells)
+    side = ["sizes fitted", "form", "{} limit", "vs continuum", "off by", "within 2 sigma"]
+    md += table(["method"] + [c.format("K_max/M") for c in side] + [c.format("t_max/L") for c in side], rows)
+    md += ["", "Prediction residuals of each form (its fit without the largest size, minus the largest size's value):", ""]
+    md += table(["method", "quantity"] + list(convergence.FORMS),
+                [[lim["label"], name] + [number(lim[key]["forms"].get(k, {}).get("residual"), "{:+.2e}")
+                                         for k in convergence.FORMS]
+                 for lim in limits(done) for key, name in (("K", "K_max/M"), ("t", "t_max/L"))])
     return md
 
 
@@ -277,27 +272,28 @@ def lagrange_clock(done: list[dict]) -> list[str]:
 def write_outputs(done: list[dict], root: Path, wall: float, quick: bool, where: str = "--jobs 1",
                   extended: bool = False) -> None:
     root.mkdir(parents=True, exist_ok=True)
-    table = table_rows(done)
-    write_csv(root / "table1.csv", table)
+    rows = table_rows(done)
+    write_csv(root / "table1.csv", rows)
     kind = " (quick rows)" if quick else " (extended: grids to 384^2, particles to 512^2)" if extended else ""
     md = [f"# Table I{kind}: first maximum and minimum of the hydrodynamic kinetic energy",
           "", "Ours beside the paper's value (Hoover, Posch, Castillo, Hoover 2000) where docs/physics.md gives one, "
-          f"and the relative difference. {_stamp('expansion table1' + (' --quick' if quick else '') + (' --extended' if extended else ''))}", "",
-          "| method | size | t_max | paper | K_max | paper | t_min | paper | K_min | paper | wall s | status |",
-          "|---|---|---|---|---|---|---|---|---|---|---|---|"]
-    for t in table:
+          f"and the relative difference. {_stamp('expansion table1' + (' --quick' if quick else '') + (' --extended' if extended else ''))}", ""]
+    lines = []
+    for t in rows:
         cells = []
         for k in KEYS:
             d = t[f"diff_{k}"]
             cells += [number(t[k]) + (f" ({d:+.1%})" if d is not None else ""), number(t[f"paper_{k}"])]
-        md.append(f"| {t['method']} | {t['size']} | " + " | ".join(cells) + f" | {number(t['wall_s'], '{:.1f}')} | {t['status']} |")
+        lines.append([t["method"], t["size"]] + cells + [number(t["wall_s"], "{:.1f}"), t["status"]])
+    md += table(["method", "size", "t_max", "paper", "K_max", "paper", "t_min", "paper", "K_min", "paper", "wall s", "status"],
+                lines)
     clock = lagrange_clock(done)
     if clock:
         md += ["", "The paper's Lagrange times sit about a quarter earlier than its Euler and SPAM_M times (docs/physics.md 5). "
                "Ours, computed from the rows above:", ""] + clock
     md += [""] + limit_lines(done)
     ex = extrapolate(done)
-    for subset, name in ((ex, "all methods"), ([e for e in ex if e["label"] in CONVERGING], "the converging methods")):
+    for subset, name in ((ex, "all methods"), ([e for e in ex if e["converges"]], "the converging methods")):
         if len(subset) > 1:
             ks = [e["K_max/M"][0] for e in subset]
             ts = [e["t_max/L"][0] for e in subset]
@@ -319,8 +315,7 @@ def summary_lines(done: list[dict]) -> list[str]:
     beside the reference's."""
     ref = reference.continuum_extrema() or {}
     lims = {lim["label"]: lim for lim in limits(done)}
-    md = ["| method | size | t_max/L | K_max/M | t_min/L | K_min/M | vs the paper (t_max, K_max, t_min, K_min) |",
-          "|---|---|---|---|---|---|---|"]
+    rows = []
     for label in dict.fromkeys(r["label"] for r in done):
         mine = sorted((r for r in done if r["label"] == label and r["meta"].get("status") == "ok"), key=lambda r: r["n"])
         papered = [r for r in mine if paper_row(r["key"], r["n"])]
@@ -329,16 +324,17 @@ def summary_lines(done: list[dict]) -> list[str]:
             vals = [m.get("t_max"), m.get("K_max"), m.get("t_min"), m.get("K_min")]
             scaled = [v / (m["L"] if i % 2 == 0 else m["M"]) if v is not None else None for i, v in enumerate(vals)]
             vs = ", ".join(f"{(v - p[k]) / p[k]:+.1%}" if v is not None else "-" for v, k in zip(vals, KEYS)) if p else "-"
-            md.append(f"| {label} | {r['n']}^2 | " + " | ".join(number(v) for v in scaled) + f" | {vs} |")
+            rows.append([label, f"{r['n']}^2"] + [number(v) for v in scaled] + [vs])
         lim = lims.get(label)
         if lim:
             cells = [plus_minus(lim["t"]["value"], lim["t"]["err"]) if lim["t"]["value"] is not None else lim["t"]["why"],
                      plus_minus(lim["K"]["value"], lim["K"]["err"]) if lim["K"]["value"] is not None else lim["K"]["why"]]
-            md.append(f"| {label} | limit 1/L -> 0 | {cells[0]} | {cells[1]} | | | |")
+            rows.append([label, "limit 1/L -> 0", cells[0], cells[1], "", "", ""])
     if ref:
         e = [ref.get(k, {}).get("value") for k in ("t_max_L", "K_max_M", "t_min_L", "K_min_M")]
-        md.append("| continuum (`expansion reference`) | | " + " | ".join(number(v) for v in e) + " | |")
-    return md
+        rows.append(["continuum (`expansion reference`)", ""] + [number(v) for v in e] + [""])
+    return table(["method", "size", "t_max/L", "K_max/M", "t_min/L", "K_min/M",
+                  "vs the paper (t_max, K_max, t_min, K_min)"], rows)
 
 
 def _stamp(command: str) -> str:

@@ -35,12 +35,10 @@ from expansion.core.problem import Problem
 from expansion.core.provenance import git, machine
 from expansion.core.record import Record, atomic_write, write_csv
 from expansion.core.scene import Scene
-from expansion.core.text import cell, number, plus_minus
+from expansion.core.text import cell, number, plus_minus, table
 
 log = logging.getLogger(__name__)
 
-SERIES = (("SPAM", "spam", {}), ("SPAM_M", "spam_m", {}), ("Euler(0.05)", "euler", {"eta": 0.05}),
-          ("Lagrange", "lagrange", {}), ("fv", "fv", {}))
 SIZES = {"riemann": {"grid": (32, 64, 128, 256), "particles": (32, 64, 128, 256)},
          "free-expansion": {"grid": (64, 128), "particles": (64, 128)}}
 QUICK = {"riemann": {"grid": 64, "particles": 64}, "free-expansion": {"grid": 64, "particles": 64}}
@@ -55,12 +53,9 @@ def scene_of(name: str) -> Scene:
 
 
 def rows(scene: str, quick: bool = False, methods: tuple = ()) -> list[dict]:
-    """The runs: every method of SERIES (and a plugin's, with its defaults) at the scene's sizes."""
-    series = list(SERIES) + [(api.get(m).label, m, {}) for m in methods if m not in {s[1] for s in SERIES}]
-    if methods:
-        series = [s for s in series if s[1] in methods]
+    """The runs: every method's main setting (and a plugin's, with its defaults) at the scene's sizes."""
     out = []
-    for label, method, params in series:
+    for label, method, params in api.series(methods, main_only=True):
         layout = api.layout(method)
         for n in SIZES[scene][layout]:
             if quick and n > QUICK[scene][layout]:
@@ -131,11 +126,6 @@ def _stamp(command: str) -> str:
             f"{mach['cores']} cores, {mach['cpu']}.")
 
 
-def _md_table(header: list[str], body: list[list]) -> list[str]:
-    return ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)] + \
-        ["| " + " | ".join(cell(c) for c in row) + " |" for row in body]
-
-
 # -- the double shock tube -------------------------------------------------------------------
 
 ERRORS = ("L1_rho", "L1_u", "L1_P")
@@ -153,10 +143,10 @@ def orders(points: list[tuple[int, float]]) -> dict:
 def _riemann_page(done: list[dict], root: Path, dest: Path, command: str, wall: float, where: str) -> Path:
     dest.mkdir(parents=True, exist_ok=True)
     sol = Problem(16, name="riemann").state.solution()
-    table, csv_rows = [], []
+    lines, csv_rows = [], []
     for r in done:
         m, e = r["meta"], r["meta"].get("exact_error") or {}
-        table.append([r["label"], f"{r['n']}^2", m["status"], *(e.get(k) for k in ERRORS), e.get("K_end_over_M"),
+        lines.append([r["label"], f"{r['n']}^2", m["status"], *(e.get(k) for k in ERRORS), e.get("K_end_over_M"),
                       e.get("K_end_over_M_exact"), e.get("K_end_rel"), e.get("K_err_max"), m.get("steps"),
                       m.get("wall_s")])
         csv_rows.append(dict(method=r["label"], n=r["n"], N=m.get("N"), status=m["status"],
@@ -174,8 +164,8 @@ def _riemann_page(done: list[dict], root: Path, dest: Path, command: str, wall: 
           "Lucy-smoothed fields on K's unit grid. L1_q = sum |q - q_exact| dA / sum |q_exact| dA at t = 0.2 L "
           "(q_exact averaged over each point's cell along x); K_end_rel = K(0.2 L)/K_exact - 1; K_err_max = max over "
           "the samples of |K - K_exact| / K_exact(0.2 L).", ""]
-    md += _md_table(["method", "size", "status", "L1_rho", "L1_u", "L1_P", "K/M end", "exact", "K end rel",
-                     "K err max", "steps", "wall s"], table)
+    md += table(["method", "size", "status", "L1_rho", "L1_u", "L1_P", "K/M end", "exact", "K end rel",
+                 "K err max", "steps", "wall s"], lines, fmt=cell)
     md += ["", "## Observed orders", "",
            "Between successive sizes, log(e_n / e_2n) / log 2 (for particles, over the ratio of their n), and over "
            "every size (minus the slope of log e against log n). A shock-capturing scheme is first order at a shock "
@@ -186,7 +176,7 @@ def _riemann_page(done: list[dict], root: Path, dest: Path, command: str, wall: 
         for key in ERRORS:
             o = orders([(r["n"], (r["meta"].get("exact_error") or {}).get(key)) for r in mine])
             body.append([label, key, ", ".join(f"{s:.2f}" for s in o["steps"]) or "-", o["fit"]])
-    md += _md_table(["method", "error", "successive", "over all sizes"], body)
+    md += table(["method", "error", "successive", "over all sizes"], body, fmt=cell)
     md += ["", "## Limits against the exact answer", "",
            "Each method's K(0.2 L)/M over its sizes, extrapolated to 1/L = 0 as Table I's limits are "
            "(`core/convergence.py`: the asymptotic range only, the form that best predicts the largest size, +- the "
@@ -206,7 +196,7 @@ def _riemann_page(done: list[dict], root: Path, dest: Path, command: str, wall: 
         sigma = abs(lim["value"] - _exact_k_end()) / lim["err"] if lim["err"] else math.inf
         body.append([label, ", ".join(map(str, lim["sizes"])), lim["form"], plus_minus(lim["value"], lim["err"]),
                      f"{sigma:.1f} sigma", "yes" if sigma <= 2 else "no"])
-    md += _md_table(["method", "sizes fitted", "form", "K/M limit", "off the exact by", "within 2 sigma"], body)
+    md += table(["method", "sizes fitted", "form", "K/M limit", "off the exact by", "within 2 sigma"], body, fmt=cell)
     md += ["", "## The shock against the Rankine-Hugoniot jump", "",
            "At each method's largest size, from its y-averaged profiles of rho and P along x > 0: the plateau behind "
            "the shock (the mean between the contact and the shock, each end h = 6 in for particles, two zones for a "
@@ -235,8 +225,8 @@ def _riemann_page(done: list[dict], root: Path, dest: Path, command: str, wall: 
         body.append([label, f"{big['n']}^2", s.get("rho_jump"), s.get("rho_jump_exact"), s.get("P_jump"),
                      s.get("P_jump_exact"), s.get("ringing"), s.get("rho_ahead"), s.get("P_ahead"), s.get("x_shock"),
                      s.get("x_shock_exact"), s.get("width_over_h"), s.get("note", "")])
-    md += _md_table(["method", "size", "rho jump", "exact", "P jump", "exact", "ringing", "rho ahead", "P ahead",
-                     "x shock", "exact", "width / h", ""], body)
+    md += table(["method", "size", "rho jump", "exact", "P jump", "exact", "ringing", "rho ahead", "P ahead",
+                 "x shock", "exact", "width / h", ""], body, fmt=cell)
     md += ["", "The jumps are over the undisturbed light gas (rho 1/4, P 1/32); ringing: the standard deviation of "
            "rho over the plateau behind the shock, over its mean; 'ahead' is the gas just ahead of the exact shock (a "
            "margin past it, over another margin): where it differs from rho 1/4, P 1/32, a precursor runs ahead of "
@@ -263,7 +253,7 @@ def _exact_k_end() -> float:
 def _free_page(done: list[dict], root: Path, dest: Path, command: str, wall: float, where: str) -> Path:
     dest.mkdir(parents=True, exist_ok=True)
     ln4 = math.log(4.0)
-    table, csv_rows, fronts, curves = [], [], [], []
+    lines, csv_rows, fronts, curves = [], [], [], []
     for r in done:
         m = r["meta"]
         va, vac = m.get("vacuum_added") or {}, m.get("vacuum")
@@ -272,7 +262,7 @@ def _free_page(done: list[dict], root: Path, dest: Path, command: str, wall: flo
         if m.get("W_ale") is not None and m.get("E0"):
             moved = m["W_ale"] / m["E0"]
         f = m.get("front") or {}
-        table.append([r["label"], f"{r['n']}^2", m["status"], m.get("dS_tau"), m.get("dS_2tau"),
+        lines.append([r["label"], f"{r['n']}^2", m["status"], m.get("dS_tau"), m.get("dS_2tau"),
                       m["dS_2tau"] / ln4 if m.get("dS_2tau") is not None else None, m.get("energy_drift"),
                       va.get("mass_over_M"), va.get("energy_over_E0"), moved, f.get("speed"), f.get("speed_exact"),
                       m.get("steps"), m.get("wall_s")])
@@ -302,10 +292,10 @@ def _free_page(done: list[dict], root: Path, dest: Path, command: str, wall: flo
           "where the density on the centre line falls to 1% of rho0 going outward, at t/tau = 1/64 ... 1/16 "
           "(before it reaches the box's edge at 1/8), fitted by a line; the exact 1-D rarefaction into vacuum "
           "puts that point at 1.7 c0 (its front at 2 c0).", ""]
-    md += _md_table(["method", "size", "status", "dS by tau", "dS by 2 tau", "/ ln 4", "energy drift", "floor mass",
-                     "floor energy", "moved", "front speed", "exact", "steps", "wall s"], table)
+    md += table(["method", "size", "status", "dS by tau", "dS by 2 tau", "/ ln 4", "energy drift", "floor mass",
+                 "floor energy", "moved", "front speed", "exact", "steps", "wall s"], lines, fmt=cell)
     md += ["", "The front's distance from the gas's initial face, x - L/4:", ""]
-    md += _md_table(["method", "size", "t/tau", "measured", "exact (1% of rho0)"], fronts)
+    md += table(["method", "size", "t/tau", "measured", "exact (1% of rho0)"], fronts, fmt=cell)
     if curves:
         png = plotting.entropy_histories(curves, ln4, dest / "free_expansion_entropy.png",
                                          "Free expansion: S/N(t) - S/N(0), each method's largest size")

@@ -31,7 +31,7 @@ from expansion.core import folders, kernels
 from expansion.core.errors import LammpsError
 from expansion.core.record import Record
 from expansion.core.scene import COLUMNS
-from expansion.methods.controller import Controller, DeferredInterrupt, NonFinite
+from expansion.methods.controller import TOL, Controller, DeferredInterrupt, NonFinite, scheduled
 from expansion.methods.lammps.runner import mpi_rank
 from expansion.methods.lammps.trajectory import H5mdTrajectory
 
@@ -53,8 +53,9 @@ class Observers:
         self.internal_energy = internal_energy
         self.single = session.ranks() == 1
 
-    def sample(self, hold: bool = False) -> tuple[dict, float, tuple | None]:
-        """(values of the wanted columns now, total energy for the guard, held state). With
+    def observe(self, wanted=None, hold: bool = False) -> tuple[dict, float, tuple | None]:
+        """The driver's ``observe`` (:class:`expansion.methods.protocols.Driver`): (values of the
+        ``wanted`` columns now (default the scene's), total energy for the guard, held state). With
         ``hold``, K is left out of the values and the state it needs (copies of the positions and
         velocities) is returned for :meth:`k_of` to evaluate later, or never (Thinning)."""
         s = self.s
@@ -64,7 +65,7 @@ class Observers:
         kp = dg.particle_ke(v)
         U = s.internal_energy()
         out, held = {}, None
-        for q in self.wanted:
+        for q in (self.wanted if wanted is None else [q for q in wanted if q in self.ALL]):
             if q == "K":
                 x = s.local_positions() if self.single else s.positions()
                 if not np.all(np.isfinite(x[:, :2])):
@@ -225,7 +226,7 @@ class LammpsDriver:
         return None
 
     def observe(self, wanted, hold=False):
-        return self.obs.sample(hold)
+        return self.obs.observe(wanted, hold)
 
     def snapshot(self):
         return self.s.positions()
@@ -263,10 +264,10 @@ def run_lammps_method(session, problem, scene, params, L, progress=None, interna
     if session.hook_every != hook_steps(scene, L, dt):
         raise ValueError(f"the session's hook runs every {session.hook_every} steps, the scene's every "
                          f"{hook_steps(scene, L, dt)}")
-    nmax = int(math.ceil(scene.end_time(L) / dt - 1e-9))
-    on_clock = lambda taus: sorted({int(round(x * L / dt)) * dt for x in taus if x * L <= scene.end_time(L) + 1e-9})   # noqa: E731
-    ctl = Controller(scene, L, every=every * dt, t_end=nmax * dt, snapshot_times=on_clock(scene.snapshots_tau),
-                     field_times=on_clock(scene.fields_tau),
+    nmax = int(math.ceil(scene.end_time(L) / dt * (1 - TOL)))
+    end = scene.end_time(L)
+    ctl = Controller(scene, L, every=every * dt, t_end=nmax * dt, snapshot_times=scheduled(scene.snapshots_tau, L, end, dt),
+                     field_times=scheduled(scene.fields_tau, L, end, dt),
                      max_drift=scene.max_drift, k_every=scene.k_every, checkpoint=checkpoint, progress=progress)
     obs = Observers(session, problem, scene, L, internal_energy)
     frames = _Frames(session, scene, L, dt, problem.h, mpi_rank() == 0, checkpoint, resumed) \

@@ -18,7 +18,7 @@ from expansion.core.errors import InputError
 
 from expansion.core.record import atomic_write
 from expansion.studies.bench import riemann
-from expansion.core.text import number
+from expansion.core.text import number, table
 from expansion.studies.bench.sweep import (EARLY, label_of, METRICS, RESOLVES, TARGETS, WINDOW, cheapest, load_reference,
                                            pareto_front, read_csv, uncertainty)
 
@@ -56,11 +56,9 @@ def pareto_table(rows: list[dict], metric: str, ref_err: float) -> list[str]:
     A target is ranked only where the reference's uncertainty is at most a fifth of it (RESOLVES):
     below that, a run's distance from the reference is not resolved, and the cell says so."""
     methods = list(dict.fromkeys(r["method"] for r in rows))
-    head = "| method | " + " | ".join(f"{t:.1%}".replace(".0%", "%") for t in TARGETS) + " | least error measured |"
     resolved = {t: ref_err <= t / RESOLVES for t in TARGETS}
-    md = [head, "|---" * (len(TARGETS) + 2) + "|",
-          "| reference's uncertainty | " + " | ".join(f"{ref_err:.3%} ({'<=' if resolved[t] else '>'} a fifth)"
-                                                    for t in TARGETS) + " | |"]
+    lines = [["reference's uncertainty"] + [f"{ref_err:.3%} ({'<=' if resolved[t] else '>'} a fifth)" for t in TARGETS]
+             + [""]]
     for m in methods:
         cells = []
         for t in TARGETS:
@@ -77,14 +75,14 @@ def pareto_table(rows: list[dict], metric: str, ref_err: float) -> list[str]:
                                           if ex else "; no estimate (the error levels off)"))
         finite = [r for r in rows if r["method"] == m and math.isfinite(r[metric])]
         best = min(finite, key=lambda r: r[metric]) if finite else None
-        md.append(f"| {label_of(m)} | " + " | ".join(cells) + " | "
-                  + (f"{best[metric]:.2%} ({best['setting']}, n = {best['n']}) |" if best else "- |"))
+        lines.append([label_of(m)] + cells + [f"{best[metric]:.2%} ({best['setting']}, n = {best['n']})" if best else "-"])
     win = []
     for t in TARGETS:
         r = cheapest(rows, t, metric) if resolved[t] else None
         win.append("not ranked" if not resolved[t] else f"**{label_of(r['method'])}** {_cell(r)}" if r
                    else "none measured")
-    md.append("| winner | " + " | ".join(win) + " | |")
+    lines.append(["winner"] + win + [""])
+    md = table(["method"] + [f"{t:.1%}".replace(".0%", "%") for t in TARGETS] + ["least error measured"], lines)
     unresolved = [f"{t:.1%}" for t in TARGETS if not resolved[t]]
     if unresolved:
         md += ["", f"Not ranked at {', '.join(unresolved)}: the reference's uncertainty ({ref_err:.2%}) is more than a "
@@ -142,9 +140,12 @@ def write_report(root="results") -> Path:
     return bench / "BENCH.md"
 
 
-def _shift_cells(row: dict) -> str:
+SHIFTS = ("t_max shift", "K_max shift", "t_min shift", "K_min shift")
+
+
+def _shift_cells(row: dict) -> list[str]:
     """The four extrema's shifts of a defaults row, as table cells."""
-    return " | ".join(number(row[f"err_{k}"], "{:.1e}") for k in ("t_max", "K_max", "t_min", "K_min"))
+    return [number(row[f"err_{k}"], "{:.1e}") for k in ("t_max", "K_max", "t_min", "K_min")]
 
 
 def defaults_md(speed: dict) -> list[str]:
@@ -155,11 +156,10 @@ def defaults_md(speed: dict) -> list[str]:
           "resolution error (its distance from the continuum) or the chaos floor (the largest shift any of three "
           "random 1e-9 nudges of the lattice causes), whichever is larger. 'worst' is the largest shift/allowed over the four extrema: the rule "
           "holds at 1 or below.", "",
-          "| method | n | dt | cadence | steps | wall s | energy drift | t_max shift | K_max shift | t_min shift | "
-          "K_min shift | worst |", "|---" * 12 + "|"]
-    for r in rows:
-        md.append(f"| {r['method']} | {r['n']} | {r['dt']} | {r['cadence']} | {r['steps']} | {r['wall_s']:.1f} | "
-                  f"{r['drift']:.2g} | {_shift_cells(r)} | {r['worst_ratio']:.2f} |")
+          ]
+    md += table(["method", "n", "dt", "cadence", "steps", "wall s", "energy drift", *SHIFTS, "worst"],
+                [[r["method"], r["n"], r["dt"], r["cadence"], r["steps"], f"{r['wall_s']:.1f}", f"{r['drift']:.2g}",
+                  *_shift_cells(r), f"{r['worst_ratio']:.2f}"] for r in rows])
     md += ["", "Largest dt meeting the rule at every size at tau/200: " + ", ".join(f"{m} {v}" for m, v in chosen.items())
            + ".", ""]
     return md
@@ -172,12 +172,11 @@ def cfl_md(speed: dict) -> list[str]:
           "Each extremum's shift from the smallest cfl's run against a tenth of that run's distance from the "
           "continuum; 'worst' is the largest ratio over the four extrema (the rule holds at 1 or below; a run "
           "that failed is inf).", "",
-          "| n | cfl | steps | wall s | status | t_max shift | K_max shift | t_min shift | K_min shift | worst | "
-          "worst aspect | inverted |", "|---" * 12 + "|"]
-    for r in rows:
-        md.append(f"| {r['n']} | {r['cfl']} | {r['steps']} | {r['wall_s']:.1f} | {r['status']} | {_shift_cells(r)} | "
-                  f"{number(r['worst_ratio'], '{:.3g}') if r['status'] == 'ok' else 'inf'} | "
-                  f"{number(r.get('aspect'), '{:.3g}')} | {number(r.get('inverted'), '{}')} |")
+          ]
+    md += table(["n", "cfl", "steps", "wall s", "status", *SHIFTS, "worst", "worst aspect", "inverted"],
+                [[r["n"], r["cfl"], r["steps"], f"{r['wall_s']:.1f}", r["status"], *_shift_cells(r),
+                  number(r["worst_ratio"], "{:.3g}") if r["status"] == "ok" else "inf", number(r.get("aspect"), "{:.3g}"),
+                  number(r.get("inverted"), "{}")] for r in rows])
     md += ["", f"Largest cfl meeting the rule at every size, with the next larger one still running: "
            f"{speed.get('cfl_chosen')}.", ""]
     return md
@@ -213,15 +212,15 @@ def sweep_md(bench: Path, csv_path: Path) -> list[str]:
           f"The inviscid continuum (docs/physics.md 7) from `expansion reference`: {ref['scheme']} on levels "
           f"{levels} (an extremum also from finer levels still running, where their history covers it: the table "
           "names the levels), Richardson-extrapolated with the observed order; it does not come "
-          "from the methods it measures. Its own uncertainty (the spread of the extrapolations):", "",
-          "| quantity | reference | its uncertainty | levels |", "|---|---|---|---|",
-          f"| history K/M(t/L), t/L <= {WINDOW} | - | {ref['history_err']:.3%} of max K/M | "
-          f"{', '.join(map(str, ref.get('history_sizes', ref['levels'])))} |",
-          f"| early history, t/L <= {EARLY} | - | {ref['early_err']:.3%} of max K/M | "
-          f"{', '.join(map(str, ref.get('early_sizes', ref['levels'])))} |"]
+          "from the methods it measures. Its own uncertainty (the spread of the extrapolations):", ""]
+    lines = [[f"history K/M(t/L), t/L <= {WINDOW}", "-", f"{ref['history_err']:.3%} of max K/M",
+              ", ".join(map(str, ref.get("history_sizes", ref["levels"])))],
+             [f"early history, t/L <= {EARLY}", "-", f"{ref['early_err']:.3%} of max K/M",
+              ", ".join(map(str, ref.get("early_sizes", ref["levels"])))]]
     for metric, key in (("err_tmax", "t_max_L"), ("err_kmax", "K_max_M"), ("err_tmin", "t_min_L"), ("err_kmin", "K_min_M")):
-        sizes = ", ".join(map(str, ref.get("sizes", {}).get(key, ref["levels"])))
-        md.append(f"| {key} | {ref['extrema'][key]:.6g} | {bands[metric]:.3%} | {sizes} |")
+        lines.append([key, f"{ref['extrema'][key]:.6g}", f"{bands[metric]:.3%}",
+                      ", ".join(map(str, ref.get("sizes", {}).get(key, ref["levels"])))])
+    md += table(["quantity", "reference", "its uncertainty", "levels"], lines)
     md += ["", "Errors: " + "; ".join(f"`{k}`: {v}" for k, v in TITLES.items()) + ". Wall time: the whole "
            "`expansion.run` call (start-up, numba and LAMMPS set-up included) of the `bench` scene, which records K "
            "alone to t/L = 0.95.", "", "![Pareto](pareto.png)", ""]
@@ -231,11 +230,11 @@ def sweep_md(bench: Path, csv_path: Path) -> list[str]:
                "is marked as such.", ""]
         md += pareto_table(rows, metric, bands[metric])
         md.append("")
-    md += ["## Every point", "", "| method | setting | n | steps | wall s | early | history | K_max | t_max | K_min | t_min | "
-           "status | reused |", "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
-    pct = lambda v: "-" if not math.isfinite(v) else f"{v:.2%}"
-    for r in rows:
-        md.append(f"| {label_of(r['method'])} | {r['setting']} | {r['n']} | {r['steps']} | {r['wall_s']:.3g} | "
-                  f"{pct(r['err_early'])} | {pct(r['err_hist'])} | {pct(r['err_kmax'])} | {pct(r['err_tmax'])} | {pct(r['err_kmin'])} | "
-                  f"{pct(r['err_tmin'])} | {r['status']} | {'yes' if r['reused'] else 'no'} |")
+    md += ["## Every point", ""]
+    pct = lambda v: "-" if not math.isfinite(v) else f"{v:.2%}"   # noqa: E731
+    md += table(["method", "setting", "n", "steps", "wall s", "early", "history", "K_max", "t_max", "K_min", "t_min",
+                 "status", "reused"],
+                [[label_of(r["method"]), r["setting"], r["n"], r["steps"], f"{r['wall_s']:.3g}",
+                  *(pct(r[k]) for k in ("err_early", "err_hist", "err_kmax", "err_tmax", "err_kmin", "err_tmin")),
+                  r["status"], "yes" if r["reused"] else "no"] for r in rows])
     return md + [""]

@@ -20,6 +20,8 @@ import expansion.api as api
 from expansion.core import pool
 from expansion.core.record import write_csv
 from expansion.core.scene import Scene
+from expansion.core import text
+from expansion.core.text import table
 from expansion.studies.bench.sweep import cheapest, label_of, pareto_front
 
 log = logging.getLogger(__name__)
@@ -27,19 +29,15 @@ log = logging.getLogger(__name__)
 METRICS = ("L1_rho", "L1_u", "L1_P", "K_end")
 SIZES = {"grid": (32, 64, 128, 256), "particles": (32, 64, 128)}
 QUICK = {"grid": 64, "particles": 32}
-SERIES = (("spam", {}, "defaults"), ("spam_m", {}, "defaults"), ("euler", {"eta": 0.05}, "eta 0.05"),
-          ("euler", {"eta": 0.10}, "eta 0.10"), ("lagrange", {}, "defaults"), ("fv", {}, "defaults"))
 CSV_FIELDS = ["method", "setting", "flags", "n", "N", "steps", "wall_s", *METRICS, "status", "reused", "threads",
               "cpu", "cores", "code", "commit", "folder"]
 
 
 def points(quick: bool = False, methods: tuple = ()) -> list[dict]:
     """Every point: the methods' defaults (Euler at both viscosities) at SIZES; a plugin at its layout's sizes."""
-    series = list(SERIES) + [(m, {}, "defaults") for m in methods if m not in {s[0] for s in SERIES}]
-    if methods:
-        series = [s for s in series if s[0] in methods]
     out = []
-    for method, params, setting in series:
+    for _, method, params in api.series(methods):
+        setting = " ".join(f"{k} {text.setting(v)}" for k, v in params.items()) or "defaults"
         layout = api.layout(method)
         for n in SIZES[layout]:
             if not quick or n <= QUICK[layout]:
@@ -132,9 +130,8 @@ def front_md(rows: list[dict], metric: str = "L1_rho") -> list[str]:
     md = ["## The double shock tube: run time against the exact error", "",
           f"Each point a run of the riemann scene to t = 0.2 L ({len(rows)} points, `expansion bench --part "
           f"riemann`), its error {metric} against the exact solution (docs/physics.md 8). Cheapest measured run of "
-          "each method at each target:", "",
-          "| method | " + " | ".join(f"{t:.1%}" for t in TARGETS) + " | least error measured |",
-          "|---" * (len(TARGETS) + 2) + "|"]
+          "each method at each target:", ""]
+    lines = []
     for m in methods:
         cells = []
         for t in TARGETS:
@@ -144,7 +141,8 @@ def front_md(rows: list[dict], metric: str = "L1_rho") -> list[str]:
         ok = [r for r in rows if r["method"] == m and r["status"] == "ok" and math.isfinite(r[metric])]
         least = min(ok, key=lambda r: r[metric]) if ok else None
         cells.append(f"{least[metric]:.3g} (n = {least['n']}, {least['wall_s']:.3g} s)" if least else "-")
-        md.append(f"| {label_of(m)} | " + " | ".join(cells) + " |")
+        lines.append([label_of(m)] + cells)
+    md += table(["method"] + [f"{t:.1%}" for t in TARGETS] + ["least error measured"], lines)
     front = pareto_front(rows, metric)
     md += ["", "The Pareto front (no other point is both cheaper and more accurate): " + "; ".join(
         f"{label_of(r['method'])} {r['setting']} n = {r['n']} ({r[metric]:.3g} in {r['wall_s']:.3g} s)" for r in front)

@@ -54,13 +54,12 @@ RESOLVES = 5.0   # a target is ranked only where the reference is at least this 
 METRICS = {"err_early": "early", "err_hist": "history", "err_tmax": "t_max", "err_kmax": "K_max", "err_tmin": "t_min",
            "err_kmin": "K_min"}
 REF_KEYS = {"err_tmax": "t_max_L", "err_kmax": "K_max_M", "err_tmin": "t_min_L", "err_kmin": "K_min_M"}
-METHOD_LABEL = {"spam": "SPAM", "spam_m": "SPAM_M", "euler": "Euler", "lagrange": "Lagrange", "fv": "fv"}
 PLUGIN_SIZES = {"grid": (12, 24, 48, 96, 192), "particles": (16, 32, 64, 128)}
 
 
 def label_of(method: str) -> str:
-    """A method's name in the tables: the built-in ones as the paper writes them, a plugin's own label."""
-    return METHOD_LABEL.get(method) or api.get(method).label
+    """A method's name in the tables: as the paper writes it (a plugin's own label)."""
+    return api.get(method).label
 
 
 # -- the sweep -------------------------------------------------------------------------
@@ -87,7 +86,7 @@ def sweep_points(quick: bool = False, methods: tuple = ()) -> list[dict]:
     add("lagrange", (48, 96, 192), "no limiter", limiter="none")
     add("fv", (12, 24, 48, 96, 192), "cfl 0.8")
     for name in methods:
-        if name not in METHOD_LABEL:
+        if not api.get(name).built_in:
             add(name, PLUGIN_SIZES[api.layout(name)], "defaults")
     if methods:
         pts = [p for p in pts if p["method"] in methods]
