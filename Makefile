@@ -42,7 +42,7 @@ table1: $(STAMP)          ## every Table I row (about 4 minutes on two cores fro
 figures: $(STAMP)         ## the paper's figures and results/REPORT.md (after table1 for the convergence plot)
 	.venv/bin/expansion figures
 
-docs: $(STAMP)            ## copy the generated result pages (table1, stress) into docs/
+docs: $(STAMP)            ## copy the generated result pages (table1, verify, bench, stress) into docs/
 	.venv/bin/expansion docs
 
 clean:                    ## the test cache only: results/ holds runs (and maybe your files); remove what you want by hand

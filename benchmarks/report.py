@@ -18,6 +18,8 @@ import sys
 import time
 from pathlib import Path
 
+from expansion.core.text import table   # the package's one table helper
+
 HERE = Path(__file__).resolve().parent
 COMMAND = "make benchmarks (asv run --python=same, then python benchmarks/report.py)"
 
@@ -74,10 +76,6 @@ def spread(v: dict, scale: float = 1.0, unit: str = "") -> str:
     if v.get("q25") is None:
         return fmt(v["result"], unit, scale)
     return f"{fmt(v['result'], unit, scale)} ({fmt(v['q25'], '', scale)}-{fmt(v['q75'], '', scale)})"
-
-
-def table(header: list[str], rows: list[list[str]]) -> list[str]:
-    return ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)] + ["| " + " | ".join(r) + " |" for r in rows]
 
 
 def render(data: dict, machine: dict, info: dict) -> list[str]:
