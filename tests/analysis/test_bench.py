@@ -15,6 +15,7 @@ from expansion.core.scene import Scene
 from expansion.studies import reference_study
 from expansion.studies.bench import advise as advise_mod
 from expansion.studies.bench import report as bench_report
+from expansion.studies.bench import main as bench_main
 from expansion.studies.bench import sweep as bench_sweep
 
 
@@ -60,7 +61,7 @@ def test_sweep_writes_points_with_provenance_and_reuses_them(tmp_path, tiny_refe
     assert [r["err_hist"] for r in old] == [r["err_hist"] for r in rows]
     monkeypatch.undo()
     monkeypatch.setattr(bench_report, "load_reference", lambda: tiny_reference)
-    text = bench_report.write_report(tmp_path).read_text()
+    text = bench_main.write_report(tmp_path).read_text()
     assert "Cheapest run at each target: history error" in text and "| winner |" in text
     assert "| reference's uncertainty |" in text and "| fv |" in text
     assert "`make benchmarks`" in text and (tmp_path / "bench" / "pareto.png").stat().st_size > 1000

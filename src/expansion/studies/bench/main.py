@@ -2,8 +2,8 @@
 has been measured.
 
 One table, :data:`PARTS`: a part's name -> how it measures (the figures are stored as they come, a
-later failure keeps them) and whether ``all`` runs it. The page is rendered from the stored files
-alone (:func:`expansion.studies.bench.report.write_report`; ``--report-only`` redraws it). The
+later failure keeps them), how it renders its section of the page from the stored files alone
+(``--report-only`` redraws it), and whether ``all`` runs it. The
 developers' timings (a step against plain ``lmp``, the kernels, the trajectory, the cluster's
 overhead) are the timing suite's, outside the package: ``benchmarks/`` (asv), ``make benchmarks``.
 """
@@ -18,8 +18,7 @@ from typing import Callable
 
 from expansion.core.provenance import git, machine, versions
 from expansion.core.record import atomic_write, to_json
-from expansion.studies.bench import defaults
-from expansion.studies.bench.report import write_report
+from expansion.studies.bench import defaults, report
 from expansion.studies.bench.riemann import run_riemann_front
 from expansion.studies.bench.sweep import run_sweep
 from expansion.studies.bench.viscosity import run_viscosity
@@ -27,10 +26,12 @@ from expansion.studies.bench.viscosity import run_viscosity
 
 @dataclass(frozen=True)
 class Part:
-    """A part of the bench: ``measure(root, opts)`` runs it and stores what it found; ``in_all``:
-    whether ``--part all`` runs it; ``help``: one line for ``--help``."""
+    """A part of the bench: ``measure(root, opts)`` runs it and stores what it found; ``render(bench
+    folder, measurements)`` its section of BENCH.md from the stored files; ``help``: one line for
+    ``--help``; ``in_all``: whether ``--part all`` runs it."""
 
     measure: Callable
+    render: Callable
     help: str
     in_all: bool = True
 
@@ -48,13 +49,15 @@ def _cfl(root, opts):
 PARTS = {
     "sweep": Part(lambda root, o: run_sweep(root=root, quick=o["quick"], force=o["force"], stale=o["stale"],
                                             rerun=o["rerun"], methods=o["methods"], scheduler=o["scheduler"]),
+                  report.render_sweep,
                   "run time against the error from the continuum, every method and setting (the Pareto front)"),
     "riemann": Part(lambda root, o: run_riemann_front(root=root, quick=o["quick"], force=o["force"], stale=o["stale"],
                                                       methods=o["methods"]),
-                    "run time against the exact error (L1 of rho) on the double shock tube"),
-    "defaults": Part(_defaults, "the particle time step and K's cadence, by the dt rule"),
-    "cfl": Part(_cfl, "Lagrange's CFL number, by the same rule"),
-    "viscosity": Part(lambda root, o: run_viscosity(root), "Lagrange's viscosity settings against the continuum"),
+                    report.render_riemann, "run time against the exact error (L1 of rho) on the double shock tube"),
+    "defaults": Part(_defaults, report.render_defaults, "the particle time step and K's cadence, by the dt rule"),
+    "cfl": Part(_cfl, report.render_cfl, "Lagrange's CFL number, by the same rule"),
+    "viscosity": Part(lambda root, o: run_viscosity(root), report.render_viscosity,
+                      "Lagrange's viscosity settings against the continuum"),
 }
 
 
@@ -69,6 +72,11 @@ def run_bench(root: str = "results", part: str = "all", quick: bool = False, for
             if part == name or (part == "all" and p.in_all):
                 p.measure(root, opts)
     return write_report(root)
+
+
+def write_report(root="results") -> Path:
+    """BENCH.md (and pareto.png) from the parts measured so far, each section its part's render."""
+    return report.write_report(root, [p.render for p in PARTS.values()])
 
 
 def save_measurements(root, parts: dict) -> Path:

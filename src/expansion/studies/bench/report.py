@@ -15,6 +15,7 @@ import numpy as np
 
 import expansion.plotting as plotting
 from expansion.core.errors import InputError
+from expansion.core.provenance import stamp
 
 from expansion.core.record import atomic_write
 from expansion.studies.bench import riemann
@@ -116,26 +117,47 @@ def plot(rows: list[dict], bands: dict, path: Path, metrics=("err_early", "err_h
                            "Run time against error, sinusoidal expansion (expansion bench)")
 
 
-def write_report(root="results") -> Path:
-    """BENCH.md (and pareto.png) from whatever parts have been measured; an error if none has."""
+# -- each part's section of BENCH.md, from its files alone (bench/main.py's PARTS) ----------------
+
+def render_sweep(bench: Path, measured: dict) -> list[str]:
+    csv_path = bench / "bench.csv"
+    return sweep_md(bench, csv_path) if csv_path.exists() else ["Sweep: not run yet (`expansion bench --part sweep`).", ""]
+
+
+def render_riemann(bench: Path, measured: dict) -> list[str]:
+    path = bench / "riemann.csv"
+    return riemann.front_md(riemann.read_rows(path)) if path.exists() else []
+
+
+def render_defaults(bench: Path, measured: dict) -> list[str]:
+    return defaults_md(measured) if "defaults" in measured else \
+        ["Not measured in this folder: `--part defaults` (the particle time step's rule; docs/decisions.md records "
+         "the last measurement).", ""]
+
+
+def render_cfl(bench: Path, measured: dict) -> list[str]:
+    return cfl_md(measured) if "cfl" in measured else \
+        ["Not measured in this folder: `--part cfl` (Lagrange's CFL number by the same rule; docs/decisions.md).", ""]
+
+
+def render_viscosity(bench: Path, measured: dict) -> list[str]:
+    return ["Lagrange's viscosity settings: [VISCOSITY.md](VISCOSITY.md).", ""] if (bench / "VISCOSITY.md").exists() else []
+
+
+def write_report(root, renders) -> Path:
+    """BENCH.md (and pareto.png) from whatever parts have been measured (``renders``: each part's
+    render(bench folder, measurements.json's data), in order); an InputError if none has."""
     bench = Path(root) / "bench"
-    csv_path, sp_path = bench / "bench.csv", bench / "measurements.json"
-    visc = bench / "VISCOSITY.md"
-    if not any(p.exists() for p in (csv_path, sp_path, visc, bench / "riemann.csv")):
-        raise InputError(f"{csv_path} is missing: run `expansion bench` first")
-    md = ["# Run time against error", ""]
-    md += sweep_md(bench, csv_path) if csv_path.exists() else ["Sweep: not run yet (`expansion bench --part sweep`).", ""]
-    if (bench / "riemann.csv").exists():
-        md += riemann.front_md(riemann.read_rows(bench / "riemann.csv"))
+    sp_path = bench / "measurements.json"
+    if not any(p.exists() for p in (bench / "bench.csv", sp_path, bench / "VISCOSITY.md", bench / "riemann.csv")):
+        raise InputError(f"{bench / 'bench.csv'} is missing: run `expansion bench` first")
     measured_parts = json.loads(sp_path.read_text()) if sp_path.exists() else {}
-    if "defaults" in measured_parts:
-        md += defaults_md(measured_parts)
-    if "cfl" in measured_parts:
-        md += cfl_md(measured_parts)
-    md += ["", "The developers' timings (a step against plain `lmp`, the kernels, the trajectory, the cluster) are "
+    md = ["# Run time against error", "", stamp("expansion bench") + " (each part's own measurements name their "
+          "commits below.)", ""]
+    for render in renders:
+        md += render(bench, measured_parts)
+    md += ["The developers' timings (a step against plain `lmp`, the kernels, the trajectory, the cluster) are "
            "the timing suite's, outside the package: `benchmarks/`, `make benchmarks`, docs/performance.md.", ""]
-    if visc.exists():
-        md += ["", "Lagrange's viscosity settings: [VISCOSITY.md](VISCOSITY.md)."]
     atomic_write(bench / "BENCH.md", lambda f: f.write("\n".join(md) + "\n"))
     return bench / "BENCH.md"
 
