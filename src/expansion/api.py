@@ -15,6 +15,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import json
+import logging
 import os
 import shutil
 import tempfile
@@ -37,6 +38,9 @@ from expansion.core.scene import Scene
 from expansion.methods.method import Method
 from expansion.methods.registry import all_methods, get, plugin_errors  # noqa: F401 (plugin_errors re-exported)
 from expansion.methods.lammps.runner import LammpsUnavailable, mpi_finalize, mpi_rank  # noqa: F401 (re-exported)
+
+log = logging.getLogger(__name__)
+
 
 def dump_file(scene: Scene) -> str | None:
     """The trajectory file a run of ``scene`` writes into its folder, or None."""
@@ -180,6 +184,8 @@ def run(method: str, n: int, scene: Scene | None = None, out: str | os.PathLike 
 def execute(pl: Plan, progress=None) -> Record:
     """Run a validated :class:`Plan` (see :func:`run`)."""
     runtime.configure()   # the process settings of the kernels and LAMMPS, before the first of them
+    log.debug(f"run: {pl.method.display(pl.params)} n = {pl.problem.n}, scene {pl.scene.name}, into "
+              f"{pl.shown or '(not saved)'}" + (f", checkpoint {pl.checkpoint_path}" if pl.scene.checkpoint_every else ""))
     if pl.out is None or not pl.writer:   # nothing saved here (or another MPI rank saves it)
         with tempfile.TemporaryDirectory(prefix="expansion-") as tmp:
             return _run_method(pl, Path(tmp), progress if pl.writer else None, _checkpoint(pl, Path(tmp)))
@@ -285,15 +291,21 @@ def finished(folder: str | os.PathLike, method: str, scene: Scene, stale: bool =
     want = make_params(method, **params)
     m = get(method)
     if meta.get("origin", "built-in") != m.origin or meta.get("origin_hash") != m.source_hash:
+        log.debug(f"not reused: {folder} (another plugin, or its code edited since)")
         return None   # another plugin, another version of it, or its code edited since (an editable install)
     run_only = {f.name for f in dataclasses.fields(want) if f.metadata.get("run_only")}
     physics = lambda d: {k: v for k, v in (d or {}).items() if k not in run_only}   # noqa: E731
     unstable_again = meta.get("status") == "unstable" and not same_code   # other code may not fail: run it
-    if meta.get("status") not in statuses or unstable_again or physics(meta.get("params")) != physics(_params_key(want)) \
-            or stored != {k: v for k, v in _scene_key(scene).items() if k not in extras} \
-            or meta.get("problem_settings") != want_problem \
-            or not (same_code or stale):
+    why = ("its status is " + str(meta.get("status")) if meta.get("status") not in statuses else
+           "it went unstable with other code" if unstable_again else
+           "other settings" if physics(meta.get("params")) != physics(_params_key(want)) else
+           "another scene" if stored != {k: v for k, v in _scene_key(scene).items() if k not in extras} else
+           "another problem" if meta.get("problem_settings") != want_problem else
+           "other code (--reuse-stale takes it)" if not (same_code or stale) else None)
+    if why is not None:
+        log.debug(f"not reused: {folder} ({why})")
         return None
+    log.debug(f"reused: {folder}" + ("" if same_code else " (other code: stale accepted)"))
     return Record.load(folder)
 
 
