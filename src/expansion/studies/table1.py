@@ -129,7 +129,7 @@ def run_table(root: str = "results", quick: bool = False, force: bool = False, j
     write_outputs(done, root_p, wall, quick, where=where, extended=extended)
     log.info(f"wrote {root_p / 'table1.md'} and {root_p / 'table1.csv'} ({wall:.0f} s, {where})")
     if paste_into is not None:
-        paste(done, Path(paste_into))
+        paste(done, Path(paste_into), command_line(quick, extended))
     pool.raise_failures(failures, len(todo))
     return done
 
@@ -277,7 +277,7 @@ def write_outputs(done: list[dict], root: Path, wall: float, quick: bool, where:
     kind = " (quick rows)" if quick else " (extended: grids to 384^2, particles to 512^2)" if extended else ""
     md = [f"# Table I{kind}: first maximum and minimum of the hydrodynamic kinetic energy",
           "", "Ours beside the paper's value (Hoover, Posch, Castillo, Hoover 2000) where docs/physics.md gives one, "
-          f"and the relative difference. {_stamp('expansion table1' + (' --quick' if quick else '') + (' --extended' if extended else ''))}", ""]
+          f"and the relative difference. {provenance.stamp(command_line(quick, extended))}", ""]
     lines = []
     for t in rows:
         cells = []
@@ -337,8 +337,9 @@ def summary_lines(done: list[dict]) -> list[str]:
                   "vs the paper (t_max, K_max, t_min, K_min)"], rows)
 
 
-def _stamp(command: str) -> str:
-    return provenance.stamp(command)
+def command_line(quick: bool = False, extended: bool = False) -> str:
+    """The command that makes this set of rows (the stamp of the page and of the pasted table)."""
+    return "expansion table1" + (" --quick" if quick else "") + (" --extended" if extended else "")
 
 
 def _pasteable(target: Path) -> str:
@@ -352,14 +353,14 @@ def _pasteable(target: Path) -> str:
     return text
 
 
-def paste(done: list[dict], target: Path) -> Path:
+def paste(done: list[dict], target: Path, command: str = "expansion table1") -> Path:
     """Replace the text between BEGIN and END in ``target`` (a README) by :func:`summary_lines`;
     refuses a file without both markers (nothing else of it is touched)."""
     target = Path(target)
     text = _pasteable(target)
     head, rest = text.split(BEGIN, 1)
     _, tail = rest.split(END, 1)
-    body = "\n".join([BEGIN, _stamp("expansion table1"), "", *summary_lines(done), END])
+    body = "\n".join([BEGIN, provenance.stamp(command), "", *summary_lines(done), END])
     path = atomic_write(target, lambda f: f.write(head + body + tail))
     log.info(f"pasted the results table into {target}")
     return path
