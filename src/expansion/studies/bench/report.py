@@ -141,7 +141,11 @@ def render_cfl(bench: Path, measured: dict) -> list[str]:
 
 
 def render_viscosity(bench: Path, measured: dict) -> list[str]:
-    return ["Lagrange's viscosity settings: [VISCOSITY.md](VISCOSITY.md).", ""] if (bench / "VISCOSITY.md").exists() else []
+    """VISCOSITY.md's table as a section of BENCH.md (a link to it would break in the published copy)."""
+    page = bench / "VISCOSITY.md"
+    if not page.exists():
+        return []
+    return [("#" + line) if line.startswith("#") else line for line in page.read_text().splitlines()] + [""]
 
 
 def write_report(root, renders) -> Path:
