@@ -145,7 +145,7 @@ def render(data: dict, machine: dict, info: dict) -> list[str]:
         for (n,) in keys(pair, 0):
             N = n * n
             rate = {h: N * 100 / get(pair, n, h)["result"] for h in ("lmp", "library", "numba_1", "numba_2")}
-            loop = get(values(data, info, "throughput.ParticleStep.track_lmp_loop_s"), n, "lmp")["result"]
+            loop = get(values(data, info, "throughput.LmpLoop.track_loop_s"), n, "lmp")["result"]
             rows.append([str(n)] + [fmt(rate[h], "", 1e-6) for h in ("lmp", "library", "numba_1", "numba_2")]
                         + [fmt(N * 100 / loop, "", 1e-6)])
         md += ["## The particle step against its baselines", "",

@@ -142,6 +142,7 @@ def test_asv_discovers_the_suite_runs_a_part_and_the_page_is_computed_from_its_r
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
     info = json.loads((tmp_path / "results" / "benchmarks.json").read_text())
     assert {"per_step.StepParts.track_rate_over_lammps", "throughput.ParticleStep.time_steps",
+            "throughput.LmpLoop.track_loop_s",
             "trajectory.H5mdWrite.time_write", "cluster.Table1Quick.time_table1_quick"} <= set(info)
     page = tmp_path / "performance.md"
     assert suite_report.main(["--results", str(tmp_path / "results"), "--out", str(page), "--machine", "ci"]) == 0

@@ -242,3 +242,29 @@ def test_an_interrupt_wrapped_by_a_compiled_kernels_dispatch_is_still_an_interru
     monkeypatch.setattr(cli, "_dispatch", wrapped)
     assert main(["run", "euler", "--n", "12"]) == 130
     assert "interrupted" in capsys.readouterr().err
+
+
+def test_an_exception_inside_a_compiled_kernel_ends_the_process_as_an_internal_error(tmp_path):
+    # a kernel that raises (numba's own exception path, not a Python one) must end the run: one message
+    # that names what failed, exit 1, the process gone, nothing half-written
+    script = tmp_path / "boom.py"
+    script.write_text(
+        "import sys, numba\n"
+        "from expansion.methods.lagrange import solver\n"
+        "@numba.njit(cache=False)\n"
+        "def remap_check(x):\n"
+        "    if x > 0.0:\n"
+        "        raise ValueError('a zone went bad in the remap')\n"
+        "    return x\n"
+        "original = solver.LagrangeSolver.advance\n"
+        "def advance(self, s, dt):\n"
+        "    remap_check(dt)\n"
+        "    return original(self, s, dt)\n"
+        "solver.LagrangeSolver.advance = advance\n"
+        "from expansion.cli import main\n"
+        "sys.exit(main(['run', 'lagrange', '--n', '12', '--out', 'r']))\n")
+    p = subprocess.run([sys.executable, str(script)], cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    err = p.stderr.strip().splitlines()
+    assert p.returncode == 1 and len(err) == 1, p.stderr
+    assert "internal error: ValueError: a zone went bad in the remap" in err[0]
+    assert not (tmp_path / "r").exists() and sorted(x.name for x in tmp_path.iterdir()) == ["boom.py"]

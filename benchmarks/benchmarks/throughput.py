@@ -81,11 +81,9 @@ def _loop_time(log: str) -> float:
 STEPS = 100
 
 
-class ParticleStep:
-    """STEPS steps of the Lucy pair forces at n, by ``how`` (module docstring); time_ the whole call,
-    track_ the loop itself where the engine reports it (lmp's log)."""
+class _Pairs:
+    """The Table I lattice at n and what runs STEPS steps of the Lucy pair forces on it, by ``how``."""
 
-    params = ([64, 128], ["lmp", "library", "numba_1", "numba_2"])
     param_names = ["n", "how"]
     number, repeat, warmup_time = 1, (3, 8, 60.0), 0.0
     timeout = 600
@@ -121,6 +119,12 @@ class ParticleStep:
         subprocess.run(cmd, cwd=d, env=support.child_env(2), check=True, capture_output=True)
         return _loop_time(Path(d, "log.lammps").read_text()) if steps else 0.0
 
+
+class ParticleStep(_Pairs):
+    """STEPS steps of the Lucy pair forces at n, by ``how`` (module docstring), the whole call timed."""
+
+    params = ([64, 128], ["lmp", "library", "numba_1", "numba_2"])
+
     def time_steps(self, n, how):
         if how == "lmp":
             self._lmp(STEPS)
@@ -129,10 +133,14 @@ class ParticleStep:
         else:
             baselines.lucy_md(self.x, np.zeros_like(self.x), self.L, self.h, 0.05, STEPS, parallel=how == "numba_2")
 
-    def track_lmp_loop_s(self, n, how):
-        """plain lmp's own loop time for STEPS steps, start-up excluded (lmp only)."""
-        if how != "lmp":
-            raise NotImplementedError
+
+class LmpLoop(_Pairs):
+    """plain lmp's own loop time for STEPS steps, from its log (start-up excluded): the one engine that
+    reports it, so a class of its own (a track_ that raised for the other engines counted as failed)."""
+
+    params = ([64, 128], ["lmp"])
+
+    def track_loop_s(self, n, how):
         return self._lmp(STEPS)
 
 

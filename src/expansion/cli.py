@@ -480,8 +480,10 @@ def cmd_decks(args) -> int:
 
 def cmd_ke_history(args) -> int:
     from expansion.analysis import ke_history   # deferred: MDAnalysis takes a second to import
-    return ke_history.run(args.source, args.dt, args.h, args.out, args.workers,
-                          warn=lambda line: print(f"expansion: {line}", file=sys.stderr))
+    code, line = ke_history.run(args.source, args.dt, args.h, args.out, args.workers)
+    if line is not None:
+        print(line)
+    return code
 
 
 def cmd_lattice(args) -> int:

@@ -16,6 +16,7 @@ repository is a thin wrapper of this command.
 from __future__ import annotations
 
 import json
+import logging
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -25,6 +26,8 @@ from expansion.analysis.dumps import DumpError, dump_of, ke_history
 from expansion.core import folders
 from expansion.core.problem import H
 from expansion.core.record import Record
+
+log = logging.getLogger(__name__)
 
 HEADER = "t,K,K_particles"
 
@@ -80,22 +83,23 @@ def dump_info(dump: Path) -> dict:
     return out
 
 
-def run(source, dt=None, h=None, out=None, workers: int = 1, say=print, warn=print) -> int:
+def run(source, dt=None, h=None, out=None, workers: int = 1) -> tuple[int, str | None]:
     """The command: K(t) of ``source`` into its CSV; returns the exit code (0, or 2 for a source
-    that cannot be read, or was read only up to a damaged frame: the frames before it are written)."""
+    that cannot be read, or was read only up to a damaged frame: the frames before it are written)
+    and the result's line (None if nothing was written); what went wrong is logged as an error."""
     code = 0
     try:
         io = inputs(source, dt, h, out)
         backend = "serial" if workers <= 1 else "multiprocessing"
         res = ke_history(io.dump, io.dt, io.h, L=io.L, backend=backend, n_workers=workers if workers > 1 else None)
     except DumpError as exc:
-        warn(f"error: {exc}")
+        log.error(str(exc))
         if exc.results is None or len(exc.results.t) == 0:
-            return 2
+            return 2, None
         res, code = exc.results, 2
     if io.out.exists() and io.out.read_text(errors="replace").split("\n", 1)[0] != HEADER:
-        warn(f"error: refusing to replace {io.out}: it is not a K(t) file expansion wrote")
-        return 2
+        log.error(f"refusing to replace {io.out}: it is not a K(t) file expansion wrote")
+        return 2, None
     rec = Record({"t": res.t, "K": res.K, "K_particles": res.K_particles},
                  {"source": str(io.dump), "frames": len(res.t), "precision": res.precision})
     rec.save_history(io.out)
@@ -109,5 +113,4 @@ def run(source, dt=None, h=None, out=None, workers: int = 1, say=print, warn=pri
         if len(common):
             d = np.max(np.abs(insitu["K"][i] - res.K[j])) / np.max(np.abs(insitu["K"]))
             line += f"; against the in-situ history at {len(common)} shared times: max |dK| / K_max = {d:.2e}"
-    say(line)
-    return code
+    return code, line
