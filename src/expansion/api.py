@@ -128,7 +128,10 @@ def plan(method: str, n: int, scene: Scene | None = None, out: str | os.PathLike
     if resume and not ck_path.exists():
         raise InputError(f"--resume: no checkpoint at {ck_path} (the run had no "
                          "--checkpoint-every, or it finished); run without --resume to start from t = 0")
-    key = dict(method=m.name, n=prob.n, params=_params_key(p), scene=_scene_key(scene))
+    # the code too: a state written by other code may not even have the same arrays (a checkpoint of an
+    # older Lagrange lacked one of the ALE's tallies and failed inside the solver on --resume)
+    key = dict(method=m.name, n=prob.n, params=_params_key(p), scene=_scene_key(scene),
+               code=provenance.code_hash(), plugin=m.source_hash)
     return Plan(m, p, prob, scene, target, shown, resume, writer, key, ck_path)
 
 

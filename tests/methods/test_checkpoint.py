@@ -65,6 +65,21 @@ def test_resume_refuses_another_runs_checkpoint(tmp_path):
         expansion.run("euler", 12, scene=scene, out=tmp_path / "r", eta=0.10, resume=True)
 
 
+def test_resume_refuses_a_checkpoint_of_other_code_in_one_line(tmp_path, capsys, monkeypatch):
+    # a state written by other code need not have the same arrays: one line, not a failure in the solver
+    from expansion.cli import main
+    from expansion.core import checkpoint, provenance
+    scene = Scene.table1().with_(t_end=3.0, checkpoint_every=1.0)
+    monkeypatch.setattr(checkpoint.Checkpoint, "clear", lambda self: None)   # keep a finished run's checkpoint
+    expansion.run("euler", 12, scene=scene, out=tmp_path / "r")
+    monkeypatch.undo()
+    monkeypatch.setattr(provenance, "code_hash", lambda: "0123456789abcdef")   # as after an upgrade
+    code = main(["run", "euler", "--n", "12", "--t-end", "3", "--checkpoint-every", "1", "--resume",
+                 "--out", str(tmp_path / "r")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "was written by other code" in err[0] and "without --resume" in err[0]
+
+
 @pytest.mark.lammps
 @pytest.mark.parametrize("method", ["spam", "spam_m"])
 def test_particles_killed_and_resumed(method, tmp_path):

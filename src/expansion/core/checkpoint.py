@@ -39,6 +39,9 @@ def beside(out: str | os.PathLike) -> Path:
     return out.parent / f".{out.name}.checkpoint.npz"
 
 
+CODE = ("code", "plugin")   # the key's entries that name the code, not the run
+
+
 class Checkpoint:
     """The checkpoint at ``path`` of the run described by ``key``. Under mpirun every rank holds one
     (they share the LAMMPS restart, which LAMMPS writes collectively); only the ``writer`` writes or
@@ -96,9 +99,21 @@ class Checkpoint:
             return json.loads(str(z["loop"]))
 
     def _check_key(self, z) -> None:
-        if str(z["key"]) != self.key:
-            raise InputError(f"checkpoint {self.path} is of another run (method, size, parameters or scene); "
-                             "remove it or run without --resume")
+        stored = str(z["key"])
+        if stored == self.key:
+            return
+        try:
+            theirs = json.loads(stored)
+        except ValueError:
+            theirs = {}
+        ours = json.loads(self.key)
+        same_run = {k: v for k, v in theirs.items() if k not in CODE} == {k: v for k, v in ours.items() if k not in CODE}
+        if same_run:
+            raise InputError(f"checkpoint {self.path} was written by other code (the package's run sources or the "
+                             "plugin changed since): a run continues only on the code it started with; run without "
+                             "--resume to start from t = 0")
+        raise InputError(f"checkpoint {self.path} is of another run (method, size, parameters or scene); "
+                         "remove it or run without --resume")
 
     def load(self):
         """(state, loop, cols, snaps) from a matching checkpoint, or None."""
