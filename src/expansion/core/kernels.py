@@ -160,11 +160,13 @@ def summation_density(x: np.ndarray, L: float, h: float, m: float = 1.0, pairs=N
 
 
 @nb.njit(cache=True, parallel=True)
-def _deposit(x, v, L, ng, h, m, nt):
-    """rho, px, py (ng, ng) at the cell centres: each particle adds m w, m w v_x, m w v_y to the cells
-    within h of it. Positions and velocities (N, 2), C-contiguous (:func:`grid_fields`); the
-    positions are wrapped into the box here. nt threads each deposit a block of particles into their own grids,
-    summed at the end (no two threads write one cell).
+def _deposit(x, q, L, ng, h, m, nt):
+    """rho and the densities of q's columns (1 + k, ng, ng) at the cell centres: each particle adds
+    m w and m w q_c to the cells within h of it (q = v gives rho, px, py). Positions (N, 2) and q
+    (N, k), C-contiguous float64 (one compiled signature for every k: :func:`grid_fields`,
+    :func:`grid_moments`); the positions are wrapped into the box here. nt threads each deposit a
+    block of particles into their own grids, summed at the end (no two threads write one cell; with
+    nt = 1 the sums run over the particles in order).
 
     The inner loop runs along a row of cells (contiguous in memory) with the squared distances of
     the row's cells to the particle known in advance, and takes the square root only inside h:
@@ -174,7 +176,8 @@ def _deposit(x, v, L, ng, h, m, nt):
     inv = 1.0 / dg
     h2, ih, norm = h * h, 1.0 / h, m * lucy_norm(h)
     reach = int(math.ceil(h * inv)) + 1
-    acc = np.zeros((nt, 3, ng, ng))
+    nq = q.shape[1]
+    acc = np.zeros((nt, 1 + nq, ng, ng))
     N = x.shape[0]
     for t in nb.prange(nt):
         dy2 = np.empty(2 * reach + 1)
@@ -193,8 +196,9 @@ def _deposit(x, v, L, ng, h, m, nt):
                     dy2[nb_] = d * d
                     iby[nb_] = b % ng
                     nb_ += 1
-            vx, vy = v[p, 0], v[p, 1]
-            for a in range(a0, a0 + 2 * reach):
+            qp = q[p]
+            q0, q1 = qp[0], qp[1 % nq]     # the velocity's two components in K's deposit (nq = 2), spelled
+            for a in range(a0, a0 + 2 * reach):   # out there: a loop over two columns cost it a third
                 d = (fx - a) * dg
                 dx2 = d * d
                 if dx2 >= h2:
@@ -206,11 +210,15 @@ def _deposit(x, v, L, ng, h, m, nt):
                         w = lucy_w_q(math.sqrt(r2) * ih, norm)
                         ib = iby[k]
                         row[0, ib] += w
-                        row[1, ib] += w * vx
-                        row[2, ib] += w * vy
-    out = np.empty((3, ng, ng))
+                        if nq == 2:
+                            row[1, ib] += w * q0
+                            row[2, ib] += w * q1
+                        else:
+                            for c in range(nq):
+                                row[1 + c, ib] += w * qp[c]
+    out = np.empty((1 + nq, ng, ng))
     for i in nb.prange(ng):
-        for c in range(3):
+        for c in range(1 + nq):
             for j in range(ng):
                 s = 0.0
                 for t in range(nt):
@@ -236,38 +244,6 @@ def grid_fields(x: np.ndarray, v: np.ndarray, L: float, ng: int, h: float, m: fl
     v = np.ascontiguousarray(v[:, :2], dtype=np.float64)
     out = _deposit(x, v, float(L), int(ng), float(h), float(m), nb.get_num_threads())
     return out[0], out[1], out[2]
-@nb.njit(cache=True)
-def _deposit_moments(x, v, e, L, ng, h, m):
-    """rho, p_x, p_y, rho e-bar, rho <v^2> (5, ng, ng) at the cell centres: each particle adds m w
-    times 1, v_x, v_y, e_j and |v_j|^2 to the cells within h of it (serial: a scene's fields are
-    taken once or a few times a run; the sums are those of :func:`_deposit` for the first three)."""
-    dg = L / ng
-    inv = 1.0 / dg
-    h2, ih, norm = h * h, 1.0 / h, m * lucy_norm(h)
-    reach = int(math.ceil(h * inv)) + 1
-    out = np.zeros((5, ng, ng))
-    for p in range(x.shape[0]):
-        px_, py_ = x[p, 0] + 0.5 * L, x[p, 1] + 0.5 * L
-        px_ -= L * math.floor(px_ / L)
-        py_ -= L * math.floor(py_ / L)
-        fx, fy = px_ * inv - 0.5, py_ * inv - 0.5
-        a0, b0 = int(math.floor(fx)) - reach + 1, int(math.floor(fy)) - reach + 1
-        vx, vy, ep = v[p, 0], v[p, 1], e[p]
-        v2 = vx * vx + vy * vy
-        for a in range(a0, a0 + 2 * reach):
-            dx = (fx - a) * dg
-            for b in range(b0, b0 + 2 * reach):
-                dy = (fy - b) * dg
-                r2 = dx * dx + dy * dy
-                if r2 < h2:
-                    w = lucy_w_q(math.sqrt(r2) * ih, norm)
-                    i, k = a % ng, b % ng
-                    out[0, i, k] += w
-                    out[1, i, k] += w * vx
-                    out[2, i, k] += w * vy
-                    out[3, i, k] += w * ep
-                    out[4, i, k] += w * v2
-    return out
 
 
 def grid_moments(x: np.ndarray, v: np.ndarray, e: np.ndarray, L: float, ng: int, h: float, m: float = 1.0):
@@ -276,8 +252,9 @@ def grid_moments(x: np.ndarray, v: np.ndarray, e: np.ndarray, L: float, ng: int,
     each (ng, ng)."""
     _check_box(L, h)
     x = np.ascontiguousarray(x[:, :2], dtype=np.float64)
-    v = np.ascontiguousarray(v[:, :2], dtype=np.float64)
-    out = _deposit_moments(x, v, np.ascontiguousarray(e, dtype=np.float64), float(L), int(ng), float(h), float(m))
+    v = np.asarray(v, dtype=np.float64)[:, :2]
+    q = np.ascontiguousarray(np.column_stack([v, np.asarray(e, dtype=np.float64), (v * v).sum(axis=1)]))
+    out = _deposit(x, q, float(L), int(ng), float(h), float(m), 1)   # one thread: the particles in order (a few calls a run)
     return tuple(out[k] for k in range(5))
 
 

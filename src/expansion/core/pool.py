@@ -69,6 +69,26 @@ def threads_of(row: dict, jobs: int) -> int | None:
     return 1 if jobs > 1 and row["layout"] == "particles" and not row.get("mpi") else None
 
 
+def unfinished(todo: list[dict], finished, reused) -> list[dict]:
+    """The rows of ``todo`` still to run, in order: a row for which ``finished(row)`` gives a stored
+    result is handed to ``reused(row, result)`` instead."""
+    pending = []
+    for r in todo:
+        rec = finished(r)
+        if rec is None:
+            pending.append(r)
+        else:
+            reused(r, rec)
+    return pending
+
+
+def in_order(done: list[dict], todo: list[dict]) -> None:
+    """Sort ``done`` back into ``todo``'s order (its rows are ``todo``'s own: :func:`run_rows` reports
+    the rows it was given, not copies), however the rows finished."""
+    order = {id(r): i for i, r in enumerate(todo)}
+    done.sort(key=lambda r: order[id(r)])
+
+
 def run_rows(pending: list[dict], rows: Rows, root: str | Path, report, jobs: int = 2,
              scheduler: str | None = None, failed=None, ordered: bool = False) -> list[tuple[dict, PluginError]]:
     """Run ``pending`` and call ``report(row, result)`` here as each finishes.

@@ -142,18 +142,11 @@ def run_disorder(root: str = "results", full: bool = False, jobs: int = 2, stale
         log.info(f"[{len(done)}/{len(todo)}] {row['variant']} n = {row['n']}: onset t/L "
                  f"{number(row.get('s_onset'))}, e-folding {number(row.get('efold'))} ({row['run']})")
 
-    pending = []
-    for r in todo:
-        L = Problem(r["n"]).box("particles")
-        rec = api.finished(_folder(root_p, r), r["method"], scene(L), stale=stale, problem=r["problem"] or None,
-                           **r["params"])
-        if rec is not None:
-            report(r, _summary(rec), True)
-        else:
-            pending.append(r)
+    pending = pool.unfinished(todo, lambda r: api.finished(
+        _folder(root_p, r), r["method"], scene(Problem(r["n"]).box("particles")), stale=stale,
+        problem=r["problem"] or None, **r["params"]), lambda r, rec: report(r, _summary(rec), True))
     pool.run_rows(pending, ROWS, root, report, jobs=max(1, jobs), scheduler=scheduler)
-    order = {id(r): i for i, r in enumerate(todo)}
-    done.sort(key=lambda r: order[id(r)])
+    pool.in_order(done, todo)
     return _write(done, root_p / "stress", time.perf_counter() - start, full)
 
 

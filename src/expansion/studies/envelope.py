@@ -140,18 +140,12 @@ def run_envelope(root: str = "results", full: bool = False, jobs: int = 2, force
         log.info(f"[{len(done)}/{len(todo)}] {row['method']} n = {row['n']} {row['kind']}: {row['status']}, "
                  f"{row['steps']} steps, {'reused' if reused else cell(row['wall_s']) + ' s'}; {row['stopped']}")
 
-    pending = []
-    for r in todo:
-        rec = None if force else api.finished(folder(root_p, r), r["method"], scene(r["kind"]), stale=stale,
-                                              **r["params"])
-        if rec is not None:
-            report(r, summarize(rec), True)
-        else:
-            pending.append(r)
+    pending = pool.unfinished(todo, lambda r: None if force else api.finished(
+        folder(root_p, r), r["method"], scene(r["kind"]), stale=stale, **r["params"]),
+        lambda r, rec: report(r, summarize(rec), True))
     failures = pool.run_rows(pending, ROWS, root, report, jobs=max(1, jobs), scheduler=scheduler,
                              failed=lambda row, exc: report(row, _failed(row, exc)))
-    order = {(r["method"], r["n"], r["kind"]): i for i, r in enumerate(todo)}
-    done.sort(key=lambda r: order[(r["method"], r["n"], r["kind"])])
+    pool.in_order(done, todo)
     wall = time.perf_counter() - start
     path = _write(done, root_p / "stress", wall, full, f"--scheduler {scheduler}" if scheduler else f"--jobs {jobs}")
     pool.raise_failures(failures, len(todo))

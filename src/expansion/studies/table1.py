@@ -112,18 +112,12 @@ def run_table(root: str = "results", quick: bool = False, force: bool = False, j
         ext = ", ".join(f"{k} {meta[k]:.4g}" if meta.get(k) is not None else f"{k} -" for k in KEYS)
         log.info(f"[{len(done)}/{len(todo)}] {row['label']} n = {row['n']}: {ext}  ({tag}, {meta['status']})")
 
-    pending = []
-    for r in todo:
-        rec = None if force else api.finished(folder(root_p, r), r["method"], Scene.table1(), stale=stale,
-                                              statuses=("ok", "unstable"), **r["params"])
-        if rec is not None:
-            report(r, rec.meta, True)
-        else:
-            pending.append(r)
+    pending = pool.unfinished(todo, lambda r: None if force else api.finished(
+        folder(root_p, r), r["method"], Scene.table1(), stale=stale, statuses=("ok", "unstable"), **r["params"]),
+        lambda r, rec: report(r, rec.meta, True))
     failures = pool.run_rows(pending, ROWS, root, report, jobs=max(1, jobs), scheduler=scheduler,
                              failed=lambda row, exc: report(row, pool.failed_meta(row, exc)))
-    order = {(r["label"], r["n"]): i for i, r in enumerate(todo)}
-    done.sort(key=lambda r: order[(r["label"], r["n"])])
+    pool.in_order(done, todo)
     wall = time.perf_counter() - start
     where = f"--scheduler {scheduler}" if scheduler else f"--jobs {jobs}"
     write_outputs(done, root_p, wall, quick, where=where, extended=extended)

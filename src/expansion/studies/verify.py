@@ -98,17 +98,11 @@ def run_verify(root: str = "results", scene: str = "riemann", quick: bool = Fals
         log.info(f"[{len(done)}/{len(todo)}] {row['label']} n = {row['n']}: {meta['status']}, "
                  f"{'reused' if reused else number(meta.get('wall_s'), '{:.1f}') + ' s'}")
 
-    pending = []
-    for r in todo:
-        rec = None if force else api.finished(folder(root_p, r), r["method"], sc, stale=stale, **r["params"])
-        if rec is not None:
-            report(r, rec.meta, True)
-        else:
-            pending.append(r)
+    pending = pool.unfinished(todo, lambda r: None if force else api.finished(
+        folder(root_p, r), r["method"], sc, stale=stale, **r["params"]), lambda r, rec: report(r, rec.meta, True))
     failures = pool.run_rows(pending, ROWS, root, report, jobs=max(1, jobs), scheduler=scheduler,
                              failed=lambda row, exc: report(row, pool.failed_meta(row, exc)))
-    order = {(r["label"], r["n"]): i for i, r in enumerate(todo)}
-    done.sort(key=lambda r: order[(r["label"], r["n"])])
+    pool.in_order(done, todo)
     wall = time.perf_counter() - start
     where = f"--scheduler {scheduler}" if scheduler else f"--jobs {jobs}"
     command = f"expansion verify --scene {scene}" + (" --quick" if quick else "")

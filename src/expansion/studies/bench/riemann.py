@@ -84,13 +84,9 @@ def run_riemann_front(root: str = "results", quick: bool = False, force: bool = 
         log.info(f"[{len(done)}/{len(pts)}] {pt['method']} {pt['setting']} n = {pt['n']}: L1_rho {r['L1_rho']:.3g}, "
                  f"{r['wall_s']:.2f} s{' (reused)' if reused else ''}")
 
-    pending = []
-    for pt in pts:
-        rec = None if force else api.finished(folder(root, pt), pt["method"], Scene.riemann(), stale=stale, **pt["params"])
-        if rec is not None:
-            report(pt, rec, True)
-        else:
-            pending.append(pt)
+    pending = pool.unfinished(pts, lambda pt: None if force else api.finished(
+        folder(root, pt), pt["method"], Scene.riemann(), stale=stale, **pt["params"]),
+        lambda pt, rec: report(pt, rec, True))
 
     def fail(pt, exc):
         done[id(pt)] = dict({k: None for k in CSV_FIELDS}, **{k: math.nan for k in METRICS}, method=pt["method"],

@@ -235,14 +235,9 @@ def run_sweep(root: str | os.PathLike = "results", quick: bool = False, force: b
                  f"history {row['err_hist']:.2%}, K_max {row['err_kmax']:.2%}, t_max {row['err_tmax']:.2%}, "
                  f"{row['wall_s']:.1f} s{' (reused)' if reused else ''}")
 
-    pending = []
-    for pt in pts:
-        rec = None if force or pt["method"] in rerun else \
-            api.finished(point_folder(root, pt), pt["method"], bench_scene(), stale=stale, **pt["params"])
-        if rec is not None:
-            report(pt, rec, True)
-        else:
-            pending.append(pt)
+    pending = pool.unfinished(pts, lambda pt: None if force or pt["method"] in rerun else api.finished(
+        point_folder(root, pt), pt["method"], bench_scene(), stale=stale, **pt["params"]),
+        lambda pt, rec: report(pt, rec, True))
     def fail(pt, exc):
         done[id(pt)] = dict({k: None for k in CSV_FIELDS}, **{k: math.nan for k in METRICS}, method=pt["method"],
                             setting=pt["setting"], n=pt["n"], wall_s=math.nan, status="failed",
