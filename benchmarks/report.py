@@ -159,6 +159,14 @@ def render(data: dict, machine: dict, info: dict) -> list[str]:
                 for n, method in keys(grid, 0, 1)]
         md += ["## The grid methods' loops", "", "Each method through the package's loop on the Table I problem to t = L/4.", ""]
         md += table(["method", "n", "wall"], rows) + [""]
+    ev = values(data, info, "throughput.AleEvent.time_event")
+    if ev:
+        sizes = [n for (n,) in keys(ev, 0)]
+        rows = [[str(n), spread(get(ev, n), 1e3, " ms"), fmt(get(ev, n)["result"] / get(ev, sizes[0])["result"])]
+                for n in sizes]
+        md += ["One Lagrange ALE event (rezone and remap) on a 6 x 6 patch of flagged zones, and its time over the "
+               "smallest mesh's: the event should cost what its patch does, whatever the mesh.", ""]
+        md += table(["n", "event", f"over {sizes[0]}^2"], rows) + [""]
     # -- trajectory
     h5 = values(data, info, "trajectory.H5mdWrite.time_write")
     if h5:

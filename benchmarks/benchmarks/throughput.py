@@ -8,6 +8,7 @@ its baselines, in asv's statistics.
   minimal compiled Lucy loop (:mod:`benchmarks.baselines`, one and two threads): atom-steps per
   second follow from the times (report.py).
 * ``GridLoop``: Euler (RKL2, eta 0.05), Lagrange and fv through the package's loop to t = L/4.
+* ``AleEvent``: one Lagrange ALE event on a small flagged patch, at two mesh sizes.
 """
 from __future__ import annotations
 
@@ -25,6 +26,7 @@ from expansion.core.problem import Problem
 from expansion.core.scene import Scene
 from expansion.methods.euler import kernels as euler_kernels
 from expansion.methods.euler.solver import EulerSolver, Params as EP
+from expansion.methods.lagrange import ale
 from expansion.methods.lagrange.reference import NumpyLagrange
 from expansion.methods.lagrange.solver import LagrangeSolver, Params as LP
 from expansion.methods.lammps.decks import deck_variables, write_data
@@ -158,3 +160,27 @@ class GridLoop:
 
     def time_loop(self, n, method):
         expansion.run(method, n, scene=self.scene, save=False)
+
+
+class AleEvent:
+    """One ALE event of the Lagrange solver (rezone and remap, :func:`expansion.methods.lagrange.ale.step`)
+    on the Table I mesh with one 6 x 6 patch of zones flagged and jostled: its cost should follow the
+    patch, not the mesh (report.py gives the 768^2 / 96^2 ratio)."""
+
+    params = ([96, 768],)
+    param_names = ["n"]
+    timeout = 300
+
+    def setup(self, n):
+        ls = LagrangeSolver(Problem(n), LP())
+        s = ls.init()
+        X = s["X"].copy()
+        a = n // 3
+        X[a:a + 6, a:a + 6] += np.random.default_rng(0).uniform(-0.15, 0.15, size=(6, 6, 2))
+        flagged = np.zeros((n, n), dtype=bool)
+        flagged[a:a + 6, a:a + 6] = True
+        self.args = (X, np.zeros_like(X), s["e"], s["M"], ls.L, flagged)
+        self.time_event(n)   # compiled (or loaded), the scratch arrays allocated
+
+    def time_event(self, n):
+        ale.step(*self.args)

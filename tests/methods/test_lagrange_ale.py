@@ -54,6 +54,26 @@ def test_remap_is_exact_for_uniform_fields_and_the_identity_for_no_move():
     assert mass == 0 and np.array_equal(M2, st["M"]) and np.array_equal(e2, st["e"]) and np.array_equal(u2, u)
 
 
+def test_remap_reuses_its_scratch_arrays_without_carrying_anything_over():
+    # the scratch arrays live for the process and a call resets only the entries it uses: a remap
+    # after others (a larger move, the other order, an identity) equals the same remap on fresh arrays
+    s, st, u, X1 = _state(seed=3)
+    n = st["M"].shape[0]
+    part = st["X"].copy()
+    part[3:6, 9:12] = X1[3:6, 9:12]                  # touches a few zones only
+    args = lambda X: (st["X"], X, s.L, st["M"], st["e"], u)
+    ale._SCRATCH.pop(n, None)
+    fresh = [ale.remap(*args(part), order) for order in (1, 2)]
+    for order in (1, 2):
+        ale.remap(*args(X1), 2)                      # every zone touched: the whole scratch written
+        ale.remap(*args(X1), 1)
+        ale.remap(*args(st["X"]), 2)
+        again = ale.remap(*args(part), order)
+        for a, b in zip(fresh[order - 1], again):
+            assert np.array_equal(a, b)
+    assert not ale._scratch(n)[-1].any()             # the node mask is left clear
+
+
 def _centroid(C):
     """The area centroid of each quad (corners C, shape (4, n, n, 2))."""
     x, y = C[..., 0], C[..., 1]

@@ -32,8 +32,9 @@ Stages (the split of BookLeaf's and PENNANT's ALE: mesh status, mesh motion, flu
   (:func:`step`); a result with a zone of non-positive area, mass or energy is done again with half
   the move, up to four times, and otherwise dropped (the step stays Lagrangian).
 
-Every loop visits only the nodes that move and the zones around them, so an event costs in
-proportion to the flagged region, not the mesh.
+Every loop visits only the nodes that move and the zones around them, and the remap's scratch arrays
+are kept for the process, so an event costs in proportion to the flagged region, not the mesh
+(asv's ``AleEvent``: a 6 x 6 patch at 768^2 took 139 ms with fresh arrays, 13 ms with kept ones).
 """
 from __future__ import annotations
 
@@ -293,24 +294,60 @@ def _limited_gradient(f, C, L, X, i, j, at_nodes):
     return phi * gx, phi * gy
 
 
-@nb.njit(**JIT)
 def remap(X0, X1, L, M, e, u, order):
     """The state on mesh X0 (n, n, 2) carried to mesh X1: zone masses M, specific internal energies
     e (n, n), node velocities u (n, n, 2) -> (M1, e1, u1, mass moved, kinetic energy turned into
     heat, smallest new area of a zone that changed). ``order`` 2: limited linear reconstructions;
     1: donor cell. The scheme is the module docstring's; the fluxes of x-face (i, j) (node (i, j) to
     (i, j+1)) and y-face (i, j) (node (i, j) to (i+1, j)) are what zone (i, j) gains from zone (i-1, j)
-    and from zone (i, j-1): A1 - A0 = VX[i, j] - VX[i+1, j] + VY[i, j] - VY[i, j+1] exactly."""
+    and from zone (i, j-1): A1 - A0 = VX[i, j] - VX[i+1, j] + VY[i, j] - VY[i, j+1] exactly.
+
+    Its scratch arrays (n, n) are the process's, one set per mesh size (:func:`_scratch`), and a call
+    resets only the entries it uses: an event costs in proportion to the zones it touches (at 768^2,
+    a fresh set of them cost more than the remap itself, most of it in page faults)."""
+    return _remap(X0, X1, L, M, e, u, order, *_scratch(M.shape[0]))
+
+
+_SCRATCH = {}
+
+
+def _scratch(n):
+    """The remap's scratch arrays for an n x n mesh, allocated once per process and size."""
+    if n not in _SCRATCH:
+        _SCRATCH[n] = (np.zeros((n, n)), np.zeros((n, n, 2)), np.zeros((n, n), dtype=np.bool_), np.zeros((n, n)),
+                       np.zeros((n, n, 4)), np.zeros((4, n, n)), np.zeros((n, n, 2)), np.zeros((n, n)),
+                       np.zeros((n, n, 4)), np.zeros((n, n)), np.zeros((n, n), dtype=np.bool_))
+    return _SCRATCH[n]
+
+
+@nb.njit(**JIT)
+def _remap(X0, X1, L, M, e, u, order, A, C, need, rho, G, F, P, Kadv, Gu, dKn, nmask):
+    """:func:`remap` with its scratch arrays: A, C, need, rho (zone geometry and density), G (zone
+    gradients), F (the faces' fluxes MX, MY, EX, EY), P, Kadv, Gu, dKn (node momentum, advected kinetic
+    energy, velocity gradients, heat), nmask (the nodes in play). Only the entries of the touched
+    zones, their neighbours and their corners are read; they are reset first."""
     n = M.shape[0]
     zmask, zl, moved = _touched(X0, X1)
     nz = zl.shape[0]
     M1, e1, u1 = M.copy(), e.copy(), u.copy()
     if nz == 0:
         return M1, e1, u1, 0.0, 0.0, np.inf
+    # reset the entries in play: the touched zones and their neighbours (geometry, fluxes), their corners (nodes)
+    for k in range(nz):
+        i, j = zl[k, 0], zl[k, 1]
+        for d in range(5):
+            a, b = (i + _DI[d]) % n if d < 4 else i, (j + _DJ[d]) % n if d < 4 else j
+            need[a, b] = False
+            A[a, b] = C[a, b, 0] = C[a, b, 1] = rho[a, b] = 0.0
+            for c in range(4):
+                G[a, b, c] = F[c, a, b] = 0.0
+        for c in range(4):
+            a, b = (i + _CI[c]) % n, (j + _CJ[c]) % n
+            nmask[a, b] = False
+            P[a, b, 0] = P[a, b, 1] = Kadv[a, b] = dKn[a, b] = 0.0
+            for d in range(4):
+                Gu[a, b, d] = 0.0
     # zone geometry and reconstructions where needed: the touched zones (the only donors) and their neighbours
-    A = np.zeros((n, n))
-    C = np.zeros((n, n, 2))
-    need = np.zeros((n, n), dtype=np.bool_)
     for k in range(nz):
         i, j = zl[k, 0], zl[k, 1]
         for d in range(5):
@@ -318,18 +355,19 @@ def remap(X0, X1, L, M, e, u, order):
             if not need[a, b]:
                 need[a, b] = True
                 A[a, b], C[a, b, 0], C[a, b, 1] = _geometry(X0, L, a, b)
-    rho = np.empty((n, n))
-    for a in range(n):
-        for b in range(n):
-            rho[a, b] = M[a, b] / A[a, b] if need[a, b] else 0.0
-    G = np.zeros((n, n, 4))          # zone gradients of rho (0, 1) and e (2, 3)
+    for k in range(nz):
+        i, j = zl[k, 0], zl[k, 1]
+        for d in range(5):
+            a, b = (i + _DI[d]) % n if d < 4 else i, (j + _DJ[d]) % n if d < 4 else j
+            rho[a, b] = M[a, b] / A[a, b]
+    # G: zone gradients of rho (0, 1) and e (2, 3)
     if order == 2:
         for k in range(nz):
             i, j = zl[k, 0], zl[k, 1]
             G[i, j, 0], G[i, j, 1] = _limited_gradient(rho, C, L, X0, i, j, False)
             G[i, j, 2], G[i, j, 3] = _limited_gradient(e, C, L, X0, i, j, False)
     # face fluxes: a face moves iff one of its nodes does; both its zones are touched
-    MX, MY, EX, EY = np.zeros((n, n)), np.zeros((n, n)), np.zeros((n, n)), np.zeros((n, n))
+    MX, MY, EX, EY = F[0], F[1], F[2], F[3]
     mass = 0.0
     for k in range(nz):
         i, j = zl[k, 0], zl[k, 1]
@@ -351,15 +389,14 @@ def remap(X0, X1, L, M, e, u, order):
         x0, y0, x1, y1, x2, y2, x3, y3 = _corners(X1, i, j, L)
         amin = min(amin, 0.5 * ((x0 * y1 - x1 * y0) + (x1 * y2 - x2 * y1) + (x2 * y3 - x3 * y2) + (x3 * y0 - x0 * y3)))
     # node momentum and kinetic energy through the dual mesh, on the corners of the touched zones
-    nmask = np.zeros((n, n), dtype=np.bool_)
     for k in range(nz):
         i, j = zl[k, 0], zl[k, 1]
         for c in range(4):
             nmask[(i + _CI[c]) % n, (j + _CJ[c]) % n] = True
     nl = np.argwhere(nmask)
-    P = np.zeros((n, n, 2))
-    Kadv = np.zeros((n, n))
-    Gu = np.zeros((n, n, 4))         # node gradients of u (0, 1) and v (2, 3)
+    for k in range(nl.shape[0]):     # the mask is scanned whole: leave it clear for the next call
+        nmask[nl[k, 0], nl[k, 1]] = False
+    # Gu: node gradients of u (0, 1) and v (2, 3)
     for k in range(nl.shape[0]):
         i, j = nl[k, 0], nl[k, 1]
         m0 = _node_mass_at(M, i, j)
@@ -382,7 +419,6 @@ def remap(X0, X1, L, M, e, u, order):
         _dual(dyf, i, j, i, jp, 0.5 * (cx + bx), 0.5 * (cy + by), u, Gu, X0, L, P, Kadv)
         bx, by = _mid(X0, ip, j, ip, jp, L)        # right half: (i+1, j) -> (i+1, j+1)
         _dual(dyf, ip, j, ip, jp, 0.5 * (cx + bx), 0.5 * (cy + by), u, Gu, X0, L, P, Kadv)
-    dKn = np.zeros((n, n))
     dK = 0.0
     for k in range(nl.shape[0]):
         i, j = nl[k, 0], nl[k, 1]

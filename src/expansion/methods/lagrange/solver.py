@@ -340,8 +340,9 @@ class LagrangeSolver:
 
 
 def memory_bytes(problem, params) -> float:
-    """Peak memory: ~180 MB of libraries and ~60 (n, n) float arrays (corner forces, two states)."""
-    return 2.5e8 + 60 * 8.0 * problem.N
+    """Peak memory: ~180 MB of libraries and ~80 (n, n) float arrays (corner forces, two states, the
+    ALE remap's scratch)."""
+    return 2.5e8 + 80 * 8.0 * problem.N
 
 
 def run(problem, scene, params: Params, workdir=None, progress=None, checkpoint=None):
