@@ -108,21 +108,26 @@ def test_remap_of_a_linear_density_is_second_order_and_bounded():
         assert r.min() >= rho.min() - 1e-12 and r.max() <= rho.max() + 1e-12
 
 
-def test_rezone_never_lowers_the_worst_corner_quality_and_leaves_unflagged_regions_alone():
+@pytest.mark.parametrize("threshold, halo", [(4.0, 1), (2.5, 1), (4.0, 3)])
+def test_rezone_never_lowers_a_zone_past_the_threshold_and_leaves_unflagged_regions_alone(threshold, halo):
+    # a node's move may lower the worst quality 1/kappa of its four zones down to 1/threshold, or
+    # where that worst is already below, not at all: the mesh's worst never drops below either
     n = 16
     s = lagrange.LagrangeSolver(Problem(n, jitter=0.35, seed=7), lagrange.Params())
     X = s.init()["X"]
     kappa, jac = lagrange_mesh.corner_quality(s.mesh.corners(X))
-    flagged = kappa > 4.0
+    flagged = kappa > threshold
     assert 0 < flagged.sum() < n * n
-    Y, moved = ale.rezone(X, s.L, flagged, 4)
+    Y, moved = ale.rezone(X, s.L, flagged, 4, 1.0 / threshold, halo)
     assert moved > 0
     k1, j1 = lagrange_mesh.corner_quality(s.mesh.corners(Y))
     q = lambda k: np.where(np.isfinite(k), 1 / k, 0)
-    assert q(k1).min() >= q(kappa).min() - 1e-12
-    assert np.sum(k1 > 4.0) < flagged.sum()            # and it improves what it was asked to
-    far = ~np.any([np.roll(np.roll(flagged, a, 0), b, 1) for a in range(-3, 4) for b in range(-3, 4)], axis=0)
-    assert np.array_equal(Y[far], X[far])              # nodes far from a flagged zone do not move
+    assert q(k1).min() >= min(q(kappa).min(), 1.0 / threshold) - 1e-12
+    assert np.sum(k1 > threshold) < flagged.sum()      # and it improves what it was asked to
+    near = np.any([np.roll(np.roll(flagged, a, 0), b, 1) for a in range(-halo, halo + 2)
+                   for b in range(-halo, halo + 2)], axis=0)   # zone (i, j)'s corners are nodes (i..i+1, j..j+1)
+    assert np.array_equal(Y[~near], X[~near])          # nodes farther than the halo do not move
+    assert not np.array_equal(Y[near], X[near])
 
 
 def test_compiled_quality_equals_the_numpy_definition():

@@ -13,10 +13,13 @@ Stages (the split of BookLeaf's and PENNANT's ALE: mesh status, mesh motion, flu
 * status: the zone's condition number kappa (``core.mesh.corner_quality``; 1 for a square,
   (r + 1/r)/2 for an r:1 rectangle, infinite for a re-entrant corner), computed by the force loop
   of every step; a zone with kappa above the threshold is flagged.
-* motion (:func:`rezone`): the nodes of the flagged zones and their neighbours take Gauss-Seidel
-  sweeps of Winslow's equipotential smoothing (Winslow, J. Comput. Phys. 1, 149, 1967). A node's
-  move is kept only if it does not lower the worst corner quality of its four zones (else half of
-  it, a quarter, or none), so the rezone never makes the mesh worse anywhere.
+* motion (:func:`rezone`): the nodes of the flagged zones and of ``halo`` rings of zones around
+  them take Gauss-Seidel sweeps of Winslow's equipotential smoothing (Winslow, J. Comput. Phys. 1,
+  149, 1967). A node's move is kept only if the worst corner quality of its four zones stays at
+  least the threshold's (1/kappa) or, where it is below already, does not drop (else half of it, a
+  quarter, or none): the rezone never makes a zone flagged, nor a flagged one worse. Where no share
+  of Winslow's move is kept, a compass search moves the node to raise that worst quality without
+  shrinking the smallest of its zones (:func:`_climb`).
 * flux volumes and advection (:func:`remap`): each edge's swept region (its old and new positions)
   is exactly the area its two zones exchange. Density and specific internal energy are
   reconstructed in each zone with a least-squares gradient limited by Barth and Jespersen; the
@@ -103,38 +106,87 @@ def _zone_q(Y, i, j, L):
 
 
 @nb.njit(**JIT)
+def _zone_area(Y, i, j, L):
+    x0, y0, x1, y1, x2, y2, x3, y3 = _corners(Y, i, j, L)
+    return 0.5 * ((x0 * y1 - x1 * y0) + (x1 * y2 - x2 * y1) + (x2 * y3 - x3 * y2) + (x3 * y0 - x0 * y3))
+
+
+@nb.njit(**JIT)
+def _node_area(Y, i, j, L):
+    """The smallest area of the four zones around node (i, j)."""
+    return min(_zone_area(Y, i, j, L), _zone_area(Y, i - 1, j, L), _zone_area(Y, i - 1, j - 1, L),
+               _zone_area(Y, i, j - 1, L))
+
+
+@nb.njit(**JIT)
 def _node_q(Y, i, j, L):
     """The worst corner quality of the four zones around node (i, j)."""
     return min(_zone_q(Y, i, j, L), _zone_q(Y, i - 1, j, L), _zone_q(Y, i - 1, j - 1, L), _zone_q(Y, i, j - 1, L))
 
 
+_SX = np.array([1.0, -1.0, 0.0, 0.0, 0.7071067811865476, -0.7071067811865476, 0.7071067811865476, -0.7071067811865476])
+_SY = np.array([0.0, 0.0, 1.0, -1.0, 0.7071067811865476, 0.7071067811865476, -0.7071067811865476, -0.7071067811865476])
+CLIMB_TRIES = 12   # candidate rounds of the fallback's compass search
+
+
 @nb.njit(**JIT)
-def _active_nodes(flagged):
-    """(k, 2) indices of the nodes to move: the corners of the flagged zones and their neighbours,
-    in Gauss-Seidel (row-major) order."""
+def _climb(Y, i, j, L, q0):
+    """The fallback where Winslow's move would lower the node's worst corner quality: a compass search
+    that raises it (Freitag & Plassmann's max-min smoothing, here by direct search). The node tries
+    the eight compass moves of length h, a quarter of its shortest edge, and takes the best one that
+    raises the worst quality of its four zones without shrinking the smallest of them (raising a
+    quality by collapsing a zone would cut the time step); else h is halved. CLIMB_TRIES rounds leave
+    node (i, j) of Y at the best position found (where it was, if none is better)."""
+    x0, y0 = Y[i, j, 0], Y[i, j, 1]
+    h = np.inf
+    for k in range(4):
+        x, y = _at(Y, i + _DI[k], j + _DJ[k], L)
+        h = min(h, math.hypot(x - x0, y - y0))
+    h *= 0.25
+    best = q0
+    a0 = _node_area(Y, i, j, L)
+    for _ in range(CLIMB_TRIES):
+        bx, by = x0, y0
+        for d in range(8):
+            Y[i, j, 0], Y[i, j, 1] = x0 + h * _SX[d], y0 + h * _SY[d]
+            q = _node_q(Y, i, j, L)
+            if q > best and _node_area(Y, i, j, L) >= a0:
+                best, bx, by = q, Y[i, j, 0], Y[i, j, 1]
+        if bx == x0 and by == y0:
+            h *= 0.5
+        x0, y0 = bx, by
+    Y[i, j, 0], Y[i, j, 1] = x0, y0
+
+
+@nb.njit(**JIT)
+def _active_nodes(flagged, halo):
+    """(k, 2) indices of the nodes to move: the corners of the flagged zones and of the ``halo`` rings
+    of zones around them, in Gauss-Seidel (row-major) order."""
     n = flagged.shape[0]
     active = np.zeros((n, n), dtype=np.bool_)
     for i in range(n):
         for j in range(n):
             if flagged[i, j]:
-                for di in range(-1, 3):
-                    for dj in range(-1, 3):
+                for di in range(-halo, halo + 2):
+                    for dj in range(-halo, halo + 2):
                         active[(i + di) % n, (j + dj) % n] = True
     return np.argwhere(active)
 
 
 @nb.njit(**JIT)
-def rezone(X, L, flagged, sweeps):
+def rezone(X, L, flagged, sweeps, q_ok, halo=1):
     """The rezoned nodes (n, n, 2) and the number of nodes that moved: the nodes of the ``flagged``
-    zones (n, n bool) and their neighbours take ``sweeps`` Gauss-Seidel sweeps of Winslow smoothing,
+    zones (n, n bool) and of ``halo`` rings of zones around them take ``sweeps`` Gauss-Seidel sweeps
+    of Winslow smoothing,
 
         x <- [alpha (x_E + x_W) + gamma (x_N + x_S) - beta/2 (x_NE - x_NW - x_SE + x_SW)] / (2 (alpha + gamma)),
         alpha = |x_eta|^2, beta = x_xi . x_eta, gamma = |x_xi|^2 (centred differences),
 
-    each move kept only if the worst corner quality of the node's four zones does not drop (else
-    half the move, then a quarter, else none); the other nodes stay where they are."""
+    each move kept only if the worst corner quality of the node's four zones stays at least
+    min(what it was, ``q_ok``) (else half the move, then a quarter; else :func:`_climb`); the other
+    nodes stay where they are."""
     Y = X.copy()
-    nodes = _active_nodes(flagged)
+    nodes = _active_nodes(flagged, halo)
     for _ in range(sweeps):
         for k in range(nodes.shape[0]):
             i, j = nodes[k, 0], nodes[k, 1]
@@ -158,16 +210,18 @@ def rezone(X, L, flagged, sweeps):
             wx = (al * (xe + xw) + ga * (xn + xs) - 0.5 * be * (xne - xnw - xse + xsw)) / den - x0
             wy = (al * (ye + yw) + ga * (yn + ys) - 0.5 * be * (yne - ynw - yse + ysw)) / den - y0
             q0 = _node_q(Y, i, j, L)
+            qok = min(q0, q_ok)
             f = 1.0
             kept = False
             for _try in range(3):
                 Y[i, j, 0], Y[i, j, 1] = x0 + f * wx, y0 + f * wy
-                if _node_q(Y, i, j, L) >= q0:
+                if _node_q(Y, i, j, L) >= qok:
                     kept = True
                     break
                 f *= 0.5
             if not kept:
                 Y[i, j, 0], Y[i, j, 1] = x0, y0
+                _climb(Y, i, j, L, q0)
     moved = 0
     for k in range(nodes.shape[0]):
         i, j = nodes[k, 0], nodes[k, 1]
@@ -495,13 +549,14 @@ def node_mass(M: np.ndarray) -> np.ndarray:
     return Mesh.gather(np.broadcast_to(0.25 * M[None, ..., None], (4, n, n, 1)))[..., 0]
 
 
-def step(X, u, e, M, L, flagged, sweeps=2, order=2):
-    """One ALE event on the ``flagged`` zones (n, n bool): rezone, then remap in as many equal
+def step(X, u, e, M, L, flagged, sweeps=2, order=2, kappa=20.0, halo=1):
+    """One ALE event on the ``flagged`` zones (n, n bool; condition number above ``kappa``): rezone
+    (a move may lower a zone's quality down to 1/``kappa``, no further), then remap in as many equal
     sub-moves as keep every zone's outflow within MAX_OUTFLOW of its area (at most MAX_SUBCYCLES; a
     larger move is shortened). Returns None (no node moved, or no remap kept every zone's area,
     mass and energy positive) or dict(X, u, e, M, moved (nodes), mass (moved between zones), dK
     (kinetic energy turned into heat), subcycles)."""
-    target, moved = rezone(X, L, flagged, sweeps)
+    target, moved = rezone(X, L, flagged, sweeps, 1.0 / kappa, halo)
     if moved == 0:
         return None
     return move(X, u, e, M, L, target, order, moved)
@@ -549,4 +604,4 @@ def warm(n: int = 8) -> None:
     X[n // 2, n // 2] += 0.3
     flagged = np.zeros((n, n), dtype=np.bool_)
     flagged[n // 2 - 1:n // 2 + 1, n // 2 - 1:n // 2 + 1] = True
-    step(X, np.zeros((n, n, 2)), np.full((n, n), 0.5), np.ones((n, n)), float(n), flagged, 2, 2)
+    step(X, np.zeros((n, n, 2)), np.full((n, n), 0.5), np.ones((n, n)), float(n), flagged, 2, 2, 20.0, 1)

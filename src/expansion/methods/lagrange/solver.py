@@ -119,9 +119,12 @@ class Params:
                          "auto, eulerian for a state that holds vacuum (the free expansion), else winslow",
                          choices=REZONES)
     rezone_every: int = option(10, "eulerian rezone: steps between remaps to the initial mesh", low=1, high=10_000)
-    rezone_kappa: float = option(20.0, "condition number above which a zone is rezoned (1: square; "
-                                 "the initial mesh's worst is 9.5)", low=1.0, low_open=True)
-    rezone_sweeps: int = option(2, "Winslow sweeps per rezone", low=1, high=100)
+    rezone_kappa: float = option(10.0, "condition number above which a zone is rezoned (1: square; "
+                                 "the initial mesh's worst is 9.5); a rezone may distort a zone up to it, no further",
+                                 low=1.0, low_open=True)
+    rezone_sweeps: int = option(4, "Winslow sweeps per rezone", low=1, high=100)
+    rezone_halo: int = option(4, "rings of zones around the flagged ones whose nodes the rezone moves too", low=0,
+                              high=64)
     remap_order: int = option(2, "remap: 2, limited linear reconstructions; 1, donor cell", low=1, high=2)
 
     def __post_init__(self):
@@ -245,7 +248,8 @@ class LagrangeSolver:
         flagged = aux["kappa"] > self.p.rezone_kappa
         if not flagged.any():
             return s
-        done = ale.step(s["X"], s["u"], s["e"], s["M"], self.L, flagged, self.p.rezone_sweeps, self.p.remap_order)
+        done = ale.step(s["X"], s["u"], s["e"], s["M"], self.L, flagged, self.p.rezone_sweeps, self.p.remap_order,
+                        self.p.rezone_kappa, self.p.rezone_halo)
         if done is None:
             return s
         return dict(s, X=done["X"], u=done["u"], e=done["e"], M=done["M"], m=ale.node_mass(done["M"]),
