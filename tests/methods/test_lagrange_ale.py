@@ -180,6 +180,17 @@ def test_ale_state_is_accounted_and_total_energy_conserved_in_a_long_run():
     assert m["rezone"] == "winslow" and m["kappa_max"] > 0
 
 
+def test_the_rezone_keeps_every_zone_convex_through_10_tau():
+    # 48^2 to 10 tau on Table I's scene: the rezone of before (every move forbidden to lower any of
+    # its zones, 2 sweeps over the flagged zones and 1 ring, kappa 20) let zones turn re-entrant
+    # (kappa infinite; 8039 steps, 6004 events); the rezone holds them near its threshold
+    scene = Scene.table1().with_(t_end=480.0, quantities=("K", "energy", "health", "dissipation"))
+    rec = expansion.run("lagrange", 48, scene=scene, save=False)
+    m = rec.meta
+    assert m["status"] == "ok" and m["ale_events"] > 0 and m["energy_drift"] < 1e-13
+    assert np.isfinite(m["kappa_max"]) and m["kappa_max"] < 2 * lagrange.Params().rezone_kappa
+
+
 def test_pure_lagrange_stays_available_and_fig1_keeps_the_bare_mesh():
     p = lagrange.Params(rezone="none")
     assert p.active_rezone() == "none" and lagrange.Params(controls=False).active_rezone() == "none"

@@ -107,6 +107,7 @@ def _zone_q(Y, i, j, L):
 
 @nb.njit(**JIT)
 def _zone_area(Y, i, j, L):
+    """Zone (i, j)'s area (shoelace; any integers: wrapped)."""
     x0, y0, x1, y1, x2, y2, x3, y3 = _corners(Y, i, j, L)
     return 0.5 * ((x0 * y1 - x1 * y0) + (x1 * y2 - x2 * y1) + (x2 * y3 - x3 * y2) + (x3 * y0 - x0 * y3))
 
@@ -288,8 +289,7 @@ def outflow_fraction(X0, X1, L):
     worst = 0.0
     for k in range(zl.shape[0]):
         i, j = zl[k, 0], zl[k, 1]
-        x0, y0, x1, y1, x2, y2, x3, y3 = _corners(X0, i, j, L)
-        A = 0.5 * ((x0 * y1 - x1 * y0) + (x1 * y2 - x2 * y1) + (x2 * y3 - x3 * y2) + (x3 * y0 - x0 * y3))
+        A = _zone_area(X0, i, j, L)
         out = max(-_xface(X0, X1, i, j, L)[0], 0.0) + max(_xface(X0, X1, i + 1, j, L)[0], 0.0) \
             + max(-_yface(X0, X1, i, j, L)[0], 0.0) + max(_yface(X0, X1, i, j + 1, L)[0], 0.0)
         worst = max(worst, out / A if A > 0 else np.inf)
@@ -440,8 +440,7 @@ def _remap(X0, X1, L, M, e, u, order, A, C, need, rho, G, F, P, Kadv, Gu, dKn, n
         ip, jp = (i + 1) % n, (j + 1) % n
         M1[i, j] = M[i, j] + (MX[i, j] - MX[ip, j]) + (MY[i, j] - MY[i, jp])
         e1[i, j] = M[i, j] * e[i, j] + (EX[i, j] - EX[ip, j]) + (EY[i, j] - EY[i, jp])   # M e, for now
-        x0, y0, x1, y1, x2, y2, x3, y3 = _corners(X1, i, j, L)
-        amin = min(amin, 0.5 * ((x0 * y1 - x1 * y0) + (x1 * y2 - x2 * y1) + (x2 * y3 - x3 * y2) + (x3 * y0 - x0 * y3)))
+        amin = min(amin, _zone_area(X1, i, j, L))
     # node momentum and kinetic energy through the dual mesh, on the corners of the touched zones
     for k in range(nz):
         i, j = zl[k, 0], zl[k, 1]
