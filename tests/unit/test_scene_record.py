@@ -41,3 +41,22 @@ def test_record_round_trip(tmp_path):
     np.savez(tmp_path / "snapshots.npz", X_t0=np.ones((3, 2)), **{"X_t12.5": np.zeros((3, 2))}, X_final=np.ones((3, 2)))
     assert list(Record.load(tmp_path).snapshots) == [0.0, 12.5, float("inf")]   # a file of the earlier layout
     assert sorted(os.listdir(tmp_path)) == ["history.csv", "snapshots.npz", "summary.json"]
+
+
+def test_a_result_names_the_commit_read_when_its_run_was_planned(tmp_path, monkeypatch):
+    # a commit made while a run ran (a long run beside a developer) must not stamp that run: the
+    # commit is read with the code's hash when the run is planned
+    import functools
+    import json
+    import expansion
+    from expansion.core import provenance
+    now = dict(commit="planned", dirty=False)
+    monkeypatch.setattr(provenance, "git", functools.lru_cache(maxsize=1)(lambda: dict(now)))
+
+    def commit_meanwhile(t, total):
+        now["commit"] = "committed meanwhile"
+
+    scene = Scene.table1().with_(t_end=3.0)
+    expansion.run("euler", 12, scene=scene, out=tmp_path / "r", progress=commit_meanwhile)
+    assert now["commit"] == "committed meanwhile"
+    assert json.loads((tmp_path / "r" / "summary.json").read_text())["code"]["commit"] == "planned"
