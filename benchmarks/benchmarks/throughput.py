@@ -179,7 +179,9 @@ class AleEvent:
         X[a:a + 6, a:a + 6] += np.random.default_rng(0).uniform(-0.15, 0.15, size=(6, 6, 2))
         flagged = np.zeros((n, n), dtype=bool)
         flagged[a:a + 6, a:a + 6] = True
-        self.args = (X, np.zeros_like(X), s["e"], s["M"], ls.L, flagged)
+        p = ls.p   # the solver's own rezone settings
+        self.args = (X, np.zeros_like(X), s["e"], s["M"], ls.L, flagged, p.rezone_sweeps, p.remap_order, p.rezone_kappa,
+                     p.rezone_halo)
         self.time_event(n)   # compiled (or loaded), the scratch arrays allocated
 
     def time_event(self, n):

@@ -132,8 +132,9 @@ def plan(method: str, n: int, scene: Scene | None = None, out: str | os.PathLike
     # older Lagrange lacked one of the ALE's tallies and failed inside the solver on --resume)
     key = dict(method=m.name, n=prob.n, params=_params_key(p), scene=_scene_key(scene),
                code=provenance.code_hash(), plugin=m.source_hash)
-    provenance.git()   # the commit is read now with the hash (both kept for the process), not when the result
-    # is written: a run during which a commit was made had been stamped with that later commit
+    # the commit is read now, with the hash (both kept for the process), not when the result is written:
+    # a run during which a commit was made had been stamped with that later commit
+    provenance.git()
     return Plan(m, p, prob, scene, target, shown, resume, writer, key, ck_path)
 
 

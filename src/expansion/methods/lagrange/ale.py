@@ -36,8 +36,9 @@ Stages (the split of BookLeaf's and PENNANT's ALE: mesh status, mesh motion, flu
   the move, up to four times, and otherwise dropped (the step stays Lagrangian).
 
 Every loop visits only the nodes that move and the zones around them, and the remap's scratch arrays
-are kept for the process, so an event costs in proportion to the flagged region, not the mesh
-(asv's ``AleEvent``: a 6 x 6 patch at 768^2 took 139 ms with fresh arrays, 13 ms with kept ones).
+are kept for the process (asv's ``AleEvent``: a 6 x 6 patch at 768^2 took 139 ms with fresh arrays,
+13 ms with kept ones). What still grows with the mesh is copying the state and scanning it for the
+nodes that moved: the same patch takes 0.5 ms at 96^2.
 """
 from __future__ import annotations
 
@@ -175,7 +176,7 @@ def _active_nodes(flagged, halo):
 
 
 @nb.njit(**JIT)
-def rezone(X, L, flagged, sweeps, q_ok, halo=1):
+def rezone(X, L, flagged, sweeps, q_ok, halo):
     """The rezoned nodes (n, n, 2) and the number of nodes that moved: the nodes of the ``flagged``
     zones (n, n bool) and of ``halo`` rings of zones around them take ``sweeps`` Gauss-Seidel sweeps
     of Winslow smoothing,
@@ -357,8 +358,8 @@ def remap(X0, X1, L, M, e, u, order):
     and from zone (i, j-1): A1 - A0 = VX[i, j] - VX[i+1, j] + VY[i, j] - VY[i, j+1] exactly.
 
     Its scratch arrays (n, n) are the process's, one set per mesh size (:func:`_scratch`), and a call
-    resets only the entries it uses: an event costs in proportion to the zones it touches (at 768^2,
-    a fresh set of them cost more than the remap itself, most of it in page faults)."""
+    resets only the entries it uses (at 768^2, a fresh set of them cost more than the remap itself,
+    most of it in page faults)."""
     return _remap(X0, X1, L, M, e, u, order, *_scratch(M.shape[0]))
 
 
@@ -409,11 +410,7 @@ def _remap(X0, X1, L, M, e, u, order, A, C, need, rho, G, F, P, Kadv, Gu, dKn, n
             if not need[a, b]:
                 need[a, b] = True
                 A[a, b], C[a, b, 0], C[a, b, 1] = _geometry(X0, L, a, b)
-    for k in range(nz):
-        i, j = zl[k, 0], zl[k, 1]
-        for d in range(5):
-            a, b = (i + _DI[d]) % n if d < 4 else i, (j + _DJ[d]) % n if d < 4 else j
-            rho[a, b] = M[a, b] / A[a, b]
+                rho[a, b] = M[a, b] / A[a, b]
     # G: zone gradients of rho (0, 1) and e (2, 3)
     if order == 2:
         for k in range(nz):
@@ -548,9 +545,10 @@ def node_mass(M: np.ndarray) -> np.ndarray:
     return Mesh.gather(np.broadcast_to(0.25 * M[None, ..., None], (4, n, n, 1)))[..., 0]
 
 
-def step(X, u, e, M, L, flagged, sweeps=2, order=2, kappa=20.0, halo=1):
+def step(X, u, e, M, L, flagged, sweeps, order, kappa, halo):
     """One ALE event on the ``flagged`` zones (n, n bool; condition number above ``kappa``): rezone
-    (a move may lower a zone's quality down to 1/``kappa``, no further), then remap in as many equal
+    (:func:`rezone`, ``sweeps`` over them and ``halo`` rings; a move may lower a zone's quality down
+    to 1/``kappa``, no further), then remap (``order``) in as many equal
     sub-moves as keep every zone's outflow within MAX_OUTFLOW of its area (at most MAX_SUBCYCLES; a
     larger move is shortened). Returns None (no node moved, or no remap kept every zone's area,
     mass and energy positive) or dict(X, u, e, M, moved (nodes), mass (moved between zones), dK
